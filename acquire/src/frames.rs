@@ -1,0 +1,140 @@
+//! Loading frames: any 8- or 16-bit grey or RGB image (PNG, JPEG, TIFF) as
+//! luminance on a 0–1 scale, so thresholds mean the same for every bit depth.
+
+use std::path::{Path, PathBuf};
+
+use image::DynamicImage;
+
+use crate::AcquireError;
+
+/// One frame as luminance in 0..=1, row-major.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Frame {
+    pub width: u32,
+    pub height: u32,
+    /// Bits per channel of the source image (8 or 16).
+    pub bit_depth: u8,
+    pub data: Vec<f32>,
+}
+
+impl Frame {
+    pub fn get(&self, x: u32, y: u32) -> f32 {
+        self.data[y as usize * self.width as usize + x as usize]
+    }
+}
+
+/// Image file extensions recognised in capture folders.
+pub const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "tif", "tiff"];
+
+/// Loads an image as luminance (Rec. 601 weights for RGB, as OpenCV's
+/// `cvtColor(…, COLOR_BGR2GRAY)`), scaled to 0..=1.
+pub fn load_frame(path: &Path) -> Result<Frame, AcquireError> {
+    let img = image::open(path).map_err(|e| AcquireError::Image {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    Ok(frame_from_image(&img))
+}
+
+/// Converts a decoded image to a [`Frame`].
+pub fn frame_from_image(img: &DynamicImage) -> Frame {
+    let (width, height) = (img.width(), img.height());
+    let (bit_depth, data) = match img {
+        DynamicImage::ImageLuma8(g) => (8, g.as_raw().iter().map(|&v| v as f32 / 255.0).collect()),
+        DynamicImage::ImageLuma16(g) => {
+            (16, g.as_raw().iter().map(|&v| v as f32 / 65535.0).collect())
+        }
+        DynamicImage::ImageLumaA8(_) | DynamicImage::ImageRgb8(_) | DynamicImage::ImageRgba8(_) => {
+            let rgb = img.to_rgb8();
+            (
+                8,
+                rgb.pixels()
+                    .map(|p| luminance(p.0[0], p.0[1], p.0[2]) / 255.0)
+                    .collect(),
+            )
+        }
+        _ => {
+            let rgb = img.to_rgb16();
+            (
+                16,
+                rgb.pixels()
+                    .map(|p| luminance(p.0[0], p.0[1], p.0[2]) / 65535.0)
+                    .collect(),
+            )
+        }
+    };
+    Frame {
+        width,
+        height,
+        bit_depth,
+        data,
+    }
+}
+
+fn luminance<T: Into<f32>>(r: T, g: T, b: T) -> f32 {
+    0.299 * r.into() + 0.587 * g.into() + 0.114 * b.into()
+}
+
+/// The image files of a folder, in name order (manifests and other files
+/// are skipped).
+pub fn list_images(dir: &Path) -> Result<Vec<PathBuf>, AcquireError> {
+    let rd = std::fs::read_dir(dir).map_err(|source| AcquireError::Io {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    let mut out = Vec::new();
+    for entry in rd {
+        let entry = entry.map_err(|source| AcquireError::Io {
+            path: dir.to_path_buf(),
+            source,
+        })?;
+        let p = entry.path();
+        let is_image = p
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| IMAGE_EXTENSIONS.contains(&e.to_ascii_lowercase().as_str()))
+            .unwrap_or(false);
+        if is_image && p.is_file() {
+            out.push(p);
+        }
+    }
+    out.sort();
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn eight_and_sixteen_bit_frames_share_a_scale() {
+        let dir = tempfile::tempdir().unwrap();
+        let p8 = dir.path().join("a.png");
+        let p16 = dir.path().join("b.png");
+        image::GrayImage::from_raw(2, 1, vec![0, 255])
+            .unwrap()
+            .save(&p8)
+            .unwrap();
+        image::ImageBuffer::<image::Luma<u16>, _>::from_raw(2, 1, vec![0u16, 65535])
+            .unwrap()
+            .save(&p16)
+            .unwrap();
+        let a = load_frame(&p8).unwrap();
+        let b = load_frame(&p16).unwrap();
+        assert_eq!((a.bit_depth, b.bit_depth), (8, 16));
+        assert_eq!(a.data, b.data);
+        std::fs::write(dir.path().join("capture.toml"), "x").unwrap();
+        let l = list_images(dir.path()).unwrap();
+        assert_eq!(l.len(), 2);
+        assert!(l[0] < l[1]);
+    }
+
+    #[test]
+    fn broken_image_names_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("bad.png");
+        std::fs::write(&p, b"not a png").unwrap();
+        let e = load_frame(&p).unwrap_err().to_string();
+        assert!(e.contains("bad.png"), "{e}");
+    }
+}

@@ -1,0 +1,20 @@
+//! # genscan-acquire
+//!
+//! Capture folders (images + a small manifest) and the per-pixel decoding of
+//! them: Gray-code structured light into projector coordinates, and
+//! Bouguet–Perona shadow sweeps into shadow times. No geometry lives here.
+//!
+//! The manifest types in [`manifest`] are the contract between the synthetic
+//! renderer (genscan-datasets), real rigs and the decoders: a capture the
+//! renderer writes is read exactly like one from a camera.
+#![forbid(unsafe_code)]
+
+mod error;
+pub mod frames;
+pub mod graycode;
+pub mod manifest;
+
+pub use error::AcquireError;
+pub use frames::{list_images, load_frame, Frame};
+pub use graycode::{Axis, FrameRole, GrayCodeLayout, LayoutOrder};
+pub use manifest::{CaptureKind, CaptureManifest, GrayCodeManifest, ShadowManifest};

@@ -1,0 +1,329 @@
+use nalgebra::{Matrix2, Matrix3, Point2, Point3, Vector2, Vector3};
+use serde::{Deserialize, Serialize};
+
+use crate::CalibError;
+
+/// Brown–Conrady distortion in OpenCV order (k1, k2, p1, p2, k3); Bouguet's
+/// toolbox uses the same order.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Distortion {
+    pub k1: f64,
+    pub k2: f64,
+    pub p1: f64,
+    pub p2: f64,
+    pub k3: f64,
+}
+
+impl Distortion {
+    pub fn as_array(&self) -> [f64; 5] {
+        [self.k1, self.k2, self.p1, self.p2, self.k3]
+    }
+
+    pub fn from_slice(c: &[f64]) -> Self {
+        let g = |i: usize| c.get(i).copied().unwrap_or(0.0);
+        Self {
+            k1: g(0),
+            k2: g(1),
+            p1: g(2),
+            p2: g(3),
+            k3: g(4),
+        }
+    }
+
+    pub fn is_zero(&self) -> bool {
+        self.as_array().iter().all(|&c| c == 0.0)
+    }
+
+    /// Distorts normalised image coordinates.
+    pub fn apply(&self, p: Vector2<f64>) -> Vector2<f64> {
+        let (x, y) = (p.x, p.y);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
+        Vector2::new(
+            x * radial + 2.0 * self.p1 * x * y + self.p2 * (r2 + 2.0 * x * x),
+            y * radial + self.p1 * (r2 + 2.0 * y * y) + 2.0 * self.p2 * x * y,
+        )
+    }
+
+    /// The Jacobian of [`Distortion::apply`] at `p`.
+    pub fn jacobian(&self, p: Vector2<f64>) -> Matrix2<f64> {
+        let (x, y) = (p.x, p.y);
+        let r2 = x * x + y * y;
+        let radial = 1.0 + r2 * (self.k1 + r2 * (self.k2 + r2 * self.k3));
+        // d(radial)/d(r2)
+        let dr = self.k1 + r2 * (2.0 * self.k2 + 3.0 * r2 * self.k3);
+        let dxdx = radial + x * dr * 2.0 * x + 2.0 * self.p1 * y + self.p2 * 6.0 * x;
+        let dxdy = x * dr * 2.0 * y + 2.0 * self.p1 * x + self.p2 * 2.0 * y;
+        let dydx = y * dr * 2.0 * x + self.p1 * 2.0 * x + 2.0 * self.p2 * y;
+        let dydy = radial + y * dr * 2.0 * y + self.p1 * 6.0 * y + 2.0 * self.p2 * x;
+        Matrix2::new(dxdx, dxdy, dydx, dydy)
+    }
+}
+
+/// A pinhole camera with Brown–Conrady distortion.
+///
+/// `u = fx·xd + skew·yd + cx`, `v = fy·yd + cy`, where `(xd, yd)` are the
+/// distorted normalised coordinates of `(X/Z, Y/Z)`.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Camera {
+    pub width: u32,
+    pub height: u32,
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    #[serde(default)]
+    pub skew: f64,
+    #[serde(default)]
+    pub distortion: Distortion,
+}
+
+impl Camera {
+    pub fn new(width: u32, height: u32, fx: f64, fy: f64, cx: f64, cy: f64) -> Self {
+        Self {
+            width,
+            height,
+            fx,
+            fy,
+            cx,
+            cy,
+            skew: 0.0,
+            distortion: Distortion::default(),
+        }
+    }
+
+    pub fn with_distortion(mut self, d: Distortion) -> Self {
+        self.distortion = d;
+        self
+    }
+
+    /// The intrinsic matrix K.
+    pub fn k(&self) -> Matrix3<f64> {
+        Matrix3::new(
+            self.fx, self.skew, self.cx, 0.0, self.fy, self.cy, 0.0, 0.0, 1.0,
+        )
+    }
+
+    /// Checks that every number is finite, focal lengths are positive and the
+    /// size is non-zero. `what` names the camera in the message ("camera",
+    /// "projector").
+    pub fn validate(&self, what: &str) -> Result<(), CalibError> {
+        let bad = |message: String| CalibError::InvalidModel {
+            what: what.to_string(),
+            message,
+        };
+        if self.width == 0 || self.height == 0 {
+            return Err(bad(format!(
+                "size {}x{} must be > 0",
+                self.width, self.height
+            )));
+        }
+        let nums = [
+            ("fx", self.fx),
+            ("fy", self.fy),
+            ("cx", self.cx),
+            ("cy", self.cy),
+            ("skew", self.skew),
+            ("k1", self.distortion.k1),
+            ("k2", self.distortion.k2),
+            ("p1", self.distortion.p1),
+            ("p2", self.distortion.p2),
+            ("k3", self.distortion.k3),
+        ];
+        for (name, v) in nums {
+            if !v.is_finite() {
+                return Err(bad(format!("{name} = {v} is not finite")));
+            }
+        }
+        if self.fx <= 0.0 || self.fy <= 0.0 {
+            return Err(bad(format!(
+                "focal lengths must be positive (fx = {}, fy = {})",
+                self.fx, self.fy
+            )));
+        }
+        Ok(())
+    }
+
+    /// Normalised (undistorted) coordinates → pixel.
+    pub fn normalized_to_pixel(&self, n: Vector2<f64>) -> Point2<f64> {
+        let d = self.distortion.apply(n);
+        Point2::new(
+            self.fx * d.x + self.skew * d.y + self.cx,
+            self.fy * d.y + self.cy,
+        )
+    }
+
+    /// Projects a point in the camera frame to a pixel. Fails for points with
+    /// z ≤ 0.
+    pub fn project(&self, p: &Point3<f64>) -> Result<Point2<f64>, CalibError> {
+        if !(p.z > 0.0) {
+            return Err(CalibError::BehindCamera {
+                x: p.x,
+                y: p.y,
+                z: p.z,
+            });
+        }
+        Ok(self.normalized_to_pixel(Vector2::new(p.x / p.z, p.y / p.z)))
+    }
+
+    /// Pixel → undistorted normalised coordinates `(x, y)` with `(x, y, 1)`
+    /// the ray direction. Gauss–Newton on the distortion model until the
+    /// re-distorted point is within 1e-9 px of the input; fails where the
+    /// distortion does not invert (outside its monotonic region).
+    pub fn undistort(&self, px: Point2<f64>) -> Result<Vector2<f64>, CalibError> {
+        // Distorted normalised coordinates (invert K).
+        let yd = (px.y - self.cy) / self.fy;
+        let xd = (px.x - self.cx - self.skew * yd) / self.fx;
+        let target = Vector2::new(xd, yd);
+        if self.distortion.is_zero() {
+            return Ok(target);
+        }
+        // Residual measured in pixels so the tolerance means what it says.
+        let to_px = Matrix2::new(self.fx, self.skew, 0.0, self.fy);
+        let mut x = target;
+        for _ in 0..100 {
+            let r = self.distortion.apply(x) - target;
+            let r_px = to_px * r;
+            if r_px.norm() < 1e-9 {
+                return Ok(x);
+            }
+            let j = self.distortion.jacobian(x);
+            let Some(ji) = j.try_inverse() else { break };
+            let step = ji * r;
+            // Damp steps that would leave the plausible region.
+            let step = if step.norm() > 1.0 {
+                step / step.norm()
+            } else {
+                step
+            };
+            x -= step;
+            if !x.iter().all(|v| v.is_finite()) {
+                break;
+            }
+        }
+        let r_px = to_px * (self.distortion.apply(x) - target);
+        if r_px.norm() < 1e-9 {
+            return Ok(x);
+        }
+        Err(CalibError::NotInvertible {
+            u: px.x,
+            v: px.y,
+            message: format!(
+                "residual {:.3e} px after 100 iterations; the distortion model folds over here",
+                r_px.norm()
+            ),
+        })
+    }
+
+    /// Pixel → unit ray direction in the camera frame (undistorted).
+    pub fn unproject(&self, px: Point2<f64>) -> Result<Vector3<f64>, CalibError> {
+        let n = self.undistort(px)?;
+        Ok(Vector3::new(n.x, n.y, 1.0).normalize())
+    }
+
+    /// Horizontal and vertical field of view in degrees (pinhole, ignoring
+    /// distortion).
+    pub fn field_of_view_deg(&self) -> (f64, f64) {
+        let h = 2.0 * ((self.width as f64 / 2.0) / self.fx).atan();
+        let v = 2.0 * ((self.height as f64 / 2.0) / self.fy).atan();
+        (h.to_degrees(), v.to_degrees())
+    }
+
+    /// Whether a pixel lies inside the image (centres of edge pixels at 0 and
+    /// size − 1; the image spans −0.5 .. size − 0.5).
+    pub fn contains(&self, px: Point2<f64>) -> bool {
+        px.x >= -0.5
+            && px.y >= -0.5
+            && px.x < self.width as f64 - 0.5
+            && px.y < self.height as f64 - 0.5
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn strong() -> Camera {
+        Camera::new(1280, 1024, 1000.0, 1002.0, 641.3, 509.8).with_distortion(Distortion {
+            k1: -0.3,
+            k2: 0.1,
+            p1: 0.001,
+            p2: 0.001,
+            k3: 0.05,
+        })
+    }
+
+    fn round_trip_max(cam: &Camera) -> f64 {
+        let mut worst: f64 = 0.0;
+        for v in (0..cam.height).step_by(7).chain([cam.height - 1]) {
+            for u in (0..cam.width).step_by(7).chain([cam.width - 1]) {
+                let px = Point2::new(u as f64, v as f64);
+                let ray = cam.unproject(px).unwrap();
+                let back = cam.project(&Point3::from(ray)).unwrap();
+                worst = worst.max((back - px).norm());
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn round_trip_strong_distortion_over_whole_image() {
+        let e = round_trip_max(&strong());
+        assert!(e < 1e-9, "worst round trip {e:e} px");
+    }
+
+    #[test]
+    fn round_trip_zero_distortion() {
+        let mut cam = strong();
+        cam.distortion = Distortion::default();
+        cam.skew = 0.5;
+        let e = round_trip_max(&cam);
+        assert!(e < 1e-9, "worst round trip {e:e} px");
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        let d = strong().distortion;
+        let p = Vector2::new(0.3, -0.2);
+        let j = d.jacobian(p);
+        let h = 1e-7;
+        for k in 0..2 {
+            let mut e = Vector2::zeros();
+            e[k] = h;
+            let num = (d.apply(p + e) - d.apply(p - e)) / (2.0 * h);
+            for r in 0..2 {
+                assert!((num[r] - j[(r, k)]).abs() < 1e-7);
+            }
+        }
+    }
+
+    #[test]
+    fn non_invertible_distortion_is_reported() {
+        // k1 strongly negative: the radial map folds back at r ≈ 0.58.
+        let cam = Camera::new(1000, 1000, 100.0, 100.0, 500.0, 500.0).with_distortion(Distortion {
+            k1: -1.0,
+            ..Default::default()
+        });
+        let r = cam.unproject(Point2::new(999.0, 999.0));
+        assert!(matches!(r, Err(CalibError::NotInvertible { .. })), "{r:?}");
+    }
+
+    #[test]
+    fn behind_camera_is_an_error() {
+        assert!(strong().project(&Point3::new(0.0, 0.0, -1.0)).is_err());
+        assert!(strong().project(&Point3::new(0.0, 0.0, 0.0)).is_err());
+    }
+
+    #[test]
+    fn validate_rejects_bad_numbers() {
+        let mut c = strong();
+        assert!(c.validate("camera").is_ok());
+        c.fx = -1.0;
+        assert!(c.validate("camera").is_err());
+        c.fx = f64::NAN;
+        assert!(c.validate("camera").is_err());
+        let mut c = strong();
+        c.width = 0;
+        assert!(c.validate("camera").is_err());
+    }
+}

@@ -1,0 +1,4 @@
+//! End-to-end tests through the `genscan` binary. One test binary (as
+//! ripgrep does); each area has its own module, helpers live in `util`.
+
+mod util;

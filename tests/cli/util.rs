@@ -1,0 +1,62 @@
+//! Shared helpers for the end-to-end tests.
+#![allow(dead_code)]
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+/// The `genscan` binary built for this test run.
+pub fn genscan() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_genscan"))
+}
+
+/// Runs genscan with the given arguments and returns its output.
+pub fn run(args: &[&str]) -> Output {
+    genscan()
+        .args(args)
+        .output()
+        .expect("failed to start genscan")
+}
+
+/// Asserts a successful run and returns stdout.
+pub fn ok(args: &[&str]) -> String {
+    let out = run(args);
+    assert!(
+        out.status.success(),
+        "genscan {args:?} failed ({:?}):\nstdout:\n{}\nstderr:\n{}",
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+/// Asserts a failed run with exit code 2, a single-line error on stderr, no
+/// panic; returns stderr.
+pub fn fails(args: &[&str]) -> String {
+    let out = run(args);
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert_eq!(
+        out.status.code(),
+        Some(2),
+        "genscan {args:?}: expected exit 2, stderr:\n{stderr}"
+    );
+    assert!(
+        !stderr.contains("panicked"),
+        "genscan {args:?} panicked:\n{stderr}"
+    );
+    stderr
+}
+
+/// The shared real-data folder (`../shared/data` from the project root), or
+/// `None` with a message when it is absent.
+pub fn shared_data(sub: &str) -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/data")
+        .join(sub);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!("skipping: {} is absent", p.display());
+        None
+    }
+}
