@@ -9,11 +9,13 @@
 //! renderer writes is read exactly like one from a camera.
 #![forbid(unsafe_code)]
 
+pub mod capture;
 mod error;
 pub mod frames;
 pub mod graycode;
 pub mod manifest;
 
+pub use capture::Capture;
 pub use error::AcquireError;
 pub use frames::{list_images, load_frame, Frame};
 pub use graycode::{Axis, FrameRole, GrayCodeLayout, LayoutOrder};

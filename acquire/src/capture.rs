@@ -1,0 +1,184 @@
+//! Opening a capture folder: its manifest (`capture.toml` or `capture.json`)
+//! and its image files.
+
+use std::path::{Path, PathBuf};
+
+use crate::manifest::{CaptureManifest, MANIFEST_FORMAT, MANIFEST_VERSION};
+use crate::{frames, AcquireError};
+
+/// Manifest file names looked for, in order.
+pub const MANIFEST_NAMES: &[&str] = &["capture.toml", "capture.json"];
+
+/// A capture folder with its manifest.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Capture {
+    pub dir: PathBuf,
+    /// Where the manifest was read from.
+    pub manifest_path: PathBuf,
+    pub manifest: CaptureManifest,
+}
+
+impl Capture {
+    /// Reads the manifest of a capture folder. The error names the folder
+    /// when no manifest is present and the file and key when it is malformed.
+    pub fn open(dir: &Path) -> Result<Self, AcquireError> {
+        if !dir.is_dir() {
+            return Err(AcquireError::Io {
+                path: dir.to_path_buf(),
+                source: std::io::Error::new(std::io::ErrorKind::NotFound, "not a folder"),
+            });
+        }
+        let path = MANIFEST_NAMES
+            .iter()
+            .map(|n| dir.join(n))
+            .find(|p| p.is_file())
+            .ok_or_else(|| AcquireError::Manifest {
+                path: dir.to_path_buf(),
+                message: format!(
+                    "no manifest ({}) in this folder",
+                    MANIFEST_NAMES.join(" or ")
+                ),
+            })?;
+        let manifest = read_manifest(&path)?;
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            manifest_path: path,
+            manifest,
+        })
+    }
+
+    /// The folder's image files in name order.
+    pub fn images_in_name_order(&self) -> Result<Vec<PathBuf>, AcquireError> {
+        frames::list_images(&self.dir)
+    }
+}
+
+/// Parses and checks a manifest file (TOML or JSON by extension).
+pub fn read_manifest(path: &Path) -> Result<CaptureManifest, AcquireError> {
+    let text = std::fs::read_to_string(path).map_err(|source| AcquireError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let bad = |message: String| AcquireError::Manifest {
+        path: path.to_path_buf(),
+        message,
+    };
+    let m: CaptureManifest = if path.extension().is_some_and(|e| e == "json") {
+        serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?
+    } else {
+        toml::from_str(&text).map_err(|e| bad(e.to_string()))?
+    };
+    if m.format != MANIFEST_FORMAT || m.version != MANIFEST_VERSION {
+        return Err(AcquireError::UnsupportedVersion {
+            path: path.to_path_buf(),
+            expected: format!("{MANIFEST_FORMAT} version {MANIFEST_VERSION}"),
+            found: format!("{} version {}", m.format, m.version),
+        });
+    }
+    match m.kind {
+        crate::CaptureKind::Graycode if m.graycode.is_none() => {
+            return Err(bad("kind = \"graycode\" needs a [graycode] table".into()))
+        }
+        crate::CaptureKind::Shadow if m.shadow.is_none() => {
+            return Err(bad("kind = \"shadow\" needs a [shadow] table".into()))
+        }
+        _ => {}
+    }
+    Ok(m)
+}
+
+/// Writes a manifest as TOML, atomically (temp file + rename).
+pub fn write_manifest(path: &Path, m: &CaptureManifest) -> Result<(), AcquireError> {
+    use std::io::Write;
+    let text = toml::to_string_pretty(m).map_err(|e| AcquireError::Manifest {
+        path: path.to_path_buf(),
+        message: e.to_string(),
+    })?;
+    let io = |source| AcquireError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
+    tmp.write_all(text.as_bytes()).map_err(io)?;
+    tmp.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::graycode::{Axis, FrameRole, LayoutOrder};
+    use crate::manifest::{FrameEntry, GrayCodeManifest};
+    use crate::CaptureKind;
+
+    fn sample() -> CaptureManifest {
+        CaptureManifest {
+            format: MANIFEST_FORMAT.into(),
+            version: MANIFEST_VERSION,
+            kind: CaptureKind::Graycode,
+            graycode: Some(GrayCodeManifest {
+                projector: [1024, 768],
+                order: LayoutOrder::Opencv,
+                rows: true,
+                white_black: true,
+                centred: false,
+                files: vec![],
+                frames: vec![
+                    FrameEntry {
+                        file: "w.png".into(),
+                        role: FrameRole::White,
+                    },
+                    FrameEntry {
+                        file: "c3i.png".into(),
+                        role: FrameRole::Pattern {
+                            axis: Axis::Column,
+                            bit: 3,
+                            inverse: true,
+                        },
+                    },
+                ],
+            }),
+            shadow: None,
+        }
+    }
+
+    #[test]
+    fn manifest_round_trips_through_toml_and_json() {
+        let dir = tempfile::tempdir().unwrap();
+        let m = sample();
+        let p = dir.path().join("capture.toml");
+        write_manifest(&p, &m).unwrap();
+        assert_eq!(read_manifest(&p).unwrap(), m);
+        let pj = dir.path().join("capture.json");
+        std::fs::write(&pj, serde_json::to_string(&m).unwrap()).unwrap();
+        assert_eq!(read_manifest(&pj).unwrap(), m);
+        let c = Capture::open(dir.path()).unwrap();
+        assert_eq!(c.manifest_path, p);
+    }
+
+    #[test]
+    fn bad_manifests_name_the_problem() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = Capture::open(dir.path()).unwrap_err().to_string();
+        assert!(e.contains("no manifest"), "{e}");
+        let p = dir.path().join("capture.toml");
+        std::fs::write(
+            &p,
+            "format = \"genscan-capture\"\nversion = 9\nkind = \"shadow\"\n",
+        )
+        .unwrap();
+        let e = read_manifest(&p).unwrap_err().to_string();
+        assert!(e.contains("version 9"), "{e}");
+        std::fs::write(
+            &p,
+            "format = \"genscan-capture\"\nversion = 1\nkind = \"graycode\"\nbogus = 1\n",
+        )
+        .unwrap();
+        let e = read_manifest(&p).unwrap_err().to_string();
+        assert!(e.contains("bogus"), "{e}");
+    }
+}
