@@ -6,6 +6,8 @@
 use clap::{Parser, Subcommand};
 
 mod cli;
+mod pipeline;
+mod report;
 
 #[derive(Parser)]
 #[command(
@@ -26,6 +28,30 @@ enum Command {
     /// Inspect and convert calibration files.
     #[command(subcommand)]
     Calib(cli::calib::CalibCommand),
+    /// Calibrate a camera, projector, lamp or reference plane from images.
+    #[command(subcommand)]
+    Calibrate(cli::calibrate::CalibrateCommand),
+    /// Write Gray-code patterns to project (and a manifest template).
+    Patterns(cli::patterns::PatternsArgs),
+    /// Decode a capture into per-pixel codes.
+    #[command(subcommand)]
+    Decode(cli::decode::DecodeCommand),
+    /// Triangulate a capture into a range image (EXR) and point cloud (PLY).
+    Triangulate(cli::triangulate::TriangulateArgs),
+    /// Mesh a range image (grid or Delaunay triangles) to PLY or OBJ.
+    Mesh(cli::mesh::MeshArgs),
+    /// Merge scans into one cloud: poses, multi-view ICP, voxel fusion.
+    Merge(cli::merge::MergeArgs),
+    /// Convert between EXR range images and PLY clouds.
+    Convert(cli::convert::ConvertArgs),
+    /// Render synthetic captures with ground truth (graycode, shadow, checkerboard, …).
+    Synth(cli::synth::SynthArgs),
+    /// The whole pipeline: decode, triangulate, merge, segment, fit; model, mesh and HTML report.
+    Scan(cli::scan::ScanArgs),
+    /// Render two synthetic scans (spoon: structured light; bowl: shadow sweep) and scan them.
+    Demo(cli::demo::DemoArgs),
+    /// Render a model file, PLY mesh/cloud or range image to a PNG.
+    Show(cli::show::ShowArgs),
     // (new subcommands go here, one line each, in pipeline order)
 }
 
@@ -34,6 +60,17 @@ fn main() {
     cli::set_verbose(cli.verbose);
     let result = match cli.command {
         Command::Calib(c) => cli::calib::run(c),
+        Command::Calibrate(c) => cli::calibrate::run(c),
+        Command::Patterns(a) => cli::patterns::run(a),
+        Command::Decode(c) => cli::decode::run(c),
+        Command::Triangulate(a) => cli::triangulate::run(a),
+        Command::Mesh(a) => cli::mesh::run(a),
+        Command::Merge(a) => cli::merge::run(a),
+        Command::Convert(a) => cli::convert::run(a),
+        Command::Synth(a) => cli::synth::run(a),
+        Command::Scan(a) => cli::scan::run(a),
+        Command::Demo(a) => cli::demo::run(a),
+        Command::Show(a) => cli::show::run(a),
         // (and their dispatch here)
     };
     if let Err(e) = result {

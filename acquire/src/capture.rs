@@ -53,6 +53,64 @@ impl Capture {
     }
 }
 
+impl Capture {
+    /// The Gray-code layout and frames of this capture: the manifest's
+    /// explicit frame list when it has one, else its `files` (or the folder's
+    /// images in name order) paired with the layout's frame order. The error
+    /// names what is missing.
+    pub fn graycode_frames(
+        &self,
+    ) -> Result<(crate::GrayCodeLayout, crate::FileFrames), AcquireError> {
+        let g = self.manifest.graycode.as_ref().ok_or_else(|| AcquireError::Manifest {
+            path: self.manifest_path.clone(),
+            message: "not a Gray-code capture (no [graycode] table)".into(),
+        })?;
+        let layout = crate::GrayCodeLayout {
+            projector_width: g.projector[0],
+            projector_height: g.projector[1],
+            order: g.order,
+            rows: g.rows,
+            white_black: g.white_black,
+            centred: g.centred,
+        };
+        layout.validate().map_err(|e| AcquireError::Manifest {
+            path: self.manifest_path.clone(),
+            message: e.to_string(),
+        })?;
+        let frames = if !g.frames.is_empty() {
+            let mut files = std::collections::HashMap::new();
+            for f in &g.frames {
+                if files.insert(f.role, self.dir.join(&f.file)).is_some() {
+                    return Err(AcquireError::Manifest {
+                        path: self.manifest_path.clone(),
+                        message: format!(
+                            "frame role `{}` is listed twice (second time for {})",
+                            crate::graycode::describe_role(f.role),
+                            f.file.display()
+                        ),
+                    });
+                }
+            }
+            let ff = crate::FileFrames { files };
+            crate::graycode::check_complete(&layout, &ff)?;
+            ff
+        } else if !g.files.is_empty() {
+            crate::FileFrames::in_order(&layout, g.files.iter().map(|f| self.dir.join(f)).collect())?
+        } else {
+            crate::FileFrames::in_name_order(&layout, &self.dir)?
+        };
+        for p in frames.files.values() {
+            if !p.is_file() {
+                return Err(AcquireError::Manifest {
+                    path: self.manifest_path.clone(),
+                    message: format!("frame file {} does not exist", p.display()),
+                });
+            }
+        }
+        Ok((layout, frames))
+    }
+}
+
 /// Parses and checks a manifest file (TOML or JSON by extension).
 pub fn read_manifest(path: &Path) -> Result<CaptureManifest, AcquireError> {
     let text = std::fs::read_to_string(path).map_err(|source| AcquireError::Io {

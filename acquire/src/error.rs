@@ -21,4 +21,37 @@ pub enum AcquireError {
     },
     #[error("invalid layout: {0}")]
     Layout(String),
+    #[error("missing frames for the layout (it needs {expected}): {missing}")]
+    MissingFrames { expected: usize, missing: String },
+    #[error("{frame}: {message}")]
+    FrameMismatch { frame: String, message: String },
+    #[error(
+        "no pixel passes the contrast threshold {threshold} (best contrast {best:.4} on a 0–1 \
+         scale, {source_of_contrast}); is the projector on and the exposure right?"
+    )]
+    NoContrast {
+        threshold: f32,
+        best: f32,
+        source_of_contrast: String,
+    },
+    #[error("invalid decoder setting: {0}")]
+    Setting(String),
+    #[error("{path}: cannot write: {message}")]
+    Write { path: PathBuf, message: String },
+    #[error("a shadow sweep needs at least {needed} frames, found {found} frames")]
+    TooFewFrames { found: usize, needed: usize },
+    #[error("{frame}: image is {}x{}, expected {}x{} like the first frame", found.0, found.1, expected.0, expected.1)]
+    FrameSize {
+        frame: String,
+        found: (u32, u32),
+        expected: (u32, u32),
+    },
+    #[error("reference region `{region}`: {message}")]
+    Region { region: String, message: String },
+    #[error("reference region `{region}`: no shadow edge found in {frame}: {message}")]
+    NoShadowEdge {
+        region: String,
+        frame: String,
+        message: String,
+    },
 }

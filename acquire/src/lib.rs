@@ -14,9 +14,13 @@ mod error;
 pub mod frames;
 pub mod graycode;
 pub mod manifest;
+pub mod shadow;
 
 pub use capture::Capture;
 pub use error::AcquireError;
 pub use frames::{list_images, load_frame, Frame};
-pub use graycode::{Axis, FrameRole, GrayCodeLayout, LayoutOrder};
+pub use graycode::{
+    Axis, CodeMaps, FileFrames, FrameRole, FrameSource, GrayCodeDecoder, GrayCodeLayout, LayoutOrder,
+    MemoryFrames,
+};
 pub use manifest::{CaptureKind, CaptureManifest, GrayCodeManifest, ShadowManifest};

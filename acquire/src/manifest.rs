@@ -107,7 +107,30 @@ pub struct ReferenceRegion {
     pub area: PixelBox,
 }
 
-/// The shadow-sweep part of a manifest.
+/// The shadow-sweep part of a manifest (`[shadow]` table). Field names are
+/// stable: the synthetic renderer (genscan-datasets) writes them too.
+///
+/// ```toml
+/// [shadow]
+/// frames = [60, 150]            # 0-based, inclusive, into `files` (or the folder's images)
+/// contrast_threshold = 0.2      # Imax − Imin, 0–1 scale
+/// max_enter_leave_distance = 20.0   # optional, calibration units (default 5)
+/// clip = [5, 5, 5, 553.8, 298.2, 353.2]   # optional [xmin, ymin, zmin, xmax, ymax, zmax]
+/// clip_frame = "desk"           # optional: the clip box is in this fiducial rectangle's frame
+/// fiducials = "fiducials.toml"  # optional: reference planes from fiducial corners
+///
+/// [[shadow.regions]]
+/// name = "wall-box"
+/// plane = "wall"                # a reference plane of the calibration (or of `fiducials`)
+/// x0 = 112
+/// y0 = 3
+/// x1 = 400
+/// y1 = 144
+/// ```
+///
+/// Regions: two object-free boxes (or rows: boxes one pixel tall work but
+/// give fewer crossings) on the desk for the desk + lamp configuration, or
+/// one box on each of two planes (desk + wall) for the two-plane one.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShadowManifest {
@@ -125,4 +148,17 @@ pub struct ShadowManifest {
     /// Optional clip box in the camera frame [xmin, ymin, zmin, xmax, ymax, zmax] (calibration units).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clip: Option<[f64; 6]>,
+    /// The frame of `clip` when not the camera's: the name (`plane`) of a
+    /// fiducial rectangle, whose frame has its origin at the bottom-left
+    /// corner, x along the bottom edge, y along the left edge.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clip_frame: Option<String>,
+    /// Largest distance between a pixel's entering- and leaving-edge points
+    /// (calibration units) before it is rejected; default 5.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_enter_leave_distance: Option<f64>,
+    /// A fiducial file (relative to the capture folder) whose rectangles
+    /// define reference planes (genscan-calibration `fiducial` format).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fiducials: Option<PathBuf>,
 }

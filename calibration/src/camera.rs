@@ -156,7 +156,7 @@ impl Camera {
     /// Projects a point in the camera frame to a pixel. Fails for points with
     /// z ≤ 0.
     pub fn project(&self, p: &Point3<f64>) -> Result<Point2<f64>, CalibError> {
-        if !(p.z > 0.0) {
+        if p.z.is_nan() || p.z <= 0.0 {
             return Err(CalibError::BehindCamera {
                 x: p.x,
                 y: p.y,
@@ -306,6 +306,41 @@ mod tests {
         });
         let r = cam.unproject(Point2::new(999.0, 999.0));
         assert!(matches!(r, Err(CalibError::NotInvertible { .. })), "{r:?}");
+    }
+
+    proptest::proptest! {
+        // Sane distortions (monotonic over the image for these focal lengths):
+        // unproject then project returns the pixel to within 1e-9 px.
+        #[test]
+        fn project_unproject_round_trip(
+            k1 in -0.3f64..0.3, k2 in -0.1f64..0.1, k3 in -0.05f64..0.05,
+            p1 in -0.002f64..0.002, p2 in -0.002f64..0.002,
+            f in 600.0f64..1500.0, aspect in 0.95f64..1.05, skew in -0.5f64..0.5,
+            u in 0.0f64..639.0, v in 0.0f64..479.0,
+        ) {
+            let mut cam = Camera::new(640, 480, f, f * aspect, 321.7, 238.2)
+                .with_distortion(Distortion { k1, k2, p1, p2, k3 });
+            cam.skew = skew;
+            let px = Point2::new(u, v);
+            let ray = cam.unproject(px).unwrap();
+            proptest::prop_assert!((ray.norm() - 1.0).abs() < 1e-12);
+            let back = cam.project(&Point3::from(ray * 3.7)).unwrap();
+            proptest::prop_assert!((back - px).norm() < 1e-9, "{:e}", (back - px).norm());
+        }
+
+        // And the other way: a point in front of the camera projects to a
+        // pixel whose ray passes through the point.
+        #[test]
+        fn unproject_of_projection_points_at_the_point(
+            k1 in -0.3f64..0.3, k2 in -0.1f64..0.1, p1 in -0.002f64..0.002,
+            x in -0.3f64..0.3, y in -0.25f64..0.25, z in 0.1f64..100.0,
+        ) {
+            let cam = Camera::new(640, 480, 800.0, 801.0, 320.0, 240.0)
+                .with_distortion(Distortion { k1, k2, p1, p2: -p1, k3: 0.0 });
+            let p = Point3::new(x * z, y * z, z);
+            let ray = cam.unproject(cam.project(&p).unwrap()).unwrap();
+            proptest::prop_assert!((ray - p.coords.normalize()).norm() < 1e-9);
+        }
     }
 
     #[test]

@@ -36,6 +36,44 @@ pub enum CalibError {
         expected: String,
         found: String,
     },
+    /// A field is present but unusable (wrong type, wrong shape, ...).
+    #[error("{path}: field `{field}`: {message}")]
+    Field {
+        path: PathBuf,
+        field: String,
+        message: String,
+    },
+    /// The file name does not tell which calibration format it holds.
+    #[error(
+        "{path}: unknown calibration file type (expected .calib.json, .json, .yml, .yaml or .xml)"
+    )]
+    UnknownFileType { path: PathBuf },
+    /// A model read from a file breaks an invariant (see `Calibration::validate`).
+    #[error("{path}: {source}")]
+    InFile {
+        path: PathBuf,
+        #[source]
+        source: Box<CalibError>,
+    },
+    /// An image could not be read or decoded.
+    #[error("{path}: {message}")]
+    Image { path: PathBuf, message: String },
+    /// The checkerboard was not found in an image.
+    #[error("{image}: no {cols}x{rows} checkerboard (inner corners) found{detail}")]
+    BoardNotFound {
+        image: String,
+        cols: usize,
+        rows: usize,
+        /// What was seen instead and a hint, starting with "; " (or empty).
+        detail: String,
+    },
+    /// Calibration input that cannot give a result (too few views, sizes
+    /// differ, ...).
+    #[error("{0}")]
+    Input(String),
+    /// Reading or decoding a capture failed.
+    #[error(transparent)]
+    Acquire(#[from] genscan_acquire::AcquireError),
     /// A model parameter (not from a file) is out of range.
     #[error("invalid {what}: {message}")]
     InvalidModel { what: String, message: String },

@@ -24,13 +24,22 @@
 #![forbid(unsafe_code)]
 
 mod camera;
+pub mod camera_calib;
+pub mod checkerboard;
 mod error;
+pub mod fiducial;
+pub mod file;
+pub mod lm;
 mod plane;
 mod pose;
+pub mod procam;
 mod rig;
+pub mod views;
+pub mod zhang;
 
 pub use camera::{Camera, Distortion};
 pub use error::CalibError;
+pub use file::{read_calibration, read_calibration_with, write_calibration, FileKind, ImportOptions};
 pub use plane::Plane;
 pub use pose::Pose;
 pub use rig::{Calibration, CalibrationView, Lamp, Projector, ReferencePlane};

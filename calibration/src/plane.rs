@@ -14,7 +14,7 @@ impl Plane {
     /// From any non-zero normal and offset (normalised here).
     pub fn new(normal: Vector3<f64>, offset: f64) -> Result<Self, CalibError> {
         let n = normal.norm();
-        if !(n.is_finite() && n > 1e-300) || !offset.is_finite() {
+        if !(n.is_finite() && n > 1e-300 && offset.is_finite()) {
             return Err(CalibError::InvalidModel {
                 what: "plane".into(),
                 message: format!("normal {normal:?} / offset {offset} is not a valid plane"),

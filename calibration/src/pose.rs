@@ -5,7 +5,8 @@ use serde::{Deserialize, Serialize};
 /// `x_a = R · x_b + t`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Pose {
-    /// Rotation matrix, row-major in files.
+    /// Rotation matrix, written row-major (`[[r00, r01, r02], ...]`) in files.
+    #[serde(with = "row_major")]
     pub rotation: Matrix3<f64>,
     pub translation: Vector3<f64>,
 }
@@ -108,9 +109,38 @@ impl Pose {
     }
 }
 
+/// Serialises a 3×3 matrix as three rows, the way people write matrices
+/// (nalgebra's own serde form is a flat column-major array, easy to misread).
+mod row_major {
+    use nalgebra::Matrix3;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    pub fn serialize<S: Serializer>(m: &Matrix3<f64>, s: S) -> Result<S::Ok, S::Error> {
+        let rows: [[f64; 3]; 3] = std::array::from_fn(|r| std::array::from_fn(|c| m[(r, c)]));
+        rows.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Matrix3<f64>, D::Error> {
+        let rows = <[[f64; 3]; 3]>::deserialize(d)?;
+        Ok(Matrix3::from_fn(|r, c| rows[r][c]))
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn rotation_is_written_row_major() {
+        let p = Pose::new(
+            Matrix3::new(0.0, -1.0, 0.0, 1.0, 0.0, 0.0, 0.0, 0.0, 1.0),
+            Vector3::new(1.0, 2.0, 3.0),
+        );
+        let j = serde_json::to_value(p).unwrap();
+        assert_eq!(j["rotation"][0], serde_json::json!([0.0, -1.0, 0.0]));
+        let back: Pose = serde_json::from_value(j).unwrap();
+        assert_eq!(back, p);
+    }
 
     #[test]
     fn compose_with_inverse_is_identity() {

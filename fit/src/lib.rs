@@ -1,1 +1,33 @@
+//! genscan-fit: recovering generative models from point clouds
+//! (Ramamoorthi & Arvo, "Creating Generative Models from Range Images",
+//! SIGGRAPH 1999; equation numbers in comments are the paper's).
+//!
+//! The crate takes plain point slices and knows nothing about cameras.
+//!
+//! ```
+//! use genscan_fit::truth;
+//! let banana = truth::banana();
+//! let mesh = banana.tessellate(32, 24);
+//! assert_eq!(mesh.vertices.len(), 32 * 24);
+//! ```
 #![forbid(unsafe_code)]
+
+pub mod dual;
+pub mod error;
+pub mod file;
+pub mod hierarchy;
+pub mod mesh;
+pub mod metrics;
+pub mod model;
+pub mod objective;
+pub mod optimize;
+pub mod recognise;
+pub mod spline;
+pub mod truth;
+
+pub use dual::{Dual, Scalar};
+pub use error::FitError;
+pub use hierarchy::{Hierarchy, SlotSpec};
+pub use mesh::TriangleMesh;
+pub use model::{GenerativeModel, SlotValue};
+pub use spline::BSpline;

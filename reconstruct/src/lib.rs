@@ -7,8 +7,22 @@
 
 mod cloud;
 mod error;
+pub mod filters;
+pub mod icp;
+pub mod io;
+mod mesh;
+pub mod merge;
+pub mod meshing;
+pub mod normals;
+pub mod poses;
 mod range;
+pub mod spatial;
+pub mod synthetic;
+pub mod structured;
+pub mod shadow;
 
 pub use cloud::PointCloud;
 pub use error::ReconstructError;
+pub use mesh::TriangleMesh;
 pub use range::RangeImage;
+pub use structured::{ProcamTriangulator, TriangulationStats};

@@ -39,6 +39,29 @@ impl RangeImage {
         }
     }
 
+    /// Checks that the image is non-empty and every channel has one value
+    /// per pixel.
+    pub fn validate(&self) -> Result<(), String> {
+        let n = self.width as usize * self.height as usize;
+        if n == 0 {
+            return Err(format!("size {}x{} has no pixels", self.width, self.height));
+        }
+        let lum = self.luminance.as_ref().map_or(n, |l| l.len());
+        for (name, len) in [
+            ("points", self.points.len()),
+            ("confidence", self.confidence.len()),
+            ("luminance", lum),
+        ] {
+            if len != n {
+                return Err(format!(
+                    "{name} has {len} entries for {}x{} = {n} pixels",
+                    self.width, self.height
+                ));
+            }
+        }
+        Ok(())
+    }
+
     pub fn len(&self) -> usize {
         self.points.len()
     }
@@ -82,5 +105,72 @@ impl RangeImage {
         }
         cloud.unit = self.unit.clone();
         cloud
+    }
+}
+
+impl RangeImage {
+    /// A range image from a cloud seen by `camera` (points in its frame):
+    /// each point is projected to its nearest pixel, and the point nearest
+    /// the camera wins where several land on one pixel. Confidence is
+    /// carried over (1 without it).
+    pub fn from_cloud(
+        cloud: &PointCloud,
+        camera: &Camera,
+    ) -> Result<RangeImage, crate::ReconstructError> {
+        camera.validate("camera")?;
+        cloud.validate("cloud")?;
+        let mut r = RangeImage::empty(camera.width, camera.height);
+        r.camera = Some(*camera);
+        r.unit = cloud.unit.clone();
+        let mut depth = vec![f64::INFINITY; r.len()];
+        for (i, p) in cloud.points.iter().enumerate() {
+            let Ok(px) = camera.project(p) else { continue };
+            if !camera.contains(px) {
+                continue;
+            }
+            let (x, y) = (px.x.round() as u32, px.y.round() as u32);
+            if x >= r.width || y >= r.height {
+                continue;
+            }
+            let k = r.index(x, y);
+            let d = p.coords.norm();
+            if d < depth[k] {
+                depth[k] = d;
+                r.points[k] = [p.x as f32, p.y as f32, p.z as f32];
+                r.confidence[k] = cloud.confidence.get(i).copied().unwrap_or(1.0);
+            }
+        }
+        Ok(r)
+    }
+
+    /// A range image from a Stanford scan's `range_grid` (row-major cells,
+    /// each naming the vertex seen there). The scanner's camera is unknown.
+    pub fn from_grid(
+        cloud: &PointCloud,
+        grid: &crate::io::RangeGrid,
+    ) -> Result<RangeImage, crate::ReconstructError> {
+        let mut r = RangeImage::empty(grid.width, grid.height);
+        r.unit = cloud.unit.clone();
+        if grid.cells.len() != r.len() {
+            return Err(crate::ReconstructError::Invalid(format!(
+                "range grid has {} cells for {}x{}",
+                grid.cells.len(),
+                grid.width,
+                grid.height
+            )));
+        }
+        for (k, cell) in grid.cells.iter().enumerate() {
+            if let Some(v) = cell {
+                let Some(p) = cloud.points.get(*v as usize) else {
+                    return Err(crate::ReconstructError::Invalid(format!(
+                        "range grid cell {k} names vertex {v} of {}",
+                        cloud.len()
+                    )));
+                };
+                r.points[k] = [p.x as f32, p.y as f32, p.z as f32];
+                r.confidence[k] = cloud.confidence.get(*v as usize).copied().unwrap_or(1.0);
+            }
+        }
+        Ok(r)
     }
 }

@@ -4,6 +4,18 @@
 use std::sync::atomic::{AtomicBool, Ordering};
 
 pub mod calib;
+pub mod calibrate;
+pub mod convert;
+pub mod decode;
+pub mod demo;
+pub mod merge;
+pub mod mesh;
+pub mod patterns;
+pub mod scan;
+pub mod shadow;
+pub mod show;
+pub mod synth;
+pub mod triangulate;
 pub mod util;
 
 /// Result of a subcommand: any error is printed as one line.

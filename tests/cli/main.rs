@@ -1,4 +1,11 @@
 //! End-to-end tests through the `genscan` binary. One test binary (as
 //! ripgrep does); each area has its own module, helpers live in `util`.
 
+mod calib;
+mod demo;
+mod graycode;
+mod merge;
+mod scan;
+mod shadow;
+mod synth;
 mod util;

@@ -1,0 +1,34 @@
+//! Gray-code structured light: the pattern layouts, the images to project,
+//! the robust per-pixel decoder with sub-pixel stripe-edge refinement, and
+//! the codes file (EXR).
+//!
+//! ```
+//! use genscan_acquire::graycode::{GrayCodeDecoder, GrayCodeLayout, MemoryFrames};
+//!
+//! // A synthetic capture: camera pixel (x, y) sees projector point (0.6·x + 2, 0.5·y + 1).
+//! let layout = GrayCodeLayout::opencv(64, 32);
+//! let frames = MemoryFrames::render(&layout, 96, 48, 4, |x, y| (0.6 * x + 2.0, 0.5 * y + 1.0));
+//! let codes = GrayCodeDecoder::default().decode(&layout, &frames).unwrap();
+//! // Sub-pixel: not whole projector columns.
+//! let col = codes.column_at(50, 20).unwrap();
+//! assert!((col - 32.0).abs() < 0.25, "{col}");
+//! let row = codes.row_at(50, 20).unwrap();
+//! assert!((row - 11.0).abs() < 0.25, "{row}");
+//! ```
+
+mod codes_file;
+mod decode;
+mod layout;
+mod pattern;
+mod source;
+mod subpixel;
+
+pub use codes_file::{read_codes_exr, write_codes_exr};
+pub use decode::{CodeMaps, DecodeStats, GrayCodeDecoder, RobustClassification};
+pub use layout::{Axis, FrameRole, GrayCodeLayout, LayoutOrder};
+pub use pattern::{pattern_image, pattern_image_16};
+pub use source::{check_complete, describe_role, FileFrames, FrameSource, MemoryFrames};
+pub use subpixel::SubpixelRefinement;
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,265 @@
+//! Sub-pixel projector coordinates from stripe edges.
+//!
+//! Integer Gray codes quantise every camera pixel to a whole projector
+//! column, which turns smooth surfaces into staircases. The edges between
+//! stripes carry more: where two neighbouring camera pixels decode to codes
+//! c and c + 1, the Gray bit that changes between them has a pattern −
+//! inverse difference that changes sign between the two pixels, and its zero
+//! crossing (linear interpolation of the difference) is where the projector
+//! boundary c + ½ falls on the image. Each such crossing is an *anchor*: a
+//! sub-pixel camera position with an exact projector coordinate. Anchors are
+//! found along both image axes, so stripes of any orientation give them.
+//!
+//! Each decoded pixel then gets the value at its centre of a quadratic
+//! surface u(dx, dy) (a plane where anchors are few) fitted by least
+//! squares to the anchors in a small window (which also averages noise),
+//! with one round of outlier rejection;
+//! a fit that is degenerate or lands outside the pixel's own code interval
+//! (±½, plus a tolerance) leaves the integer code.
+
+use nalgebra::{Matrix3, Vector3};
+use rayon::prelude::*;
+
+use super::{Axis, GrayCodeLayout};
+use crate::AcquireError;
+
+/// Settings of the stripe-edge refinement.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SubpixelRefinement {
+    /// How many of the finest bits per axis give anchors (their pattern −
+    /// inverse differences are kept while decoding). 2 covers three of every
+    /// four stripe boundaries.
+    pub bits: u32,
+    /// Half-size of the fitting window in camera pixels (2 → 5×5). Where
+    /// the window holds too few stripe edges for a plane (wide stripes on
+    /// the image), it is doubled up to `max_radius`.
+    pub radius: u32,
+    pub max_radius: u32,
+    /// Anchors farther than this from the first fit (projector pixels) are
+    /// dropped before the second.
+    pub max_residual: f32,
+    /// How far outside its own code interval [c − ½, c + ½] a refined value
+    /// may fall (projector pixels) before the integer code is kept instead.
+    pub tolerance: f32,
+    /// Fewest anchors for a fit.
+    pub min_anchors: u32,
+}
+
+impl Default for SubpixelRefinement {
+    fn default() -> Self {
+        Self {
+            bits: 2,
+            radius: 2,
+            max_radius: 8,
+            max_residual: 0.5,
+            tolerance: 0.5,
+            min_anchors: 4,
+        }
+    }
+}
+
+/// A stripe-edge crossing: the offset t in 0..1 from the pixel towards its
+/// right (or lower) neighbour, and the projector coordinate there.
+#[derive(Debug, Clone, Copy)]
+struct Anchors {
+    h: Option<(f32, f32)>,
+    v: Option<(f32, f32)>,
+}
+
+impl SubpixelRefinement {
+    pub fn validate(&self) -> Result<(), AcquireError> {
+        let bad = |s: String| Err(AcquireError::Setting(s));
+        if self.bits == 0 {
+            return bad("sub-pixel refinement needs at least one bit".into());
+        }
+        if self.radius == 0 || self.max_radius > 32 || self.max_radius < self.radius {
+            return bad(format!(
+                "sub-pixel radius {}..={} must satisfy 1 <= radius <= max radius <= 32",
+                self.radius, self.max_radius
+            ));
+        }
+        for (n, v) in [
+            ("max residual", self.max_residual),
+            ("tolerance", self.tolerance),
+        ] {
+            if !v.is_finite() || v <= 0.0 {
+                return bad(format!("sub-pixel {n} = {v} must be positive"));
+            }
+        }
+        if self.min_anchors < 3 {
+            return bad("a plane fit needs at least 3 anchors".into());
+        }
+        Ok(())
+    }
+
+    /// Refines one axis. `codes` holds the integer codes (−1 where not
+    /// decoded); `diffs` the kept pattern − inverse differences by bit.
+    /// Returns the map (NaN where not decoded) and how many pixels got a
+    /// sub-pixel value.
+    pub(crate) fn refine(
+        &self,
+        layout: &GrayCodeLayout,
+        axis: Axis,
+        width: u32,
+        height: u32,
+        codes: &[i32],
+        diffs: &[(u32, Vec<f32>)],
+    ) -> (Vec<f32>, usize) {
+        let (w, h) = (width as usize, height as usize);
+        let n = layout.bits(axis);
+        let mut by_bit: Vec<Option<&[f32]>> = vec![None; n as usize];
+        for (bit, d) in diffs {
+            by_bit[*bit as usize] = Some(d);
+        }
+        let crossing = |i0: usize, i1: usize| -> Option<(f32, f32)> {
+            let (c0, c1) = (codes[i0], codes[i1]);
+            if c0 < 0 || c1 < 0 || (c0 - c1).abs() != 1 {
+                return None;
+            }
+            let lo = c0.min(c1) as u32;
+            let flip = layout.gray(axis, lo) ^ layout.gray(axis, lo + 1);
+            let bit = n - 1 - flip.trailing_zeros();
+            let d = by_bit.get(bit as usize).copied().flatten()?;
+            let (d0, d1) = (d[i0], d[i1]);
+            if !(d0 * d1 < 0.0) {
+                return None;
+            }
+            Some((d0 / (d0 - d1), lo as f32 + 0.5))
+        };
+        let anchors: Vec<Anchors> = (0..w * h)
+            .into_par_iter()
+            .map(|i| {
+                let (x, y) = (i % w, i / w);
+                Anchors {
+                    h: if x + 1 < w { crossing(i, i + 1) } else { None },
+                    v: if y + 1 < h { crossing(i, i + w) } else { None },
+                }
+            })
+            .collect();
+
+        let out: Vec<(f32, bool)> = (0..w * h)
+            .into_par_iter()
+            .map(|i| {
+                let c = codes[i];
+                if c < 0 {
+                    return (f32::NAN, false);
+                }
+                let (x, y) = ((i % w) as i64, (i / w) as i64);
+                let mut pts: Vec<(f32, f32, f32)> = Vec::with_capacity(64);
+                let mut r = self.radius as i64;
+                loop {
+                    pts.clear();
+                    for yy in (y - r).max(0)..=(y + r).min(h as i64 - 1) {
+                        for xx in (x - r).max(0)..=(x + r).min(w as i64 - 1) {
+                            let a = anchors[yy as usize * w + xx as usize];
+                            let (dx, dy) = ((xx - x) as f32, (yy - y) as f32);
+                            if let Some((t, u)) = a.h {
+                                pts.push((dx + t, dy, u));
+                            }
+                            if let Some((t, u)) = a.v {
+                                pts.push((dx, dy + t, u));
+                            }
+                        }
+                    }
+                    if let Some(v) = self.fit(&mut pts, c as f32) {
+                        return (v, true);
+                    }
+                    if r >= self.max_radius as i64 {
+                        return (c as f32, false);
+                    }
+                    r = (r * 2).min(self.max_radius as i64);
+                }
+            })
+            .collect();
+        let refined = out.iter().filter(|o| o.1).count();
+        (out.into_iter().map(|o| o.0).collect(), refined)
+    }
+
+    /// Least-squares surface through the anchors, value at the origin; one
+    /// refit without the outliers. A quadratic where the anchors support
+    /// one: a plane fitted to a curved code field (a sphere, a cylinder)
+    /// is biased by about u''·σ²/2 at the centre (σ² the anchors' spread),
+    /// several hundredths of a projector pixel on a small sphere; the
+    /// quadratic removes that. Too few or badly spread anchors give a plane.
+    fn fit(&self, pts: &mut Vec<(f32, f32, f32)>, code: f32) -> Option<f32> {
+        let min = self.min_anchors as usize;
+        let mut sol = surface_fit(pts, min)?;
+        let before = pts.len();
+        pts.retain(|p| (eval(&sol, p) - p.2 as f64).abs() <= self.max_residual as f64);
+        if pts.len() < before {
+            sol = surface_fit(pts, min)?;
+        }
+        let v = sol[0] as f32;
+        let lim = 0.5 + self.tolerance;
+        ((v - code).abs() <= lim).then_some(v)
+    }
+}
+
+/// Fewest anchors for the quadratic (6 unknowns, with redundancy).
+const QUADRATIC_MIN: usize = 12;
+
+type Coeffs = nalgebra::SVector<f64, 6>;
+
+fn eval(c: &Coeffs, p: &(f32, f32, f32)) -> f64 {
+    let (x, y) = (p.0 as f64, p.1 as f64);
+    c[0] + c[1] * x + c[2] * y + c[3] * x * x + c[4] * x * y + c[5] * y * y
+}
+
+/// Quadratic when possible, else a plane (with zero quadratic terms); None
+/// when there are too few points, a single projector value (all on one
+/// iso-line: the gradient is undetermined) or the plane is ill-conditioned.
+fn surface_fit(pts: &[(f32, f32, f32)], min: usize) -> Option<Coeffs> {
+    if pts.len() < min {
+        return None;
+    }
+    let (umin, umax) = pts
+        .iter()
+        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.2), b.max(p.2))
+        });
+    if umax - umin < 0.5 {
+        return None;
+    }
+    if pts.len() >= QUADRATIC_MIN && umax - umin >= 1.5 {
+        if let Some(c) = quadratic_fit(pts) {
+            return Some(c);
+        }
+    }
+    let p = plane_fit(pts)?;
+    Some(Coeffs::from([p[0], p[1], p[2], 0.0, 0.0, 0.0]))
+}
+
+fn quadratic_fit(pts: &[(f32, f32, f32)]) -> Option<Coeffs> {
+    let mut m = nalgebra::SMatrix::<f64, 6, 6>::zeros();
+    let mut b = Coeffs::zeros();
+    for &(x, y, u) in pts {
+        let (x, y) = (x as f64, y as f64);
+        let row = Coeffs::from([1.0, x, y, x * x, x * y, y * y]);
+        m += row * row.transpose();
+        b += row * u as f64;
+    }
+    let chol = m.cholesky()?;
+    let diag = chol.l_dirty().diagonal();
+    if diag.iter().any(|&d| d < 0.05 * (pts.len() as f64).sqrt()) {
+        return None;
+    }
+    Some(chol.solve(&b))
+}
+
+/// Solves the 3×3 normal equations of u = a + b·x + c·y.
+fn plane_fit(pts: &[(f32, f32, f32)]) -> Option<Vector3<f64>> {
+    let mut m = Matrix3::<f64>::zeros();
+    let mut b = Vector3::<f64>::zeros();
+    for &(x, y, u) in pts {
+        let row = Vector3::new(1.0, x as f64, y as f64);
+        m += row * row.transpose();
+        b += row * u as f64;
+    }
+    let chol = m.cholesky()?;
+    // Reject near-singular systems (anchors nearly collinear in the image).
+    let diag = chol.l_dirty().diagonal();
+    if diag.iter().any(|&d| d < 1e-3 * (pts.len() as f64).sqrt()) {
+        return None;
+    }
+    Some(chol.solve(&b))
+}

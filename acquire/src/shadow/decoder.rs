@@ -1,0 +1,722 @@
+//! The two-pass streaming decoder.
+
+use std::path::PathBuf;
+
+use rayon::prelude::*;
+
+use super::edges::{best_crossing, locate, EdgeFinder, EdgeLine, Polarity, RegionEdges, RegionSpec, ScanOrder};
+use super::times::ShadowTimes;
+use crate::{load_frame, AcquireError, Frame};
+
+/// A sweep needs at least this many frames: one crossing needs two, and a
+/// sub-frame time needs a frame on each side of it.
+pub const MIN_FRAMES: usize = 3;
+
+/// Configuration of shadow decoding (a reusable preset; pub fields).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShadowDecoder {
+    /// Minimum contrast `Imax − Imin` (0–1 scale) for a pixel to get times
+    /// and to take part in edge finding.
+    pub contrast_threshold: f32,
+    /// Crossing extraction and line fitting in the reference regions.
+    pub edges: EdgeFinder,
+    /// Frames loaded in parallel at a time (memory holds this many frames).
+    pub prefetch: usize,
+    /// Sub-frame times from the spatial edge positions in the two frames
+    /// around a pixel's crossing (see [`ShadowDecoder::spatial_search`]);
+    /// `false` interpolates the pixel's own intensity between the frames.
+    pub spatial_times: bool,
+    /// How far (pixels) to look for the edge on each side of a pixel.
+    pub spatial_search: usize,
+}
+
+impl Default for ShadowDecoder {
+    fn default() -> Self {
+        Self {
+            contrast_threshold: 0.1,
+            edges: EdgeFinder::default(),
+            prefetch: 4,
+            spatial_times: true,
+            spatial_search: 8,
+        }
+    }
+}
+
+/// The decoder's result: per-pixel times and per-region edges.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShadowDecoding {
+    pub times: ShadowTimes,
+    pub regions: Vec<RegionEdges>,
+}
+
+/// Per-pixel running state of pass 2.
+#[derive(Debug, Clone, Copy)]
+struct PixelState {
+    prev: f32,
+    t_enter: f32,
+    drop_enter: f32,
+    t_leave: f32,
+    rise_leave: f32,
+}
+
+/// The four candidate lines of a region in one frame, fitted before the
+/// sweep direction is known: [rows rising, rows falling, columns rising,
+/// columns falling].
+type Candidates = [Option<EdgeLine>; 4];
+
+impl ShadowDecoder {
+    fn validate(&self) -> Result<(), AcquireError> {
+        let t = self.contrast_threshold;
+        if !(t.is_finite() && (0.0..1.0).contains(&t)) {
+            return Err(AcquireError::Layout(format!(
+                "contrast threshold {t} must be in 0..1 (a fraction of full scale)"
+            )));
+        }
+        let e = &self.edges;
+        if !(e.inlier_distance.is_finite() && e.inlier_distance > 0.0) {
+            return Err(AcquireError::Layout(format!(
+                "edge inlier distance {} must be positive",
+                e.inlier_distance
+            )));
+        }
+        Ok(())
+    }
+
+    /// Decodes image files (in sweep order). Errors name the file.
+    pub fn decode_files(
+        &self,
+        files: &[PathBuf],
+        regions: &[RegionSpec],
+        map: &(dyn Fn([f64; 2]) -> Option<[f64; 2]> + Sync),
+    ) -> Result<ShadowDecoding, AcquireError> {
+        self.run(
+            files.len(),
+            |k| load_frame(&files[k]),
+            &|k| files[k].display().to_string(),
+            regions,
+            map,
+        )
+    }
+
+    /// Decodes `n` frames given by `load(k)`, `k = 0..n` in sweep order.
+    /// `map` takes a pixel `[x, y]` to the coordinates in which edge lines
+    /// are fitted (reconstruct passes the camera's undistortion so lines on
+    /// planes stay straight; `Some` identity for raw pixels; `None` drops a
+    /// crossing).
+    pub fn decode<L>(
+        &self,
+        n: usize,
+        load: L,
+        regions: &[RegionSpec],
+        map: &(dyn Fn([f64; 2]) -> Option<[f64; 2]> + Sync),
+    ) -> Result<ShadowDecoding, AcquireError>
+    where
+        L: Fn(usize) -> Result<Frame, AcquireError> + Sync,
+    {
+        self.run(n, load, &|k| format!("frame {k}"), regions, map)
+    }
+
+    fn run<L>(
+        &self,
+        n: usize,
+        load: L,
+        label: &(dyn Fn(usize) -> String + Sync),
+        regions: &[RegionSpec],
+        map: &(dyn Fn([f64; 2]) -> Option<[f64; 2]> + Sync),
+    ) -> Result<ShadowDecoding, AcquireError>
+    where
+        L: Fn(usize) -> Result<Frame, AcquireError> + Sync,
+    {
+        self.validate()?;
+        if n < MIN_FRAMES {
+            return Err(AcquireError::TooFewFrames {
+                found: n,
+                needed: MIN_FRAMES,
+            });
+        }
+        let chunk = self.prefetch.max(1);
+        let mut size: Option<(u32, u32)> = None;
+        let check = |k: usize, f: &Frame, size: &mut Option<(u32, u32)>| match *size {
+            None => {
+                *size = Some((f.width, f.height));
+                Ok(())
+            }
+            Some(s) if s == (f.width, f.height) => Ok(()),
+            Some(s) => Err(AcquireError::FrameSize {
+                frame: label(k),
+                found: (f.width, f.height),
+                expected: s,
+            }),
+        };
+        let load_chunk = |start: usize| -> Result<Vec<Frame>, AcquireError> {
+            (start..(start + chunk).min(n)).into_par_iter().map(&load).collect()
+        };
+
+        // Pass 1: Imin and Imax per pixel.
+        let mut imin: Vec<f32> = Vec::new();
+        let mut imax: Vec<f32> = Vec::new();
+        for start in (0..n).step_by(chunk) {
+            let frames = load_chunk(start)?;
+            for (j, f) in frames.iter().enumerate() {
+                check(start + j, f, &mut size)?;
+                if imin.is_empty() {
+                    imin = f.data.clone();
+                    imax = f.data.clone();
+                    continue;
+                }
+                imin.par_iter_mut()
+                    .zip(imax.par_iter_mut())
+                    .zip(f.data.par_iter())
+                    .for_each(|((lo, hi), &v)| {
+                        *lo = lo.min(v);
+                        *hi = hi.max(v);
+                    });
+            }
+        }
+        let (width, height) = size.expect("n >= 3 frames were loaded");
+        for r in regions {
+            let a = &r.area;
+            if a.x0 > a.x1 || a.y0 > a.y1 || a.x1 >= width || a.y1 >= height {
+                return Err(AcquireError::Region {
+                    region: r.name.clone(),
+                    message: format!(
+                        "box x {}–{}, y {}–{} is empty or outside the {width}×{height} image",
+                        a.x0, a.x1, a.y0, a.y1
+                    ),
+                });
+            }
+        }
+        let thr = self.contrast_threshold;
+        let w = width as usize;
+
+        // Pass 2: temporal crossings per pixel and spatial edges per region.
+        let mut state: Vec<PixelState> = imin
+            .iter()
+            .zip(&imax)
+            .map(|(&lo, &hi)| PixelState {
+                prev: f32::NAN,
+                t_enter: f32::NAN,
+                drop_enter: 0.0,
+                t_leave: f32::NAN,
+                rise_leave: 0.0,
+            }
+            .with_valid(hi - lo >= thr))
+            .collect();
+        let mut cands: Vec<Vec<Candidates>> = vec![Vec::with_capacity(n); regions.len()];
+        let h = height as usize;
+        let mut prev_frame: Option<Frame> = None;
+        for start in (0..n).step_by(chunk) {
+            let frames = load_chunk(start)?;
+            for (j, f) in frames.into_iter().enumerate() {
+                let k = start + j;
+                check(k, &f, &mut size)?;
+                let sp = self.spatial_times.then_some(()).and(prev_frame.as_ref()).map(|pf| Spatial {
+                    prev: &pf.data,
+                    cur: &f.data,
+                    imin: &imin,
+                    imax: &imax,
+                    w,
+                    h,
+                    thr,
+                    radius: self.spatial_search.max(1),
+                    half_window: self.edges.half_window,
+                });
+                state
+                    .par_chunks_mut(w)
+                    .zip(f.data.par_chunks(w))
+                    .enumerate()
+                    .for_each(|(y, (st, row))| {
+                        let base = y * w;
+                        for (x, (s, &v)) in st.iter_mut().zip(row).enumerate() {
+                            if s.prev.is_infinite() {
+                                continue; // below contrast: never decoded
+                            }
+                            let i = base + x;
+                            let d = v - 0.5 * (imin[i] + imax[i]);
+                            if k > 0 {
+                                let p = s.prev;
+                                // Sub-frame crossing by linear interpolation
+                                // between frames k−1 and k (B&P 1998 §2.2).
+                                // Where the spatial edge positions are known on both
+                                // sides, they replace the two-sample interpolation.
+                                if p > 0.0 && d <= 0.0 && p - d > s.drop_enter {
+                                    s.drop_enter = p - d;
+                                    let f = sp
+                                        .as_ref()
+                                        .and_then(|sp| sp.fraction(x, y, 1.0))
+                                        .unwrap_or(p / (p - d));
+                                    s.t_enter = (k - 1) as f32 + f;
+                                } else if p < 0.0 && d >= 0.0 && d - p > s.rise_leave {
+                                    s.rise_leave = d - p;
+                                    let f = sp
+                                        .as_ref()
+                                        .and_then(|sp| sp.fraction(x, y, -1.0))
+                                        .unwrap_or(p / (p - d));
+                                    s.t_leave = (k - 1) as f32 + f;
+                                }
+                            }
+                            s.prev = d;
+                        }
+                    });
+                let frame_cands: Vec<Candidates> = regions
+                    .par_iter()
+                    .enumerate()
+                    .map(|(ri, r)| {
+                        let seed = (k as u64) << 8 | ri as u64;
+                        self.region_candidates(&f, &imin, &imax, r, map, seed)
+                    })
+                    .collect();
+                for (c, fc) in cands.iter_mut().zip(frame_cands) {
+                    c.push(fc);
+                }
+                prev_frame = Some(f);
+            }
+        }
+        drop(prev_frame);
+        let mut t_enter = Vec::with_capacity(state.len());
+        let mut t_leave = Vec::with_capacity(state.len());
+        for s in &state {
+            t_enter.push(s.t_enter);
+            t_leave.push(s.t_leave);
+        }
+        drop(state);
+        let times = ShadowTimes {
+            width,
+            height,
+            frames: n,
+            first_frame: 0,
+            imin,
+            imax,
+            t_enter,
+            t_leave,
+        };
+        let regions = regions
+            .iter()
+            .zip(cands)
+            .map(|(r, c)| choose_direction(&times, r, c, thr, n))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(ShadowDecoding { times, regions })
+    }
+
+    /// The four candidate edge lines of a region in one frame.
+    fn region_candidates(
+        &self,
+        f: &Frame,
+        imin: &[f32],
+        imax: &[f32],
+        r: &RegionSpec,
+        map: &(dyn Fn([f64; 2]) -> Option<[f64; 2]> + Sync),
+        seed: u64,
+    ) -> Candidates {
+        let a = r.area;
+        let w = f.width as usize;
+        let thr = self.contrast_threshold;
+        // Normalised value: 0 at Ishadow, ±0.5 at Imax/Imin, so pixels of
+        // different albedo interpolate on one scale.
+        let q = |x: u32, y: u32| -> f32 {
+            let i = y as usize * w + x as usize;
+            let c = imax[i] - imin[i];
+            if c < thr {
+                f32::NAN
+            } else {
+                (f.data[i] - imin[i]) / c - 0.5
+            }
+        };
+        let hw = self.edges.half_window;
+        let mut out: Candidates = [None, None, None, None];
+        let mut buf = Vec::new();
+        for (slot, pol) in [(0usize, Polarity::Rising), (1, Polarity::Falling)] {
+            let mut pts = Vec::new();
+            for y in a.y0..=a.y1 {
+                buf.clear();
+                buf.extend((a.x0..=a.x1).map(|x| q(x, y)));
+                if let Some(c) = best_crossing(&buf, pol, hw) {
+                    if let Some(p) = map([a.x0 as f64 + c, y as f64]) {
+                        pts.push(p);
+                    }
+                }
+            }
+            out[slot] = self.edges.fit_line(&pts, seed ^ slot as u64);
+            let mut pts = Vec::new();
+            for x in a.x0..=a.x1 {
+                buf.clear();
+                buf.extend((a.y0..=a.y1).map(|y| q(x, y)));
+                if let Some(c) = best_crossing(&buf, pol, hw) {
+                    if let Some(p) = map([x as f64, a.y0 as f64 + c]) {
+                        pts.push(p);
+                    }
+                }
+            }
+            out[slot + 2] = self.edges.fit_line(&pts, seed ^ (slot + 2) as u64);
+        }
+        out
+    }
+}
+
+/// Spatio-temporal sub-frame timing. A pixel crossed between frames k−1
+/// and k lies between the edge's positions in those two frames; along the
+/// image axis closer to the edge normal, the edge is at offset `a < 0` (or
+/// `> 0`) from the pixel in frame k−1 and at `b` of the other sign in frame
+/// k, and for an edge moving uniformly the pixel was crossed at fraction
+/// `−a / (b − a)` of the interval. Both positions come from the same
+/// sub-pixel spatial interpolation as the reference-region lines, so the
+/// times and the shadow planes share one edge estimator (its biases
+/// cancel), and a fast shadow whose temporal ramp is shorter than a frame
+/// is still timed to a fraction of a frame.
+struct Spatial<'a> {
+    prev: &'a [f32],
+    cur: &'a [f32],
+    imin: &'a [f32],
+    imax: &'a [f32],
+    w: usize,
+    h: usize,
+    thr: f32,
+    radius: usize,
+    half_window: usize,
+}
+
+impl Spatial<'_> {
+    fn q(&self, data: &[f32], x: i64, y: i64) -> f32 {
+        if x < 0 || y < 0 || x >= self.w as i64 || y >= self.h as i64 {
+            return f32::NAN;
+        }
+        let i = y as usize * self.w + x as usize;
+        let c = self.imax[i] - self.imin[i];
+        if c < self.thr {
+            f32::NAN
+        } else {
+            (data[i] - self.imin[i]) / c - 0.5
+        }
+    }
+
+    /// The fraction of the frame interval at which pixel (x, y) was
+    /// crossed; `sign` +1 for the entering edge (lit → dark), −1 leaving.
+    fn fraction(&self, x: usize, y: usize, sign: f32) -> Option<f32> {
+        let (x, y) = (x as i64, y as i64);
+        let g = |dx: i64, dy: i64| {
+            let mut s = 0.0f32;
+            for d in [self.prev, self.cur] {
+                let v = (self.q(d, x + dx, y + dy) - self.q(d, x - dx, y - dy)).abs();
+                if v.is_finite() {
+                    s += v;
+                }
+            }
+            s
+        };
+        let (dx, dy) = if g(1, 0) >= g(0, 1) { (1, 0) } else { (0, 1) };
+        let r = self.radius as i64;
+        let profile = |data: &[f32]| -> Vec<f32> {
+            (-r..=r)
+                .map(|j| sign * self.q(data, x + j * dx, y + j * dy))
+                .collect()
+        };
+        let a = self.nearest_change(&profile(self.prev), true)?;
+        let b = self.nearest_change(&profile(self.cur), false)?;
+        if a * b >= 0.0 {
+            return None;
+        }
+        Some((-a / (b - a)).clamp(0.0, 1.0) as f32)
+    }
+
+    /// Offset from the profile's centre of the nearest sign change: from a
+    /// positive centre to a negative neighbour (`from_positive`) or the
+    /// reverse. `None` when the centre has the wrong sign, an invalid pixel
+    /// intervenes, or the nearest changes on both sides tie.
+    fn nearest_change(&self, p: &[f32], from_positive: bool) -> Option<f64> {
+        let c = self.radius;
+        let inside = |v: f32| if from_positive { v > 0.0 } else { v <= 0.0 };
+        if !(p[c].is_finite() && inside(p[c])) {
+            return None;
+        }
+        let (mut left, mut right) = (true, true);
+        for i in 1..=c {
+            let (l, r) = (p[c - i], p[c + i]);
+            left &= l.is_finite();
+            right &= r.is_finite();
+            let hit_l = left && !inside(l);
+            let hit_r = right && !inside(r);
+            match (hit_l, hit_r) {
+                (true, true) => return None,
+                (true, false) => return Some(locate(p, c - i, self.half_window) - c as f64),
+                (false, true) => return Some(locate(p, c + i - 1, self.half_window) - c as f64),
+                _ => {}
+            }
+            if !left && !right {
+                return None;
+            }
+        }
+        None
+    }
+}
+
+impl PixelState {
+    /// Marks a pixel below the contrast threshold (`prev = ∞` is the flag).
+    fn with_valid(mut self, valid: bool) -> Self {
+        if !valid {
+            self.prev = f32::INFINITY;
+        }
+        self
+    }
+}
+
+/// The sweep direction in a region from the gradient of the entering times
+/// over its pixels (times grow along the motion), then the matching
+/// candidates: scanning across the edge, entering = the leading side.
+fn choose_direction(
+    times: &ShadowTimes,
+    r: &RegionSpec,
+    cands: Vec<Candidates>,
+    thr: f32,
+    n: usize,
+) -> Result<RegionEdges, AcquireError> {
+    let a = r.area;
+    let w = times.width as usize;
+    // Median finite differences of the entering time along x and y over the
+    // region's decoded pixels: robust to the odd wild time, unlike a
+    // least-squares gradient.
+    let ok = |i: usize| times.t_enter[i].is_finite() && times.imax[i] - times.imin[i] >= thr;
+    let (mut dxs, mut dys) = (Vec::new(), Vec::new());
+    for y in a.y0..=a.y1 {
+        for x in a.x0..=a.x1 {
+            let i = y as usize * w + x as usize;
+            if !ok(i) {
+                continue;
+            }
+            if x < a.x1 && ok(i + 1) {
+                dxs.push(times.t_enter[i + 1] - times.t_enter[i]);
+            }
+            if y < a.y1 && ok(i + w) {
+                dys.push(times.t_enter[i + w] - times.t_enter[i]);
+            }
+        }
+    }
+    let none = || AcquireError::NoShadowEdge {
+        region: r.name.clone(),
+        frame: format!("any of frames 0–{}", n - 1),
+        message: "no pixel of the region is crossed by the shadow with enough contrast".into(),
+    };
+    if dxs.len() + dys.len() < 3 {
+        return Err(none());
+    }
+    let median = |v: &mut Vec<f32>| -> f64 {
+        if v.is_empty() {
+            return 0.0;
+        }
+        v.sort_by(f32::total_cmp);
+        v[v.len() / 2] as f64
+    };
+    let (gx, gy) = (median(&mut dxs), median(&mut dys));
+    let (scan, g) = if gx.abs() >= gy.abs() {
+        (ScanOrder::Rows, gx)
+    } else {
+        (ScanOrder::Columns, gy)
+    };
+    let direction: i8 = if g >= 0.0 { 1 } else { -1 };
+    let base = if scan == ScanOrder::Rows { 0 } else { 2 };
+    // Moving towards +: the leading edge goes dark → bright (rising).
+    let (ie, il) = if direction > 0 {
+        (base, base + 1)
+    } else {
+        (base + 1, base)
+    };
+    let mut enter = Vec::with_capacity(n);
+    let mut leave = Vec::with_capacity(n);
+    for c in cands {
+        enter.push(c[ie]);
+        leave.push(c[il]);
+    }
+    let edges = RegionEdges {
+        name: r.name.clone(),
+        area: a,
+        scan,
+        direction,
+        enter,
+        leave,
+    };
+    if edges.enter_count() == 0 {
+        return Err(AcquireError::NoShadowEdge {
+            region: r.name.clone(),
+            frame: format!("any of frames 0–{}", n - 1),
+            message: "crossings were found but no straight edge line".into(),
+        });
+    }
+    Ok(edges)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::manifest::PixelBox;
+
+    /// A box-filtered dark band of width `bw` whose leading edge runs along
+    /// `x = x0 + slope·y + speed·k`, on a textured background.
+    fn band_frame(w: u32, h: u32, k: usize, speed: f64, slope: f64, bw: f64) -> Frame {
+        let mut data = Vec::with_capacity((w * h) as usize);
+        for y in 0..h {
+            for x in 0..w {
+                let front = -10.0 + speed * k as f64 + slope * y as f64;
+                // Coverage of the pixel [x−½, x+½] by the band [front−bw, front].
+                let lo = (x as f64 - 0.5).max(front - bw);
+                let hi = (x as f64 + 0.5).min(front);
+                let cover = (hi - lo).clamp(0.0, 1.0);
+                let albedo = 0.6 + 0.3 * ((x * 7 + y * 13) % 5) as f64 / 5.0;
+                data.push((albedo * (1.0 - 0.8 * cover) + 0.02) as f32);
+            }
+        }
+        Frame {
+            width: w,
+            height: h,
+            bit_depth: 8,
+            data,
+        }
+    }
+
+    fn ident(p: [f64; 2]) -> Option<[f64; 2]> {
+        Some(p)
+    }
+
+    #[test]
+    fn times_and_edges_of_a_moving_band() {
+        let (w, h, n) = (60, 40, 60);
+        let (speed, slope) = (1.3, 0.25);
+        let region = RegionSpec {
+            name: "top".into(),
+            area: PixelBox {
+                x0: 0,
+                y0: 0,
+                x1: 59,
+                y1: 9,
+            },
+        };
+        let out = ShadowDecoder::default()
+            .decode(n, |k| Ok(band_frame(w, h, k, speed, slope, 8.0)), &[region], &ident)
+            .unwrap();
+        let r = &out.regions[0];
+        assert_eq!((r.scan, r.direction), (ScanOrder::Rows, 1));
+        // The leading edge passes pixel centre x at k = (x + 10 − slope·y)/speed.
+        let mut worst: f64 = 0.0;
+        for y in 0..h {
+            for x in 5..w - 5 {
+                let i = (y * w + x) as usize;
+                let truth = (x as f64 + 10.0 - slope * y as f64) / speed;
+                if truth < 1.0 || truth > (n - 2) as f64 {
+                    continue;
+                }
+                let t = out.times.t_enter[i] as f64;
+                worst = worst.max((t - truth).abs());
+                let tl = out.times.t_leave[i] as f64;
+                assert!((tl - (truth + 8.0 / speed)).abs() < 0.3, "{tl} vs {truth}");
+            }
+        }
+        assert!(worst < 0.2, "worst entering-time error {worst} frames");
+        // The fitted entering line at frame 20: u = −10 + 26 + 0.25 v.
+        let l = r.enter[20].unwrap();
+        for v in [0.0, 9.0] {
+            let u = -10.0 + speed * 20.0 + slope * v;
+            assert!(l.distance([u, v]).abs() < 0.1, "{}", l.distance([u, v]));
+        }
+        assert!(l.inliers >= 9);
+        let l = r.leave[20].unwrap();
+        let u = -10.0 + speed * 20.0 - 8.0 + slope * 5.0;
+        assert!(l.distance([u, 5.0]).abs() < 0.1);
+    }
+
+    #[test]
+    fn direction_and_scan_order_are_found() {
+        // Transposed and reversed motion: a band moving up the image.
+        let (w, h, n) = (30, 50, 50);
+        let region = RegionSpec {
+            name: "r".into(),
+            area: PixelBox {
+                x0: 0,
+                y0: 0,
+                x1: 9,
+                y1: 49,
+            },
+        };
+        let load = |k: usize| {
+            let f = band_frame(h, w, k, 1.1, 0.1, 6.0);
+            // transpose and flip y: f(x', y') with x' = y, y' = h−1−x.
+            let mut data = vec![0.0; (w * h) as usize];
+            for y in 0..h {
+                for x in 0..w {
+                    data[(y * w + x) as usize] = f.data[(x * h + (h - 1 - y)) as usize];
+                }
+            }
+            Ok(Frame {
+                width: w,
+                height: h,
+                bit_depth: 8,
+                data,
+            })
+        };
+        let out = ShadowDecoder::default()
+            .decode(n, load, &[region], &ident)
+            .unwrap();
+        let r = &out.regions[0];
+        assert_eq!((r.scan, r.direction), (ScanOrder::Columns, -1));
+        assert!(r.enter_count() > 20);
+    }
+
+    #[test]
+    fn bad_inputs_are_reported() {
+        let d = ShadowDecoder::default();
+        let region = |x1| RegionSpec {
+            name: "desk-far".into(),
+            area: PixelBox {
+                x0: 0,
+                y0: 0,
+                x1,
+                y1: 3,
+            },
+        };
+        let e = d
+            .decode(2, |k| Ok(band_frame(20, 10, k, 1.0, 0.0, 4.0)), &[region(5)], &ident)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("2 frames") && e.contains("3"), "{e}");
+        let e = d
+            .decode(10, |k| Ok(band_frame(20, 10, k, 1.0, 0.0, 4.0)), &[region(25)], &ident)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("desk-far") && e.contains("outside"), "{e}");
+        // The band never reaches x ≥ 15 within 10 frames: no edge there.
+        let far = RegionSpec {
+            name: "desk-far".into(),
+            area: PixelBox {
+                x0: 15,
+                y0: 0,
+                x1: 19,
+                y1: 3,
+            },
+        };
+        let e = d
+            .decode(10, |k| Ok(band_frame(20, 10, k, 1.0, 0.0, 4.0)), &[far], &ident)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("desk-far") && e.contains("frame"), "{e}");
+        let e = d
+            .decode(
+                5,
+                |k| Ok(band_frame(20 + (k == 3) as u32, 10, k, 1.0, 0.0, 4.0)),
+                &[],
+                &ident,
+            )
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("frame 3"), "{e}");
+    }
+
+    #[test]
+    fn never_shadowed_pixels_have_no_time() {
+        let (w, h) = (30, 10);
+        let out = ShadowDecoder::default()
+            .decode(20, |k| Ok(band_frame(w, h, k, 1.0, 0.0, 4.0)), &[], &ident)
+            .unwrap();
+        // x = 29 is reached only at k = 39 > 19.
+        for y in 0..h {
+            assert!(out.times.t_enter[(y * w + 29) as usize].is_nan());
+            assert!(out.times.t_enter[(y * w + 5) as usize].is_finite());
+        }
+    }
+}

@@ -1,0 +1,617 @@
+//! Camera calibration from views of a planar target: Zhang's closed form for
+//! a start, then Levenberg–Marquardt over intrinsics, distortion and every
+//! view's pose, minimising the pixel reprojection error.
+
+use nalgebra::{DMatrix, Matrix3, Point2, Point3, Rotation3, Vector2, Vector3};
+
+use crate::lm::{numeric_jacobian, LeastSquares, LevenbergMarquardt};
+use crate::zhang::{focal_with_center, homography, intrinsics_closed_form, pose_from_homography};
+use crate::{CalibError, Calibration, CalibrationView, Camera, Distortion, Pose};
+
+/// A checkerboard's inner-corner grid: `cols × rows` corners, `square` apart
+/// (in the calibration's length unit).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BoardSpec {
+    pub cols: usize,
+    pub rows: usize,
+    pub square: f64,
+}
+
+impl BoardSpec {
+    pub fn new(cols: usize, rows: usize, square: f64) -> Result<Self, CalibError> {
+        if cols < 2 || rows < 2 || !(square.is_finite() && square > 0.0) {
+            return Err(CalibError::InvalidModel {
+                what: "board".into(),
+                message: format!(
+                    "{cols}x{rows} inner corners with square {square}: need at least 2x2 corners and a positive square size"
+                ),
+            });
+        }
+        Ok(Self { cols, rows, square })
+    }
+
+    pub fn len(&self) -> usize {
+        self.cols * self.rows
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Corner `i = r·cols + c` sits at (c·square, r·square, 0) on the board.
+    pub fn object_points(&self) -> Vec<Point3<f64>> {
+        (0..self.rows)
+            .flat_map(|r| {
+                (0..self.cols).map(move |c| Point3::new(c as f64 * self.square, r as f64 * self.square, 0.0))
+            })
+            .collect()
+    }
+}
+
+/// One view's correspondences: board points (z = 0) and their pixels.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ViewObservation {
+    pub name: String,
+    pub object_points: Vec<Point3<f64>>,
+    pub image_points: Vec<Point2<f64>>,
+}
+
+/// Settings for [`CameraCalibrator::calibrate`].
+#[derive(Debug, Clone, Copy)]
+pub struct CameraCalibrator {
+    /// Keep k3 at 0 (usual for narrow lenses; Bouguet's default).
+    pub fix_k3: bool,
+    /// Keep fy/fx at the start value's ratio... of 1 (square pixels).
+    pub fix_aspect: bool,
+    /// Keep p1 = p2 = 0.
+    pub zero_tangential: bool,
+    /// A view is flagged as an outlier when its RMS exceeds this many times
+    /// the median view RMS.
+    pub outlier_factor: f64,
+    pub solver: LevenbergMarquardt,
+}
+
+impl Default for CameraCalibrator {
+    fn default() -> Self {
+        Self {
+            fix_k3: false,
+            fix_aspect: false,
+            zero_tangential: false,
+            outlier_factor: 3.0,
+            solver: LevenbergMarquardt::default(),
+        }
+    }
+}
+
+/// One-sigma uncertainties of the intrinsics (0 for fixed parameters).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct IntrinsicsStd {
+    pub fx: f64,
+    pub fy: f64,
+    pub cx: f64,
+    pub cy: f64,
+    pub distortion: [f64; 5],
+}
+
+/// The result of a camera calibration.
+#[derive(Debug, Clone)]
+pub struct CameraCalibration {
+    pub camera: Camera,
+    /// `T_cam_board` per view.
+    pub poses: Vec<Pose>,
+    pub names: Vec<String>,
+    /// sqrt(Σ|residual|² / points), as OpenCV's `calibrateCamera` returns.
+    pub rms: f64,
+    pub view_rms: Vec<f64>,
+    pub std: IntrinsicsStd,
+    /// Indices of views whose RMS is far above the others'.
+    pub outliers: Vec<usize>,
+    pub iterations: usize,
+    /// Per view, per point residual (projected − observed), pixels.
+    pub residuals: Vec<Vec<Vector2<f64>>>,
+}
+
+impl CameraCalibration {
+    /// A rig file with this camera and its views.
+    pub fn to_calibration(&self) -> Calibration {
+        let mut c = Calibration::new(self.camera);
+        c.rms = Some(self.rms);
+        c.views = self
+            .names
+            .iter()
+            .zip(&self.poses)
+            .zip(&self.view_rms)
+            .map(|((n, p), r)| CalibrationView {
+                name: n.clone(),
+                pose: *p,
+                rms: *r,
+            })
+            .collect();
+        c
+    }
+}
+
+/// Intrinsic parameter indices in the full 9-vector.
+const FX: usize = 0;
+const FY: usize = 1;
+const K3: usize = 8;
+
+/// Full intrinsics [fx, fy, cx, cy, k1, k2, p1, p2, k3] → camera.
+pub(crate) fn camera_from_params(size: (u32, u32), q: &[f64]) -> Camera {
+    Camera::new(size.0, size.1, q[0], q[1], q[2], q[3]).with_distortion(Distortion::from_slice(&q[4..9]))
+}
+
+pub(crate) fn params_from_camera(c: &Camera) -> [f64; 9] {
+    let d = c.distortion.as_array();
+    [c.fx, c.fy, c.cx, c.cy, d[0], d[1], d[2], d[3], d[4]]
+}
+
+/// Pose from 6 parameters (axis-angle, translation).
+pub(crate) fn pose_from6(p: &[f64]) -> Pose {
+    Pose::from_axis_angle(Vector3::new(p[0], p[1], p[2]), Vector3::new(p[3], p[4], p[5]))
+}
+
+pub(crate) fn pose_to6(p: &Pose) -> [f64; 6] {
+    let r = Rotation3::from_matrix_unchecked(p.rotation).scaled_axis();
+    let t = p.translation;
+    [r.x, r.y, r.z, t.x, t.y, t.z]
+}
+
+/// Projects board points through `pose` and intrinsics `q` (full 9-vector),
+/// pushing (u − u_obs, v − v_obs). Points behind the camera get a large but
+/// finite residual so the solver backs away from them.
+pub(crate) fn push_residuals(q: &[f64], pose: &Pose, obj: &[Point3<f64>], img: &[Point2<f64>], out: &mut Vec<f64>) {
+    let d = Distortion::from_slice(&q[4..9]);
+    for (x, m) in obj.iter().zip(img) {
+        let p = pose.apply(x);
+        if p.z <= 1e-9 {
+            out.push(1e6);
+            out.push(1e6);
+            continue;
+        }
+        let n = d.apply(Vector2::new(p.x / p.z, p.y / p.z));
+        out.push(q[0] * n.x + q[2] - m.x);
+        out.push(q[1] * n.y + q[3] - m.y);
+    }
+}
+
+/// Which of the 9 intrinsics the solver moves, and how fixed ones are tied.
+#[derive(Debug, Clone)]
+pub(crate) struct IntrinsicMask {
+    free: Vec<usize>,
+    aspect: Option<f64>,
+    base: [f64; 9],
+}
+
+impl IntrinsicMask {
+    pub fn new(cal: &CameraCalibrator, base: [f64; 9]) -> Self {
+        let mut free = vec![0, 1, 2, 3, 4, 5, 6, 7, 8];
+        if cal.fix_k3 {
+            free.retain(|&i| i != K3);
+        }
+        if cal.zero_tangential {
+            free.retain(|&i| i != 6 && i != 7);
+        }
+        let aspect = if cal.fix_aspect {
+            free.retain(|&i| i != FY);
+            Some(base[FY] / base[FX])
+        } else {
+            None
+        };
+        Self { free, aspect, base }
+    }
+
+    pub fn len(&self) -> usize {
+        self.free.len()
+    }
+
+    pub fn expand(&self, p: &[f64]) -> [f64; 9] {
+        let mut q = self.base;
+        for (k, &i) in self.free.iter().enumerate() {
+            q[i] = p[k];
+        }
+        if let Some(a) = self.aspect {
+            q[FY] = q[FX] * a;
+        }
+        q
+    }
+
+    pub fn pack(&self, q: &[f64; 9]) -> Vec<f64> {
+        self.free.iter().map(|&i| q[i]).collect()
+    }
+
+    /// Standard deviations for the full 9-vector from those of the free ones.
+    pub fn expand_std(&self, s: &[f64]) -> [f64; 9] {
+        let mut out = [0.0; 9];
+        for (k, &i) in self.free.iter().enumerate() {
+            out[i] = s[k];
+        }
+        if let Some(a) = self.aspect {
+            out[FY] = out[FX] * a;
+        }
+        out
+    }
+}
+
+struct CameraProblem<'a> {
+    mask: &'a IntrinsicMask,
+    views: &'a [ViewObservation],
+}
+
+impl CameraProblem<'_> {
+    fn view_residuals(&self, q: &[f64; 9], p6: &[f64], v: usize, out: &mut Vec<f64>) {
+        let vw = &self.views[v];
+        push_residuals(q, &pose_from6(p6), &vw.object_points, &vw.image_points, out);
+    }
+}
+
+impl LeastSquares for CameraProblem<'_> {
+    fn num_params(&self) -> usize {
+        self.mask.len() + 6 * self.views.len()
+    }
+
+    fn residuals(&self, p: &[f64], out: &mut Vec<f64>) {
+        out.clear();
+        let q = self.mask.expand(&p[..self.mask.len()]);
+        let ni = self.mask.len();
+        for v in 0..self.views.len() {
+            self.view_residuals(&q, &p[ni + 6 * v..ni + 6 * v + 6], v, out);
+        }
+    }
+
+    /// Intrinsic columns touch every row; a view's pose columns only its own
+    /// rows, so differentiate those per view.
+    fn jacobian(&self, p: &[f64], r: &[f64]) -> DMatrix<f64> {
+        let ni = self.mask.len();
+        let mut j = numeric_jacobian(p, r.len(), |q, out| self.residuals(q, out), 0..ni);
+        let q = self.mask.expand(&p[..ni]);
+        let mut row = 0;
+        let (mut rp, mut rm) = (Vec::new(), Vec::new());
+        for v in 0..self.views.len() {
+            let m = 2 * self.views[v].object_points.len();
+            let mut p6: [f64; 6] = p[ni + 6 * v..ni + 6 * v + 6].try_into().expect("6 pose params");
+            for k in 0..6 {
+                let x = p6[k];
+                let h = crate::lm::step(x);
+                p6[k] = x + h;
+                rp.clear();
+                self.view_residuals(&q, &p6, v, &mut rp);
+                p6[k] = x - h;
+                rm.clear();
+                self.view_residuals(&q, &p6, v, &mut rm);
+                p6[k] = x;
+                for i in 0..m {
+                    j[(row + i, ni + 6 * v + k)] = (rp[i] - rm[i]) / (2.0 * h);
+                }
+            }
+            row += m;
+        }
+        j
+    }
+}
+
+/// Zhang's closed form (falling back to a principal point at the image
+/// centre when the views do not determine it) and each view's pose.
+pub fn initial_guess(views: &[ViewObservation], size: (u32, u32)) -> Result<(Camera, Vec<Pose>), CalibError> {
+    let hs = views
+        .iter()
+        .map(|v| {
+            let plane: Vec<Point2<f64>> = v.object_points.iter().map(|p| Point2::new(p.x, p.y)).collect();
+            homography(&plane, &v.image_points).map_err(|e| CalibError::InvalidModel {
+                what: format!("view `{}`", v.name),
+                message: e.to_string(),
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let (w, h) = (size.0 as f64, size.1 as f64);
+    let plausible = |k: &[f64; 4]| {
+        k[0] > 0.05 * w && k[1] > 0.05 * w && k[0] < 100.0 * w && (k[0] / k[1] - 1.0).abs() < 0.5
+            // Projectors often have lens shift: the principal point may sit
+            // outside the image, but not absurdly far.
+            && k[2] > -w && k[2] < 2.0 * w && k[3] > -h && k[3] < 2.0 * h
+    };
+    let centre = ((w - 1.0) / 2.0, (h - 1.0) / 2.0);
+    let k = intrinsics_closed_form(&hs)
+        .filter(|k| views.len() >= 3 && plausible(k))
+        .or_else(|| focal_with_center(&hs, centre))
+        .ok_or_else(|| CalibError::InvalidModel {
+            what: "calibration".into(),
+            message: "the views do not determine the focal length (are all boards parallel to the image?)".into(),
+        })?;
+    let cam = Camera::new(size.0, size.1, k[0], k[1], k[2], k[3]);
+    let km: Matrix3<f64> = cam.k();
+    let poses = hs
+        .iter()
+        .zip(views)
+        .map(|(h, v)| {
+            pose_from_homography(&km, h).ok_or_else(|| CalibError::InvalidModel {
+                what: format!("view `{}`", v.name),
+                message: "no pose from its homography".into(),
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok((cam, poses))
+}
+
+impl CameraCalibrator {
+    /// Calibrates from at least 3 views (each ≥ 4 points).
+    pub fn calibrate(&self, views: &[ViewObservation], size: (u32, u32)) -> Result<CameraCalibration, CalibError> {
+        if views.len() < 3 {
+            return Err(CalibError::InvalidModel {
+                what: "calibration".into(),
+                message: format!("needs at least 3 usable views, got {}", views.len()),
+            });
+        }
+        for v in views {
+            if v.object_points.len() != v.image_points.len() || v.object_points.len() < 4 {
+                return Err(CalibError::InvalidModel {
+                    what: format!("view `{}`", v.name),
+                    message: format!(
+                        "needs ≥ 4 matching points, has {} board and {} image points",
+                        v.object_points.len(),
+                        v.image_points.len()
+                    ),
+                });
+            }
+            if v.object_points.iter().any(|p| p.z != 0.0) {
+                return Err(CalibError::InvalidModel {
+                    what: format!("view `{}`", v.name),
+                    message: "board points must lie on z = 0".into(),
+                });
+            }
+        }
+        let (cam0, poses0) = initial_guess(views, size)?;
+        let mut base = params_from_camera(&cam0);
+        if self.fix_aspect {
+            // Square pixels unless told otherwise.
+            let f = 0.5 * (base[FX] + base[FY]);
+            base[FX] = f;
+            base[FY] = f;
+        }
+        let mask = IntrinsicMask::new(self, base);
+        let problem = CameraProblem { mask: &mask, views };
+        let mut start = mask.pack(&base);
+        for p in &poses0 {
+            start.extend_from_slice(&pose_to6(p));
+        }
+        let rep = self.solver.solve(&problem, &start);
+        let ni = mask.len();
+        let q = mask.expand(&rep.params[..ni]);
+        let camera = camera_from_params(size, &q);
+        camera.validate("calibrated camera")?;
+        let poses: Vec<Pose> = (0..views.len())
+            .map(|v| pose_from6(&rep.params[ni + 6 * v..ni + 6 * v + 6]))
+            .collect();
+        let mut residuals = Vec::with_capacity(views.len());
+        let mut view_rms = Vec::with_capacity(views.len());
+        let mut row = 0;
+        let mut total = 0.0;
+        let mut count = 0usize;
+        for v in views {
+            let n = v.object_points.len();
+            let res: Vec<Vector2<f64>> = (0..n)
+                .map(|i| Vector2::new(rep.residuals[row + 2 * i], rep.residuals[row + 2 * i + 1]))
+                .collect();
+            row += 2 * n;
+            let ss: f64 = res.iter().map(|r| r.norm_squared()).sum();
+            total += ss;
+            count += n;
+            view_rms.push((ss / n as f64).sqrt());
+            residuals.push(res);
+        }
+        let rms = (total / count as f64).sqrt();
+        let sd = mask.expand_std(&rep.std_devs()[..ni]);
+        let std = IntrinsicsStd {
+            fx: sd[0],
+            fy: sd[1],
+            cx: sd[2],
+            cy: sd[3],
+            distortion: [sd[4], sd[5], sd[6], sd[7], sd[8]],
+        };
+        let outliers = outlier_views(&view_rms, self.outlier_factor);
+        Ok(CameraCalibration {
+            camera,
+            poses,
+            names: views.iter().map(|v| v.name.clone()).collect(),
+            rms,
+            view_rms,
+            std,
+            outliers,
+            iterations: rep.iterations,
+            residuals,
+        })
+    }
+}
+
+/// Views whose RMS exceeds `factor` × the median view RMS (and 0.1 px, so
+/// a perfect synthetic set flags nothing).
+pub fn outlier_views(view_rms: &[f64], factor: f64) -> Vec<usize> {
+    let mut s = view_rms.to_vec();
+    s.sort_by(f64::total_cmp);
+    let med = if s.is_empty() { 0.0 } else { s[s.len() / 2] };
+    view_rms
+        .iter()
+        .enumerate()
+        .filter(|(_, r)| **r > factor * med && **r > 0.1)
+        .map(|(i, _)| i)
+        .collect()
+}
+
+#[cfg(test)]
+pub(crate) mod tests {
+    use super::*;
+
+    /// Deterministic Gaussian noise (splitmix64 + Box–Muller).
+    pub struct Noise(u64);
+    impl Noise {
+        pub fn new(seed: u64) -> Self {
+            Self(seed)
+        }
+        fn next_u(&mut self) -> f64 {
+            self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
+            let mut z = self.0;
+            z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+            z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+            z ^= z >> 31;
+            ((z >> 11) as f64 + 0.5) / (1u64 << 53) as f64
+        }
+        pub fn gauss(&mut self) -> f64 {
+            let (a, b) = (self.next_u(), self.next_u());
+            (-2.0 * a.ln()).sqrt() * (2.0 * std::f64::consts::PI * b).cos()
+        }
+    }
+
+    pub fn truth_camera() -> Camera {
+        Camera::new(640, 480, 812.5, 809.0, 327.3, 236.8).with_distortion(Distortion {
+            k1: -0.21,
+            k2: 0.09,
+            p1: 0.0012,
+            p2: -0.0007,
+            k3: 0.0,
+        })
+    }
+
+    /// Board poses seen from varied angles, the board filling much of the image.
+    pub fn board_poses(board: &BoardSpec, n: usize) -> Vec<Pose> {
+        let cx = (board.cols - 1) as f64 * board.square / 2.0;
+        let cy = (board.rows - 1) as f64 * board.square / 2.0;
+        (0..n)
+            .map(|i| {
+                let a = i as f64 * 2.0 * std::f64::consts::PI / n as f64;
+                let tilt = Vector3::new(0.45 * a.cos(), 0.45 * a.sin(), 0.2 * (i as f64 - n as f64 / 2.0) / n as f64);
+                let rot = Rotation3::new(tilt);
+                let dist = 330.0 + 35.0 * (i % 3) as f64;
+                let shift = Vector3::new(40.0 * (a * 2.0).sin(), 28.0 * (a * 3.0).cos(), dist);
+                let t = shift - rot * Vector3::new(cx, cy, 0.0);
+                Pose::new(*rot.matrix(), t)
+            })
+            .collect()
+    }
+
+    pub fn synth_views(cam: &Camera, board: &BoardSpec, poses: &[Pose], sigma: f64, seed: u64) -> Vec<ViewObservation> {
+        let mut noise = Noise::new(seed);
+        poses
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let obj = board.object_points();
+                let img = obj
+                    .iter()
+                    .map(|x| {
+                        let px = cam.project(&p.apply(x)).unwrap();
+                        Point2::new(px.x + sigma * noise.gauss(), px.y + sigma * noise.gauss())
+                    })
+                    .collect();
+                ViewObservation {
+                    name: format!("view{i}"),
+                    object_points: obj,
+                    image_points: img,
+                }
+            })
+            .collect()
+    }
+
+    /// Largest difference over the image between two cameras' distortion
+    /// displacement fields (pixel minus its undistorted pixel, each through
+    /// its own K).
+    pub fn max_displacement_diff(a: &Camera, b: &Camera) -> f64 {
+        let disp = |c: &Camera, px: Point2<f64>| {
+            let n = c.undistort(px).unwrap();
+            px - Point2::new(c.fx * n.x + c.skew * n.y + c.cx, c.fy * n.y + c.cy)
+        };
+        let mut worst: f64 = 0.0;
+        for v in (0..a.height).step_by(8).chain([a.height - 1]) {
+            for u in (0..a.width).step_by(8).chain([a.width - 1]) {
+                let px = Point2::new(u as f64, v as f64);
+                worst = worst.max((disp(a, px) - disp(b, px)).norm());
+            }
+        }
+        worst
+    }
+
+    #[test]
+    fn recovers_synthetic_camera_within_issue_bounds() {
+        let truth = truth_camera();
+        let board = BoardSpec::new(9, 6, 25.0).unwrap();
+        let poses = board_poses(&board, 12);
+        // Sub-pixel corner noise of a good detector on a sharp render.
+        let sigma = 0.05;
+        let views = synth_views(&truth, &board, &poses, sigma, 42);
+        let cal = CameraCalibrator {
+            fix_k3: true,
+            ..Default::default()
+        };
+        let r = cal.calibrate(&views, (640, 480)).unwrap();
+        let c = r.camera;
+        assert!((c.fx / truth.fx - 1.0).abs() < 0.002, "fx {} vs {}", c.fx, truth.fx);
+        assert!((c.fy / truth.fy - 1.0).abs() < 0.002, "fy {} vs {}", c.fy, truth.fy);
+        assert!((c.cx - truth.cx).abs() < 1.0 && (c.cy - truth.cy).abs() < 1.0, "{c:?} {:?}", r.std);
+        let d = max_displacement_diff(&truth, &c);
+        assert!(d < 0.1, "distortion displacement differs by {d} px");
+        // RMS per point of 2-D Gaussian noise is σ√2 (less the fitted dof).
+        let expect = sigma * 2f64.sqrt();
+        assert!((r.rms - expect).abs() < 0.1 * expect, "rms {} vs {}", r.rms, expect);
+        assert!(r.outliers.is_empty());
+        // The uncertainties are of the right size: the truth within 4σ.
+        assert!((c.fx - truth.fx).abs() < 4.0 * r.std.fx + 1e-9, "{} ± {}", c.fx, r.std.fx);
+        assert!(r.std.fx > 0.0 && r.std.fx < 5.0);
+        for (p, q) in r.poses.iter().zip(&poses) {
+            assert!((p.translation - q.translation).norm() < 1.0);
+        }
+    }
+
+    #[test]
+    fn exact_data_gives_exact_camera() {
+        let truth = truth_camera();
+        let board = BoardSpec::new(8, 6, 30.0).unwrap();
+        let views = synth_views(&truth, &board, &board_poses(&board, 6), 0.0, 1);
+        let r = CameraCalibrator::default().calibrate(&views, (640, 480)).unwrap();
+        assert!(r.rms < 1e-6, "rms {}", r.rms);
+        assert!((r.camera.fx - truth.fx).abs() < 1e-4);
+        assert!((r.camera.distortion.k1 - truth.distortion.k1).abs() < 1e-6);
+    }
+
+    #[test]
+    fn options_fix_parameters() {
+        let truth = Camera::new(640, 480, 800.0, 800.0, 320.0, 240.0).with_distortion(Distortion {
+            k1: -0.1,
+            ..Default::default()
+        });
+        let board = BoardSpec::new(9, 6, 25.0).unwrap();
+        let views = synth_views(&truth, &board, &board_poses(&board, 5), 0.1, 3);
+        let cal = CameraCalibrator {
+            fix_k3: true,
+            fix_aspect: true,
+            zero_tangential: true,
+            ..Default::default()
+        };
+        let r = cal.calibrate(&views, (640, 480)).unwrap();
+        let d = r.camera.distortion;
+        assert_eq!((d.k3, d.p1, d.p2), (0.0, 0.0, 0.0));
+        assert_eq!(r.camera.fx, r.camera.fy);
+        assert_eq!(r.std.distortion[4], 0.0);
+        assert!((r.camera.fx - 800.0).abs() < 2.0);
+    }
+
+    #[test]
+    fn too_few_views_is_an_error() {
+        let truth = truth_camera();
+        let board = BoardSpec::new(9, 6, 25.0).unwrap();
+        let views = synth_views(&truth, &board, &board_poses(&board, 2), 0.0, 1);
+        let e = CameraCalibrator::default().calibrate(&views, (640, 480)).unwrap_err();
+        assert!(e.to_string().contains("at least 3"), "{e}");
+    }
+
+    #[test]
+    fn outlier_view_is_flagged() {
+        let truth = truth_camera();
+        let board = BoardSpec::new(9, 6, 25.0).unwrap();
+        let mut views = synth_views(&truth, &board, &board_poses(&board, 8), 0.1, 5);
+        // Corrupt one view: shift half its corners by 3 px.
+        for p in views[3].image_points.iter_mut().step_by(2) {
+            p.x += 3.0;
+        }
+        let r = CameraCalibrator::default().calibrate(&views, (640, 480)).unwrap();
+        assert_eq!(r.outliers, vec![3], "{:?}", r.view_rms);
+    }
+}

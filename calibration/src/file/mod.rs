@@ -1,0 +1,166 @@
+//! Calibration files: the genscan format (`*.calib.json`) and OpenCV
+//! FileStorage YAML/XML, chosen by the file's extension.
+//!
+//! Every reader validates what it read (finite numbers, positive focal
+//! lengths, sizes > 0, rotations orthonormal with det +1 within 1e-6) and
+//! names the file and field in its errors. Writers validate first and write
+//! to a temporary file in the target folder that is then renamed into place.
+
+use std::path::{Path, PathBuf};
+
+use crate::{CalibError, Calibration};
+
+mod json;
+mod opencv;
+mod storage;
+
+pub use json::{FORMAT_NAME, FORMAT_VERSION};
+
+/// Which calibration file format a path holds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FileKind {
+    /// genscan's own `*.calib.json` (any `.json`).
+    Genscan,
+    /// OpenCV FileStorage YAML (`.yml`, `.yaml`).
+    OpenCvYaml,
+    /// OpenCV FileStorage XML (`.xml`).
+    OpenCvXml,
+}
+
+impl FileKind {
+    /// The kind a file name implies, by extension (case-insensitive).
+    pub fn from_path(path: &Path) -> Result<Self, CalibError> {
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(|e| e.to_ascii_lowercase());
+        match ext.as_deref() {
+            Some("json") => Ok(Self::Genscan),
+            Some("yml") | Some("yaml") => Ok(Self::OpenCvYaml),
+            Some("xml") => Ok(Self::OpenCvXml),
+            _ => Err(CalibError::UnknownFileType {
+                path: path.to_path_buf(),
+            }),
+        }
+    }
+}
+
+/// What an import may fill in when the file does not carry it (OpenCV files
+/// often lack image sizes; a projector's size is almost never stored).
+/// Sizes found in the file take precedence.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct ImportOptions {
+    /// Camera image size (width, height).
+    pub image_size: Option<(u32, u32)>,
+    /// Projector image size (width, height).
+    pub projector_size: Option<(u32, u32)>,
+}
+
+/// Reads and validates a calibration file; the format follows the extension
+/// (`.json`/`.calib.json` genscan, `.yml`/`.yaml`/`.xml` OpenCV FileStorage).
+pub fn read_calibration(path: &Path) -> Result<Calibration, CalibError> {
+    read_calibration_with(path, &ImportOptions::default())
+}
+
+/// [`read_calibration`] with sizes to use where the file lacks them.
+pub fn read_calibration_with(
+    path: &Path,
+    options: &ImportOptions,
+) -> Result<Calibration, CalibError> {
+    let kind = FileKind::from_path(path)?;
+    let bytes = std::fs::read(path).map_err(|source| CalibError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    let text = String::from_utf8(bytes).map_err(|e| CalibError::Parse {
+        path: path.to_path_buf(),
+        format: kind_name(kind),
+        message: format!("not UTF-8 text ({e})"),
+    })?;
+    parse_calibration(&text, kind, path, options)
+}
+
+/// Parses calibration text of a known kind; `path` only names the source in
+/// errors.
+pub fn parse_calibration(
+    text: &str,
+    kind: FileKind,
+    path: &Path,
+    options: &ImportOptions,
+) -> Result<Calibration, CalibError> {
+    let calib = match kind {
+        FileKind::Genscan => json::parse(text, path)?,
+        FileKind::OpenCvYaml => {
+            let doc = storage::parse_yaml(text).map_err(|e| parse_err(path, kind, e))?;
+            opencv::from_storage(&doc, path, options)?
+        }
+        FileKind::OpenCvXml => {
+            let doc = storage::parse_xml(text).map_err(|e| parse_err(path, kind, e))?;
+            opencv::from_storage(&doc, path, options)?
+        }
+    };
+    calib.validate().map_err(|e| CalibError::InFile {
+        path: path.to_path_buf(),
+        source: Box::new(e),
+    })?;
+    Ok(calib)
+}
+
+/// Serialises a calibration in the given format (validating it first).
+pub fn calibration_to_string(calib: &Calibration, kind: FileKind) -> Result<String, CalibError> {
+    calib.validate()?;
+    Ok(match kind {
+        FileKind::Genscan => json::to_string(calib),
+        FileKind::OpenCvYaml => storage::write_yaml(&opencv::to_storage(calib)),
+        FileKind::OpenCvXml => storage::write_xml(&opencv::to_storage(calib)),
+    })
+}
+
+/// Writes a calibration file, format by extension, atomically (temporary
+/// file in the same folder, then rename). The calibration is validated first
+/// so an invalid rig is never written.
+pub fn write_calibration(path: &Path, calib: &Calibration) -> Result<(), CalibError> {
+    let kind = FileKind::from_path(path)?;
+    let text = calibration_to_string(calib, kind).map_err(|e| CalibError::InFile {
+        path: path.to_path_buf(),
+        source: Box::new(e),
+    })?;
+    write_atomic(path, text.as_bytes())
+}
+
+/// Writes bytes to `path` through a temporary file in the same folder.
+pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CalibError> {
+    use std::io::Write;
+    let io = |source| CalibError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
+    tmp.write_all(bytes).map_err(io)?;
+    tmp.as_file().sync_all().map_err(io)?;
+    tmp.persist(path).map_err(|e| io(e.error))?;
+    Ok(())
+}
+
+fn kind_name(kind: FileKind) -> &'static str {
+    match kind {
+        FileKind::Genscan => "genscan calibration JSON",
+        FileKind::OpenCvYaml => "OpenCV FileStorage YAML",
+        FileKind::OpenCvXml => "OpenCV FileStorage XML",
+    }
+}
+
+fn parse_err(path: &Path, kind: FileKind, message: String) -> CalibError {
+    CalibError::Parse {
+        path: PathBuf::from(path),
+        format: kind_name(kind),
+        message,
+    }
+}
+
+#[cfg(test)]
+mod tests;

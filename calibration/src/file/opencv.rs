@@ -1,0 +1,440 @@
+//! Mapping between OpenCV FileStorage documents and [`Calibration`].
+//!
+//! Read: single-camera files (`camera_matrix`, `distortion_coefficients`,
+//! `image_width`, `image_height`, and the tutorial's `Camera_Matrix`,
+//! `Distortion_Coefficients`, `image_Width`, `image_Height`) and
+//! projector–camera files (`cam_int`, `cam_dist`, `proj_int`, `proj_dist`,
+//! `rotation` — or the misspelt `roration` found in real files — and
+//! `translation`). Keys are matched ignoring case and underscores. In procam
+//! files R and T map camera to projector coordinates, X_p = R·X_c + T (as
+//! `cv::stereoCalibrate` returns them), which is exactly our
+//! `Projector::pose` (`T_proj_cam`).
+//!
+//! Write: the single-camera keys, or the procam keys when there is a
+//! projector, plus genscan extras OpenCV ignores (`unit`, `projector_width`,
+//! `projector_height`, `lamp_position`, `plane_names` + `planes`). Per-view
+//! poses are not exported.
+
+use std::path::Path;
+
+use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
+
+use super::storage::{parse_f64, Mat, Node};
+use super::ImportOptions;
+use crate::{
+    CalibError, Calibration, Camera, Distortion, Lamp, Plane, Pose, Projector, ReferencePlane,
+};
+
+/// Normalises a key for lookup: lower case, no underscores.
+fn norm(k: &str) -> String {
+    k.chars()
+        .filter(|c| *c != '_')
+        .flat_map(char::to_lowercase)
+        .collect()
+}
+
+struct Doc<'a> {
+    entries: &'a [(String, Node)],
+    path: &'a Path,
+}
+
+impl<'a> Doc<'a> {
+    /// The first entry whose normalised key is one of `names`, with its
+    /// spelling in the file.
+    fn find(&self, names: &[&str]) -> Option<(&'a str, &'a Node)> {
+        for want in names {
+            if let Some((k, v)) = self.entries.iter().find(|(k, _)| norm(k) == *want) {
+                return Some((k.as_str(), v));
+            }
+        }
+        None
+    }
+
+    fn bad(&self, field: &str, message: impl Into<String>) -> CalibError {
+        CalibError::Field {
+            path: self.path.to_path_buf(),
+            field: field.to_string(),
+            message: message.into(),
+        }
+    }
+
+    fn missing(&self, field: &str) -> CalibError {
+        CalibError::MissingField {
+            path: self.path.to_path_buf(),
+            field: field.to_string(),
+        }
+    }
+
+    /// The numbers of a matrix, sequence or scalar.
+    fn numbers(&self, key: &str, node: &Node) -> Result<Vec<f64>, CalibError> {
+        match node {
+            Node::Mat(m) => Ok(m.data.clone()),
+            Node::Seq(items) => items.iter().map(|n| self.number(key, n)).collect(),
+            Node::Scalar { .. } => Ok(vec![self.number(key, node)?]),
+            Node::Map(_) => Err(self.bad(key, "expected a matrix or numbers, found a map")),
+        }
+    }
+
+    fn number(&self, key: &str, node: &Node) -> Result<f64, CalibError> {
+        match node {
+            Node::Scalar {
+                text,
+                quoted: false,
+            } => parse_f64(text).ok_or_else(|| self.bad(key, format!("`{text}` is not a number"))),
+            Node::Scalar { text, .. } => Err(self.bad(
+                key,
+                format!("expected a number, found the string \"{text}\""),
+            )),
+            _ => Err(self.bad(key, "expected a single number")),
+        }
+    }
+
+    fn size_value(&self, key: &str, node: &Node) -> Result<u32, CalibError> {
+        let v = self.number(key, node)?;
+        if !(v.is_finite() && v >= 1.0 && v.fract() == 0.0 && v <= u32::MAX as f64) {
+            return Err(self.bad(
+                key,
+                format!("expected a positive whole number of pixels, found {v}"),
+            ));
+        }
+        Ok(v as u32)
+    }
+
+    /// Width and height from `<prefix>_width`/`<prefix>_height`, a `[w, h]`
+    /// size, or a numpy-style `[h, w]` shape.
+    fn size(
+        &self,
+        widths: &[&str],
+        heights: &[&str],
+        sizes: &[&str],
+        shapes: &[&str],
+    ) -> Result<Option<(u32, u32)>, CalibError> {
+        if let (Some((kw, w)), Some((kh, h))) = (self.find(widths), self.find(heights)) {
+            return Ok(Some((self.size_value(kw, w)?, self.size_value(kh, h)?)));
+        }
+        for (names, swap) in [(sizes, false), (shapes, true)] {
+            if let Some((k, n)) = self.find(names) {
+                let v = self.numbers(k, n)?;
+                if v.len() != 2 {
+                    return Err(self.bad(k, format!("expected 2 numbers, found {}", v.len())));
+                }
+                let as_px = |x: f64| {
+                    if x.is_finite() && x >= 1.0 && x.fract() == 0.0 && x <= u32::MAX as f64 {
+                        Ok(x as u32)
+                    } else {
+                        Err(self.bad(k, format!("expected positive whole pixels, found {x}")))
+                    }
+                };
+                let (a, b) = (as_px(v[0])?, as_px(v[1])?);
+                return Ok(Some(if swap { (b, a) } else { (a, b) }));
+            }
+        }
+        Ok(None)
+    }
+
+    fn intrinsics(&self, key: &str, node: &Node) -> Result<[f64; 4 + 1], CalibError> {
+        let v = self.numbers(key, node)?;
+        if v.len() != 9 {
+            return Err(self.bad(
+                key,
+                format!("expected a 3×3 camera matrix, found {} values", v.len()),
+            ));
+        }
+        for (i, name) in [(3, "K[1][0]"), (6, "K[2][0]"), (7, "K[2][1]")] {
+            if v[i] != 0.0 {
+                return Err(self.bad(key, format!("{name} must be 0, found {}", v[i])));
+            }
+        }
+        if v[8] != 1.0 {
+            return Err(self.bad(key, format!("K[2][2] must be 1, found {}", v[8])));
+        }
+        // fx, fy, cx, cy, skew
+        Ok([v[0], v[4], v[2], v[5], v[1]])
+    }
+
+    fn distortion(&self, key: &str, node: &Node) -> Result<Distortion, CalibError> {
+        let v = self.numbers(key, node)?;
+        if ![4, 5, 8, 12, 14].contains(&v.len()) {
+            return Err(self.bad(
+                key,
+                format!(
+                    "expected 4, 5, 8, 12 or 14 distortion coefficients, found {}",
+                    v.len()
+                ),
+            ));
+        }
+        // The rational, thin-prism and tilt terms are not in our model: refuse
+        // rather than silently drop them.
+        if let Some((i, c)) = v.iter().enumerate().skip(5).find(|(_, c)| **c != 0.0) {
+            return Err(self.bad(
+                key,
+                format!(
+                    "coefficient {} = {c} is non-zero, but genscan models only k1 k2 p1 p2 k3",
+                    i + 1
+                ),
+            ));
+        }
+        Ok(Distortion::from_slice(&v))
+    }
+}
+
+fn camera_from(k: [f64; 5], d: Distortion, size: (u32, u32)) -> Camera {
+    let mut c = Camera::new(size.0, size.1, k[0], k[1], k[2], k[3]).with_distortion(d);
+    c.skew = k[4];
+    c
+}
+
+pub(super) fn from_storage(
+    root: &Node,
+    path: &Path,
+    options: &ImportOptions,
+) -> Result<Calibration, CalibError> {
+    let Node::Map(entries) = root else {
+        return Err(CalibError::Parse {
+            path: path.to_path_buf(),
+            format: "OpenCV FileStorage",
+            message: "the top level must be a map".into(),
+        });
+    };
+    let doc = Doc { entries, path };
+
+    let (kk, kn) = doc
+        .find(&["cameramatrix", "camint", "intrinsic", "k"])
+        .ok_or_else(|| doc.missing("camera_matrix (or cam_int)"))?;
+    let k = doc.intrinsics(kk, kn)?;
+    let dist = match doc.find(&[
+        "distortioncoefficients",
+        "camdist",
+        "distcoeffs",
+        "distortion",
+        "d",
+    ]) {
+        Some((dk, dn)) => doc.distortion(dk, dn)?,
+        None => return Err(doc.missing("distortion_coefficients (or cam_dist)")),
+    };
+    let size = doc
+        .size(
+            &["imagewidth", "camwidth", "width"],
+            &["imageheight", "camheight", "height"],
+            &["imagesize", "camsize"],
+            &["imgshape", "imageshape"],
+        )?
+        .or(options.image_size)
+        .ok_or_else(|| {
+            doc.missing("image_width/image_height (the file has no camera image size: pass --image-size WxH)")
+        })?;
+    let mut calib = Calibration::new(camera_from(k, dist, size));
+
+    if let Some((uk, un)) = doc.find(&["unit"]) {
+        match un {
+            Node::Scalar { text, .. } if !text.trim().is_empty() => {
+                calib.unit = text.trim().to_string()
+            }
+            _ => return Err(doc.bad(uk, "expected a unit name such as \"mm\"")),
+        }
+    }
+    if let Some((rk, rn)) = doc.find(&["rms", "avgreprojectionerror"]) {
+        calib.rms = Some(doc.number(rk, rn)?);
+    }
+
+    let proj_k = doc.find(&["projint", "projectormatrix", "projmatrix"]);
+    let rot = doc.find(&["rotation", "roration", "r"]);
+    let trans = doc.find(&["translation", "t"]);
+    if let Some((pk, pn)) = proj_k {
+        let pk = doc.intrinsics(pk, pn)?;
+        let pd = match doc.find(&["projdist", "projectordistortion", "projdistortion"]) {
+            Some((dk, dn)) => doc.distortion(dk, dn)?,
+            None => return Err(doc.missing("proj_dist")),
+        };
+        let psize = doc
+            .size(
+                &["projectorwidth", "projwidth"],
+                &["projectorheight", "projheight"],
+                &["projectorsize", "projsize"],
+                &["projshape", "projectorshape"],
+            )?
+            .or(options.projector_size)
+            .ok_or_else(|| {
+                doc.missing("projector_width/projector_height (the file has no projector size: pass --projector-size WxH)")
+            })?;
+        let (rk, rn) = rot.ok_or_else(|| doc.missing("rotation (or roration)"))?;
+        let (tk, tn) = trans.ok_or_else(|| doc.missing("translation"))?;
+        let r = doc.numbers(rk, rn)?;
+        let rotation = match r.len() {
+            9 => Matrix3::from_row_slice(&r),
+            // A Rodrigues vector, as cv::stereoCalibrate users often store.
+            3 => *Rotation3::new(Vector3::new(r[0], r[1], r[2])).matrix(),
+            n => {
+                return Err(doc.bad(
+                    rk,
+                    format!("expected a 3×3 matrix or a 3-vector, found {n} values"),
+                ))
+            }
+        };
+        let t = doc.numbers(tk, tn)?;
+        if t.len() != 3 {
+            return Err(doc.bad(tk, format!("expected 3 values, found {}", t.len())));
+        }
+        let pose = Pose::new(rotation, Vector3::new(t[0], t[1], t[2]));
+        if !pose.rotation.iter().all(|v| v.is_finite()) || !pose.is_rigid(1e-6) {
+            let (e, d) = pose.orthonormality();
+            return Err(doc.bad(
+                rk,
+                format!("rotation is not orthonormal with det +1 within 1e-6 (|RᵀR − I| = {e:.2e}, det = {d:.6})"),
+            ));
+        }
+        calib.projector = Some(Projector {
+            intrinsics: camera_from(pk, pd, psize),
+            pose,
+        });
+    }
+
+    if let Some((lk, ln)) = doc.find(&["lampposition"]) {
+        let v = doc.numbers(lk, ln)?;
+        if v.len() != 3 {
+            return Err(doc.bad(lk, format!("expected 3 values, found {}", v.len())));
+        }
+        let std = match doc.find(&["lampstd"]) {
+            Some((sk, sn)) => {
+                let s = doc.numbers(sk, sn)?;
+                if s.len() != 3 {
+                    return Err(doc.bad(sk, format!("expected 3 values, found {}", s.len())));
+                }
+                Some(Vector3::new(s[0], s[1], s[2]))
+            }
+            None => None,
+        };
+        calib.lamp = Some(Lamp {
+            position: Point3::new(v[0], v[1], v[2]),
+            std,
+        });
+    }
+
+    if let Some((pk, pn)) = doc.find(&["planes"]) {
+        let v = doc.numbers(pk, pn)?;
+        let names: Vec<String> = match doc.find(&["planenames"]) {
+            Some((_, Node::Seq(items))) => items
+                .iter()
+                .map(|n| match n {
+                    Node::Scalar { text, .. } => text.clone(),
+                    _ => String::new(),
+                })
+                .collect(),
+            Some((_, Node::Scalar { text, .. })) => vec![text.clone()],
+            _ => Vec::new(),
+        };
+        if v.len() % 4 != 0 || v.len() / 4 != names.len() {
+            return Err(doc.bad(
+                pk,
+                format!(
+                    "expected 4 numbers (nx ny nz d) per name in plane_names ({} names), found {}",
+                    names.len(),
+                    v.len()
+                ),
+            ));
+        }
+        for (i, name) in names.into_iter().enumerate() {
+            let c = &v[4 * i..4 * i + 4];
+            calib.planes.push(ReferencePlane {
+                name,
+                plane: Plane {
+                    normal: Vector3::new(c[0], c[1], c[2]),
+                    offset: c[3],
+                },
+            });
+        }
+    }
+    Ok(calib)
+}
+
+fn mat(rows: usize, cols: usize, data: Vec<f64>) -> Node {
+    Node::Mat(Mat {
+        rows,
+        cols,
+        dt: "d".into(),
+        data,
+    })
+}
+
+fn k_node(c: &Camera) -> Node {
+    mat(
+        3,
+        3,
+        vec![c.fx, c.skew, c.cx, 0.0, c.fy, c.cy, 0.0, 0.0, 1.0],
+    )
+}
+
+fn d_node(c: &Camera) -> Node {
+    mat(1, 5, c.distortion.as_array().to_vec())
+}
+
+pub(super) fn to_storage(calib: &Calibration) -> Vec<(String, Node)> {
+    let mut out: Vec<(String, Node)> = Vec::new();
+    let mut put = |k: &str, n: Node| out.push((k.to_string(), n));
+    let c = &calib.camera;
+    put("image_width", Node::scalar(c.width.to_string()));
+    put("image_height", Node::scalar(c.height.to_string()));
+    match &calib.projector {
+        None => {
+            put("camera_matrix", k_node(c));
+            put("distortion_coefficients", d_node(c));
+        }
+        Some(p) => {
+            put("cam_int", k_node(c));
+            put("cam_dist", d_node(c));
+            let pi = &p.intrinsics;
+            put("projector_width", Node::scalar(pi.width.to_string()));
+            put("projector_height", Node::scalar(pi.height.to_string()));
+            put("proj_int", k_node(pi));
+            put("proj_dist", d_node(pi));
+            let r = &p.pose.rotation;
+            put(
+                "rotation",
+                mat(3, 3, (0..9).map(|i| r[(i / 3, i % 3)]).collect()),
+            );
+            put(
+                "translation",
+                mat(3, 1, p.pose.translation.iter().copied().collect()),
+            );
+        }
+    }
+    if let Some(rms) = calib.rms {
+        put("rms", Node::real(rms));
+    }
+    put("unit", Node::string(calib.unit.clone()));
+    if let Some(l) = &calib.lamp {
+        put(
+            "lamp_position",
+            mat(3, 1, l.position.iter().copied().collect()),
+        );
+        if let Some(s) = &l.std {
+            put("lamp_std", mat(3, 1, s.iter().copied().collect()));
+        }
+    }
+    if !calib.planes.is_empty() {
+        put(
+            "plane_names",
+            Node::Seq(
+                calib
+                    .planes
+                    .iter()
+                    .map(|p| Node::string(p.name.clone()))
+                    .collect(),
+            ),
+        );
+        let data = calib
+            .planes
+            .iter()
+            .flat_map(|p| {
+                [
+                    p.plane.normal.x,
+                    p.plane.normal.y,
+                    p.plane.normal.z,
+                    p.plane.offset,
+                ]
+            })
+            .collect();
+        put("planes", mat(calib.planes.len(), 4, data));
+    }
+    out
+}

@@ -1,0 +1,169 @@
+//! From image files to board observations: load each image, find the
+//! board, keep what was found and list what was not.
+
+use std::path::{Path, PathBuf};
+
+use genscan_acquire::frames::load_frame;
+use nalgebra::Point2;
+use rayon::prelude::*;
+
+use crate::camera_calib::{BoardSpec, ViewObservation};
+use crate::checkerboard::CheckerboardDetector;
+use crate::CalibError;
+
+/// Boards found in a set of images.
+#[derive(Debug, Clone)]
+pub struct DetectedViews {
+    /// Image size (all images share it).
+    pub size: (u32, u32),
+    /// Views where the board was found, in input order.
+    pub views: Vec<ViewObservation>,
+    /// The image each view came from.
+    pub paths: Vec<PathBuf>,
+    /// Images skipped, with the reason.
+    pub skipped: Vec<(PathBuf, String)>,
+}
+
+/// A short name for an image in reports: its file name, with the parent
+/// folder when the file names alone would be ambiguous (capture_0/white.png).
+pub fn view_name(p: &Path) -> String {
+    let file = p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    match p.parent().and_then(|d| d.file_name()) {
+        Some(d) => format!("{}/{file}", d.to_string_lossy()),
+        None => file,
+    }
+}
+
+/// Loads every image (in parallel, at most one per thread in memory), finds
+/// the board and returns the views in input order. Images where the board
+/// is not found are skipped and listed; images of another size are an error.
+pub fn detect_views(
+    paths: &[PathBuf],
+    board: &BoardSpec,
+    detector: &CheckerboardDetector,
+) -> Result<DetectedViews, CalibError> {
+    if paths.is_empty() {
+        return Err(CalibError::Input("no images given".into()));
+    }
+    type One = Result<((u32, u32), Result<Vec<Point2<f64>>, String>), CalibError>;
+    let results: Vec<One> = paths
+        .par_iter()
+        .map(|p| {
+            let frame = load_frame(p).map_err(|e| CalibError::Image {
+                path: p.clone(),
+                message: e.to_string(),
+            })?;
+            let size = (frame.width, frame.height);
+            let found = detector
+                .detect(&frame, board, &p.display().to_string())
+                .map(|d| d.corners)
+                .map_err(|e| e.to_string());
+            Ok((size, found))
+        })
+        .collect();
+    let mut size = None;
+    let mut out = DetectedViews {
+        size: (0, 0),
+        views: Vec::new(),
+        paths: Vec::new(),
+        skipped: Vec::new(),
+    };
+    for (p, r) in paths.iter().zip(results) {
+        let (s, found) = r?;
+        match size {
+            None => size = Some((s, p.clone())),
+            Some((s0, ref p0)) if s0 != s => {
+                return Err(CalibError::Input(format!(
+                    "{}: image is {}x{}, but {} is {}x{}; all calibration images must come from one camera at one resolution",
+                    p.display(),
+                    s.0,
+                    s.1,
+                    p0.display(),
+                    s0.0,
+                    s0.1
+                )))
+            }
+            _ => {}
+        }
+        match found {
+            Ok(corners) => {
+                out.views.push(ViewObservation {
+                    name: view_name(p),
+                    object_points: board.object_points(),
+                    image_points: corners,
+                });
+                out.paths.push(p.clone());
+            }
+            Err(why) => out.skipped.push((p.clone(), why)),
+        }
+    }
+    out.size = size.map(|s| s.0).unwrap_or((0, 0));
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::camera_calib::CameraCalibrator;
+
+    fn lowres() -> Option<Vec<PathBuf>> {
+        let d = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/shadow-two-plane-lowres/calib"));
+        if !d.exists() {
+            eprintln!("skipping: {} is absent", d.display());
+            return None;
+        }
+        Some((1..=10).map(|i| d.join(format!("{i:06}.jpg"))).collect())
+    }
+
+    /// The ten real views agree with Bouguet's toolbox result in the
+    /// dataset's README within its stated (3σ) uncertainty:
+    /// fc = (1029.09, 1028.77) ± (17.07, 18.26), cc = (287.37, 204.93) ± (27.41, 22.81).
+    #[test]
+    fn real_lowres_views_match_bouguet() {
+        let Some(paths) = lowres() else { return };
+        let board = BoardSpec::new(8, 6, 30.0).unwrap();
+        let v = detect_views(&paths, &board, &CheckerboardDetector::default()).unwrap();
+        assert_eq!(v.views.len(), 10, "skipped: {:?}", v.skipped);
+        assert_eq!(v.size, (512, 384));
+        // Bouguet's run estimated k1 k2 p1 p2 with k3 fixed at 0.
+        let cal = CameraCalibrator {
+            fix_k3: true,
+            ..Default::default()
+        };
+        let r = cal.calibrate(&v.views, v.size).unwrap();
+        let c = r.camera;
+        eprintln!(
+            "lowres: rms {:.4} fc ({:.2}, {:.2}) ± ({:.2}, {:.2}) cc ({:.2}, {:.2}) ± ({:.2}, {:.2}) kc {:?}",
+            r.rms, c.fx, c.fy, r.std.fx, r.std.fy, c.cx, c.cy, r.std.cx, r.std.cy, c.distortion
+        );
+        assert!((c.fx - 1029.09).abs() < 17.07, "fx {}", c.fx);
+        assert!((c.fy - 1028.77).abs() < 18.26, "fy {}", c.fy);
+        assert!((c.cx - 287.37).abs() < 27.41, "cx {}", c.cx);
+        assert!((c.cy - 204.93).abs() < 22.81, "cy {}", c.cy);
+        // Bouguet's pixel error std ≈ (0.087, 0.080) px, i.e. RMS ≈ 0.12 px.
+        assert!(r.rms < 0.2, "rms {}", r.rms);
+    }
+
+    #[test]
+    fn missing_board_is_skipped_and_sizes_must_match() {
+        let Some(mut paths) = lowres() else { return };
+        let board = BoardSpec::new(8, 6, 30.0).unwrap();
+        // A frame of the shadow sweep has no board.
+        let sweep = paths[0].parent().unwrap().join("../frames/000100.jpg");
+        paths.truncate(3);
+        paths.push(sweep.clone());
+        let v = detect_views(&paths, &board, &CheckerboardDetector::default()).unwrap();
+        assert_eq!(v.views.len(), 3);
+        assert_eq!(v.skipped.len(), 1);
+        assert!(v.skipped[0].1.contains("000100.jpg") && v.skipped[0].1.contains("8x6"), "{:?}", v.skipped);
+        let other = Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../shared/data/procam-chessboard/capture_0/graycode_40.png"
+        ));
+        if other.exists() {
+            paths.push(other.to_path_buf());
+            let e = detect_views(&paths, &board, &CheckerboardDetector::default()).unwrap_err().to_string();
+            assert!(e.contains("graycode_40.png") && e.contains("1280x1024") && e.contains("512x384"), "{e}");
+        }
+    }
+}

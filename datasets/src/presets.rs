@@ -1,0 +1,363 @@
+//! The standard scenes shared by tests, benchmarks and the demo. Every
+//! preset is an ordinary [`Scene`] (print one with `to_toml` to start a
+//! scene file of your own) at 640×480 unless resized with
+//! [`Scene::with_size`].
+
+use genscan_calibration::Distortion;
+
+use crate::scene::*;
+use crate::DatasetError;
+
+/// The render a preset is made for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    Graycode,
+    Shadow,
+    Checkerboard,
+    ProcamBoard,
+    Pencil,
+    Turntable,
+}
+
+impl Kind {
+    pub fn name(self) -> &'static str {
+        match self {
+            Kind::Graycode => "graycode",
+            Kind::Shadow => "shadow",
+            Kind::Checkerboard => "checkerboard",
+            Kind::ProcamBoard => "procam-board",
+            Kind::Pencil => "pencil",
+            Kind::Turntable => "turntable",
+        }
+    }
+}
+
+/// Every preset with the render it is made for.
+pub const PRESETS: &[(&str, Kind)] = &[
+    ("plane", Kind::Graycode),
+    ("sphere-on-desk", Kind::Graycode),
+    ("desk-lamp-shadow", Kind::Shadow),
+    ("two-plane-shadow", Kind::Shadow),
+    ("checkerboard-12-views", Kind::Checkerboard),
+    ("procam-board-5-views", Kind::ProcamBoard),
+    ("pencil-8-shots", Kind::Pencil),
+    ("turntable-6", Kind::Turntable),
+];
+
+/// The presets made for a render kind, comma-separated (for messages).
+pub fn names_for(kind: Kind) -> String {
+    PRESETS
+        .iter()
+        .filter(|(_, k)| *k == kind)
+        .map(|(n, _)| *n)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn webcam(eye: [f64; 3], target: [f64; 3]) -> CameraSpec {
+    CameraSpec {
+        size: [640, 480],
+        fov_deg: Some(50.0),
+        fx: None,
+        fy: None,
+        cx: None,
+        cy: None,
+        distortion: Distortion {
+            k1: -0.08,
+            k2: 0.02,
+            p1: 0.0005,
+            p2: -0.0003,
+            k3: 0.0,
+        },
+        eye,
+        target,
+        up: [0.0, 0.0, 1.0],
+        exposure: 1.0,
+        bit_depth: 8,
+        gamma: 1.0,
+        read_noise: 0.003,
+        shot_noise: 0.008,
+        blur: 0.4,
+        supersampling: 2,
+    }
+}
+
+fn projector_1280() -> ProjectorSpec {
+    ProjectorSpec {
+        size: [1280, 800],
+        fov_deg: Some(50.0),
+        fx: None,
+        fy: None,
+        cx: None,
+        cy: None,
+        distortion: Distortion::default(),
+        eye: [200.0, -430.0, 430.0],
+        target: [0.0, 20.0, 0.0],
+        up: [0.0, 0.0, 1.0],
+        blur: 0.6,
+        gamma: 2.2,
+        black_level: 0.03,
+        brightness: 1.1,
+        reference_distance: 650.0,
+    }
+}
+
+fn base(camera: CameraSpec) -> Scene {
+    let mut s = Scene::new(camera);
+    s.seed = 1;
+    s.ambient = 0.04;
+    s.desk = Some(DeskSpec {
+        albedo: 0.6,
+        size: None,
+        texture: None,
+    });
+    s
+}
+
+fn object(name: &str, shape: ShapeSpec, position: [f64; 3], albedo: f64) -> ObjectSpec {
+    ObjectSpec {
+        name: Some(name.into()),
+        shape,
+        position,
+        rotation_deg: [0.0; 3],
+        albedo,
+        texture: None,
+    }
+}
+
+fn board_camera() -> CameraSpec {
+    let mut c = webcam([0.0, 0.0, 0.0], [0.0, 0.0, 1.0]);
+    // Camera frame = world frame: eye at the origin looking along +z, y down.
+    c.up = [0.0, -1.0, 0.0];
+    c.distortion = Distortion {
+        k1: -0.12,
+        k2: 0.05,
+        p1: 0.0005,
+        p2: -0.0005,
+        k3: 0.0,
+    };
+    c.blur = 0.6;
+    c
+}
+
+/// A preset scene by name.
+pub fn scene(name: &str) -> Result<Scene, DatasetError> {
+    let desk_cam = || webcam([0.0, -450.0, 420.0], [0.0, 0.0, 0.0]);
+    Ok(match name {
+        "plane" => {
+            let mut s = base(desk_cam());
+            s.projector = Some(projector_1280());
+            s
+        }
+        "sphere-on-desk" => {
+            let mut s = base(desk_cam());
+            s.projector = Some(projector_1280());
+            s.objects
+                .push(object("sphere", ShapeSpec::Sphere { radius: 60.0 }, [0.0, 0.0, 60.0], 0.8));
+            s
+        }
+        "desk-lamp-shadow" => {
+            // Bouguet–Perona on a desk: the lamp high to the left, a
+            // horizontal stick (along y) moved sideways out of the camera's
+            // view; the shadow planes pass far from the camera centre.
+            let mut s = base(desk_cam());
+            s.ambient = 0.08;
+            s.lamp = Some(LampSpec {
+                position: [-600.0, 0.0, 500.0],
+                radius: 1.0,
+                brightness: 0.85,
+                reference_distance: 780.0,
+                samples: 12,
+            });
+            s.stick = Some(StickSpec {
+                radius: 4.0,
+                length: 400.0,
+                direction: [0.0, 1.0, 0.0],
+                start: [-525.0, 0.0, 350.0],
+                end: [-315.0, 0.0, 350.0],
+                frames: 120,
+                exposure: 0.9,
+            });
+            s.objects
+                .push(object("sphere", ShapeSpec::Sphere { radius: 50.0 }, [-60.0, 40.0, 50.0], 0.8));
+            s.objects.push(object(
+                "cylinder",
+                ShapeSpec::Cylinder {
+                    radius: 30.0,
+                    height: 100.0,
+                },
+                [80.0, -20.0, 50.0],
+                0.75,
+            ));
+            s
+        }
+        "two-plane-shadow" => {
+            // Desk and back wall; the decoder is not told where the lamp is.
+            // Lamp to the left, a vertical stick swept round it.
+            let mut s = base(webcam([0.0, -520.0, 300.0], [0.0, 100.0, 90.0]));
+            s.ambient = 0.08;
+            s.wall = Some(WallSpec {
+                distance: 150.0,
+                albedo: 0.6,
+                texture: None,
+            });
+            s.lamp = Some(LampSpec {
+                position: [-450.0, -350.0, 500.0],
+                radius: 1.0,
+                brightness: 1.0,
+                reference_distance: 750.0,
+                samples: 12,
+            });
+            s.stick = Some(StickSpec {
+                radius: 3.0,
+                length: 220.0,
+                direction: [0.0, 0.0, 1.0],
+                start: [-324.0, -316.0, 375.0],
+                end: [-421.0, -223.0, 375.0],
+                frames: 120,
+                exposure: 0.9,
+            });
+            s.objects
+                .push(object("sphere", ShapeSpec::Sphere { radius: 45.0 }, [-70.0, 20.0, 45.0], 0.8));
+            s.objects.push(object(
+                "cylinder",
+                ShapeSpec::Cylinder {
+                    radius: 28.0,
+                    height: 110.0,
+                },
+                [75.0, 30.0, 55.0],
+                0.75,
+            ));
+            s
+        }
+        "checkerboard-12-views" => {
+            let mut s = Scene::new(board_camera());
+            s.seed = 1;
+            s.ambient = 0.55;
+            s.background = 0.12;
+            s.lamp = Some(LampSpec {
+                position: [-300.0, -400.0, -100.0],
+                radius: 20.0,
+                brightness: 0.45,
+                reference_distance: 700.0,
+                samples: 4,
+            });
+            s.board = Some(BoardSpec {
+                corners: [9, 6],
+                square: 25.0,
+                views: 12,
+                distance: [380.0, 600.0],
+                max_tilt_deg: 35.0,
+                margin_px: 8.0,
+            });
+            s
+        }
+        "procam-board-5-views" => {
+            let mut s = Scene::new(board_camera());
+            s.seed = 1;
+            s.ambient = 0.04;
+            s.background = 0.02;
+            s.projector = Some(ProjectorSpec {
+                size: [1024, 768],
+                fov_deg: Some(40.0),
+                fx: None,
+                fy: None,
+                cx: None,
+                cy: None,
+                distortion: Distortion::default(),
+                eye: [120.0, 0.0, 0.0],
+                target: [20.0, 0.0, 1000.0],
+                up: [0.0, -1.0, 0.0],
+                blur: 0.6,
+                gamma: 2.2,
+                black_level: 0.03,
+                brightness: 0.85,
+                reference_distance: 600.0,
+            });
+            s.board = Some(BoardSpec {
+                corners: [9, 7],
+                square: 30.0,
+                views: 5,
+                distance: [550.0, 750.0],
+                max_tilt_deg: 30.0,
+                margin_px: 10.0,
+            });
+            s
+        }
+        "pencil-8-shots" => {
+            let mut s = base(desk_cam());
+            s.ambient = 0.1;
+            s.lamp = Some(LampSpec {
+                position: [-350.0, 100.0, 450.0],
+                radius: 3.0,
+                brightness: 1.0,
+                reference_distance: 580.0,
+                samples: 12,
+            });
+            s.pencil = Some(PencilSpec {
+                height: 80.0,
+                radius: 3.5,
+                shots: 8,
+                area: [-150.0, -120.0, 120.0, 150.0],
+            });
+            s
+        }
+        "turntable-6" => {
+            let mut s = base(desk_cam());
+            s.projector = Some(projector_1280());
+            let mut b = object(
+                "box",
+                ShapeSpec::Box {
+                    size: [90.0, 50.0, 60.0],
+                },
+                [-15.0, 0.0, 30.0],
+                0.8,
+            );
+            b.rotation_deg = [0.0, 0.0, 20.0];
+            s.objects.push(b);
+            s.objects
+                .push(object("sphere", ShapeSpec::Sphere { radius: 25.0 }, [50.0, 10.0, 25.0], 0.8));
+            s.turntable = Some(TurntableSpec {
+                views: 6,
+                center: [0.0, 0.0],
+                step_deg: 60.0,
+            });
+            s
+        }
+        other => {
+            return Err(DatasetError::UnknownPreset {
+                name: other.into(),
+                kind: "any render".into(),
+                available: PRESETS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+            })
+        }
+    })
+}
+
+/// A preset for a render kind: fails with the list of fitting presets when
+/// the name is unknown or made for another kind.
+pub fn scene_for(kind: Kind, name: &str) -> Result<Scene, DatasetError> {
+    match PRESETS.iter().find(|(n, _)| *n == name) {
+        Some((_, k)) if *k == kind => scene(name),
+        _ => Err(DatasetError::UnknownPreset {
+            name: name.into(),
+            kind: kind.name().into(),
+            available: names_for(kind),
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_preset_validates() {
+        for (name, kind) in PRESETS {
+            let s = scene_for(*kind, name).unwrap();
+            s.validate().unwrap_or_else(|e| panic!("{name}: {e}"));
+            s.clone().with_size(160, 120).validate().unwrap();
+        }
+        assert!(scene_for(Kind::Shadow, "plane").is_err());
+    }
+}

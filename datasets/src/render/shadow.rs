@@ -1,0 +1,272 @@
+//! Shadow sweeps (Bouguet & Perona): a lamp, a thin stick moved at constant
+//! speed, its shadow crossing the desk (and wall) and the objects.
+//!
+//! For a lamp point L and a surface point X, the stick shadows X while the
+//! line L→X passes within the stick's radius ρ of its axis. With the axis
+//! direction û fixed and its centre moving as C(t) = C₀ + t·v, the signed
+//! distance between the two lines is
+//!
+//!   d(t) = m̂ · (C(t) − L),   m̂ = (X − L) × û / |(X − L) × û|,
+//!
+//! linear in t. So each lamp point shadows X during one exact interval
+//! [t₋, t₊] where |d| < ρ, and a frame exposed over [i − e/2, i + e/2]
+//! receives the lamp point's light for the exposure minus the overlap: the
+//! motion blur is integrated exactly, not sampled.
+
+use nalgebra::{Point3, Vector3};
+use rayon::prelude::*;
+
+use super::trace_samples;
+use crate::scene::StickSpec;
+use crate::sensor::Sensor;
+use crate::world::{SurfaceHit, World};
+use crate::DatasetError;
+
+/// The stick's motion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StickSweep {
+    /// Unit axis direction.
+    pub axis: Vector3<f64>,
+    /// Axis centre at t = 0 (world).
+    pub start: Point3<f64>,
+    /// Displacement per frame.
+    pub velocity: Vector3<f64>,
+    pub radius: f64,
+    pub half_length: f64,
+    pub frames: u32,
+    /// Exposure as a fraction of the frame period.
+    pub exposure: f64,
+}
+
+impl StickSweep {
+    pub fn from_spec(s: &StickSpec) -> Self {
+        let start = Point3::from(s.start);
+        let end = Point3::from(s.end);
+        Self {
+            axis: Vector3::from(s.direction).normalize(),
+            start,
+            velocity: (end - start) / (s.frames.max(2) - 1) as f64,
+            radius: s.radius,
+            half_length: s.length / 2.0,
+            frames: s.frames,
+            exposure: s.exposure,
+        }
+    }
+
+    /// The axis centre at time t (frame units).
+    pub fn centre(&self, t: f64) -> Point3<f64> {
+        self.start + self.velocity * t
+    }
+
+    /// The interval of t during which the stick hides lamp point `l` from
+    /// surface point `x`, and the time the axis crosses the line (d = 0);
+    /// `None` when the line never meets the stick (parallel, passing beyond
+    /// its ends, or with the stick not between the lamp and the point).
+    pub fn interval(&self, x: &Point3<f64>, l: &Point3<f64>) -> Option<(f64, f64, f64)> {
+        let r = x - l;
+        let len = r.norm();
+        let rh = r / len;
+        let m = rh.cross(&self.axis);
+        let mn = m.norm();
+        if mn < 1e-9 {
+            return None;
+        }
+        let m = m / mn;
+        let d0 = m.dot(&(self.start - l));
+        let d1 = m.dot(&self.velocity);
+        if d1.abs() < 1e-12 {
+            return None;
+        }
+        let tc = -d0 / d1;
+        // Where the two lines meet at tc: L + s·r̂ = C(tc) + w·û.
+        let dvec = self.centre(tc) - l;
+        let c = rh.dot(&self.axis);
+        let (a, b) = (rh.dot(&dvec), self.axis.dot(&dvec));
+        let den = 1.0 - c * c;
+        let s = (a - c * b) / den;
+        let w = (c * a - b) / den;
+        if !(s > self.radius && s < len - self.radius) || w.abs() > self.half_length {
+            return None;
+        }
+        let ta = (self.radius - d0) / d1;
+        let tb = (-self.radius - d0) / d1;
+        Some((ta.min(tb), ta.max(tb), tc))
+    }
+
+    /// The true entering and leaving times at a surface point for the lamp
+    /// centre, if the point is lit by the lamp centre and the shadow passes
+    /// it within the sweep (frames 0 … n − 1).
+    pub fn truth_times(&self, world: &World, hit: &SurfaceHit) -> Option<(f64, f64)> {
+        let lamp = world.lamp.as_ref()?;
+        let l = lamp.position;
+        if hit.normal.dot(&(l - hit.point)) <= 0.0 || world.occluded(&hit.point, &hit.normal, &l) {
+            return None;
+        }
+        let (a, b, _) = self.interval(&hit.point, &l)?;
+        let last = self.frames as f64 - 1.0;
+        (a >= 0.0 && b <= last).then_some((a, b))
+    }
+}
+
+/// Per ray: surface point, radiance without the lamp, lamp radiance per
+/// disc sample, which disc samples are unoccluded.
+#[derive(Debug, Clone, Copy, Default)]
+struct ShadowSample {
+    x: [f32; 3],
+    fixed: f32,
+    lamp: f32,
+    mask: u32,
+}
+
+/// The light fraction of an exposure window [lo, hi] outside the shadow
+/// interval [a, b].
+fn lit_fraction(a: f64, b: f64, lo: f64, hi: f64) -> f64 {
+    let overlap = (b.min(hi) - a.max(lo)).max(0.0);
+    1.0 - overlap / (hi - lo)
+}
+
+/// Renders the sweep's frames in order, handing each (index, values) to
+/// `sink` before the next is made.
+pub fn render_shadow<F>(
+    world: &World,
+    sensor: &Sensor,
+    supersampling: u32,
+    sweep: &StickSweep,
+    mut sink: F,
+) -> Result<(), DatasetError>
+where
+    F: FnMut(usize, Vec<u16>) -> Result<(), DatasetError>,
+{
+    let lamp = world.lamp.as_ref().ok_or(DatasetError::Missing {
+        renderer: "shadow",
+        what: "a [lamp]",
+    })?;
+    let bg = world.background as f32;
+    let samples = trace_samples(world, supersampling, sensor.seed, |hit| match hit {
+        None => ShadowSample {
+            x: [f32::NAN; 3],
+            fixed: bg,
+            lamp: 0.0,
+            mask: 0,
+        },
+        Some(h) => {
+            let mut scratch = Vec::new();
+            let fixed = (h.albedo * world.ambient) as f32;
+            let (lamp_k, mask) = match world.lamp_light(&h.point, &h.normal, &mut scratch) {
+                Some((k, m)) => (h.albedo * k / scratch.len().max(1) as f64, m),
+                None => (0.0, 0),
+            };
+            ShadowSample {
+                x: [h.point.x as f32, h.point.y as f32, h.point.z as f32],
+                fixed,
+                lamp: lamp_k as f32,
+                mask,
+            }
+        }
+    });
+    let s = (supersampling * supersampling) as usize;
+    let w = world.camera.width as usize;
+    let n_pix = samples.len() / s;
+    // Per pixel: the unshadowed radiance and the time window in which any of
+    // its rays is shadowed by any lamp point (empty when never).
+    let window: Vec<(f32, f32, f32)> = samples
+        .par_chunks(s)
+        .map(|px| {
+            let mut lit = 0.0f64;
+            let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
+            let mut pts = Vec::new();
+            for smp in px {
+                lit += smp.fixed as f64 + smp.lamp as f64 * smp.mask.count_ones() as f64;
+                if smp.mask == 0 {
+                    continue;
+                }
+                let x = Point3::new(smp.x[0] as f64, smp.x[1] as f64, smp.x[2] as f64);
+                lamp.disc_samples(&x, &lamp.pattern, &mut pts);
+                for (k, l) in pts.iter().enumerate() {
+                    if smp.mask & (1 << k) != 0 {
+                        if let Some((a, b, _)) = sweep.interval(&x, l) {
+                            lo = lo.min(a);
+                            hi = hi.max(b);
+                        }
+                    }
+                }
+            }
+            ((lit / s as f64) as f32, lo as f32, hi as f32)
+        })
+        .collect();
+    let half = sweep.exposure / 2.0;
+    for f in 0..sweep.frames as usize {
+        let (lo, hi) = (f as f64 - half, f as f64 + half);
+        let mut radiance = vec![0f32; n_pix];
+        radiance
+            .par_chunks_mut(w)
+            .enumerate()
+            .for_each(|(y, row)| {
+                let mut pts = Vec::new();
+                for (x, o) in row.iter_mut().enumerate() {
+                    let i = y * w + x;
+                    let (lit, a, b) = window[i];
+                    if (b as f64) < lo || (a as f64) > hi {
+                        *o = lit;
+                        continue;
+                    }
+                    let mut acc = 0.0f64;
+                    for smp in &samples[i * s..(i + 1) * s] {
+                        acc += smp.fixed as f64;
+                        if smp.mask == 0 {
+                            continue;
+                        }
+                        let xp = Point3::new(smp.x[0] as f64, smp.x[1] as f64, smp.x[2] as f64);
+                        lamp.disc_samples(&xp, &lamp.pattern, &mut pts);
+                        for (k, l) in pts.iter().enumerate() {
+                            if smp.mask & (1 << k) == 0 {
+                                continue;
+                            }
+                            let frac = match sweep.interval(&xp, l) {
+                                Some((a, b, _)) => lit_fraction(a, b, lo, hi),
+                                None => 1.0,
+                            };
+                            acc += smp.lamp as f64 * frac;
+                        }
+                    }
+                    *o = (acc / s as f64) as f32;
+                }
+            });
+        let values = sensor.expose(&mut radiance, f as u64);
+        sink(f, values)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lit_fraction_is_the_uncovered_part() {
+        assert_eq!(lit_fraction(0.0, 1.0, 2.0, 3.0), 1.0);
+        assert_eq!(lit_fraction(0.0, 10.0, 2.0, 3.0), 0.0);
+        assert!((lit_fraction(2.5, 10.0, 2.0, 3.0) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn interval_brackets_the_axis_crossing() {
+        let sweep = StickSweep {
+            axis: Vector3::y(),
+            start: Point3::new(-100.0, 0.0, 100.0),
+            velocity: Vector3::new(2.0, 0.0, 0.0),
+            radius: 2.0,
+            half_length: 200.0,
+            frames: 100,
+            exposure: 1.0,
+        };
+        let l = Point3::new(0.0, 0.0, 200.0);
+        let x = Point3::new(0.0, 10.0, 0.0);
+        // Axis at x = 0 (directly between) at t = 50; shadow half-width at the
+        // stick is ρ, crossed at 2 mm/frame: ±1 frame.
+        let (a, b, c) = sweep.interval(&x, &l).unwrap();
+        assert!((c - 50.0).abs() < 1e-9 && (a - 49.0).abs() < 1e-9 && (b - 51.0).abs() < 1e-9);
+        // Lamp on the other side of the point from the stick: never.
+        assert!(sweep.interval(&Point3::new(0.0, 0.0, 150.0), &Point3::new(0.0, 0.0, 140.0)).is_none());
+    }
+}

@@ -1,0 +1,754 @@
+//! The error of fit Φ (eq. 4, 8) between data points and model samples, its
+//! gradient (eq. 6–9, 14–17) and the Gauss–Newton normal equations, with
+//! nearest-neighbour correspondences held fixed between renewals.
+
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::dual::{Dual, Scalar, MAX_PARTIALS};
+#[allow(unused_imports)]
+use crate::model::cross;
+use crate::error::FitError;
+use crate::hierarchy::{Constraint, End, GlobalForm, Param};
+use crate::model::{dot, grid_params, quat_apply, GenerativeModel, SlotValue};
+use crate::spline::Basis;
+
+/// Samples per parallel work unit (fixed, so sums do not depend on threads).
+const CHUNK: usize = 256;
+
+/// How the data→model half of Φ measures a data point's residual.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Residual {
+    /// The paper's point-to-point distance (eq. 8).
+    PointToPoint,
+    /// The distance along the nearest model sample's normal: removes the
+    /// bias of samples sliding toward data points (DESIGN §5.4).
+    PointToPlane,
+}
+
+/// A data point set with its kd-tree (built once).
+pub struct Cloud {
+    pub points: Vec<[f64; 3]>,
+    tree: ImmutableKdTree<f64, 3>,
+}
+
+impl Cloud {
+    /// Validates the points and builds the tree.
+    pub fn new(points: Vec<[f64; 3]>) -> Result<Cloud, FitError> {
+        if points.len() < 10 {
+            return Err(FitError::BadPoints(format!(
+                "{} points; at least 10 are needed to fit a model",
+                points.len()
+            )));
+        }
+        if let Some(i) = points.iter().position(|p| p.iter().any(|x| !x.is_finite())) {
+            return Err(FitError::BadPoints(format!(
+                "point {i} is not finite: {:?}",
+                points[i]
+            )));
+        }
+        let tree = ImmutableKdTree::new_from_slice(&points)
+            .map_err(|e| FitError::BadPoints(format!("cannot index the points: {e:?}")))?;
+        Ok(Cloud { points, tree })
+    }
+
+    /// Index and squared distance of the point nearest `p`.
+    pub fn nearest(&self, p: &[f64; 3]) -> (usize, f64) {
+        let r = self.tree.query(p).nearest_one::<SquaredEuclidean<f64>>().execute();
+        (r.item as usize, r.distance)
+    }
+}
+
+/// Where each optimisation parameter lives in the model.
+#[derive(Clone, Debug)]
+pub(crate) struct Layout {
+    pub n: usize,
+    /// First parameter of each slot (free global or curve), if any.
+    pub slot_param: Vec<Option<usize>>,
+    pub t: usize,
+    pub q: usize,
+    /// Parameters held fixed (constraint end values).
+    pub fixed: Vec<bool>,
+}
+
+impl Layout {
+    pub fn new(m: &GenerativeModel) -> Layout {
+        let mut n = 0;
+        let mut slot_param = Vec::new();
+        for (spec, val) in m.hierarchy.slots.iter().zip(&m.slots) {
+            match val {
+                SlotValue::Curve(c) => {
+                    slot_param.push(Some(n));
+                    n += c.control.len();
+                }
+                SlotValue::Global(_) if matches!(spec.global, GlobalForm::Free(_)) => {
+                    slot_param.push(Some(n));
+                    n += 1;
+                }
+                _ => slot_param.push(None),
+            }
+        }
+        Layout {
+            n: n + 7,
+            slot_param,
+            t: n,
+            q: n + 3,
+            fixed: vec![false; n + 7],
+        }
+    }
+
+    pub fn get(&self, m: &GenerativeModel) -> Vec<f64> {
+        let mut p = vec![0.0; self.n];
+        for (k, val) in m.slots.iter().enumerate() {
+            if let Some(o) = self.slot_param[k] {
+                match val {
+                    SlotValue::Curve(c) => p[o..o + c.control.len()].copy_from_slice(&c.control),
+                    SlotValue::Global(x) => p[o] = *x,
+                }
+            }
+        }
+        p[self.t..self.t + 3].copy_from_slice(&m.translation);
+        p[self.q..self.q + 4].copy_from_slice(&m.quaternion);
+        p
+    }
+
+    pub fn set(&self, m: &mut GenerativeModel, p: &[f64]) {
+        for (k, val) in m.slots.iter_mut().enumerate() {
+            if let Some(o) = self.slot_param[k] {
+                match val {
+                    SlotValue::Curve(c) => {
+                        let n = c.control.len();
+                        c.control.copy_from_slice(&p[o..o + n])
+                    }
+                    SlotValue::Global(x) => *x = p[o],
+                }
+            }
+        }
+        m.translation.copy_from_slice(&p[self.t..self.t + 3]);
+        m.quaternion.copy_from_slice(&p[self.q..self.q + 4]);
+    }
+}
+
+/// The sample grid and, per curve slot, the spline basis at each of its
+/// parameter values (fixed while the knots are).
+pub(crate) struct Grid {
+    pub us: Vec<f64>,
+    pub vs: Vec<f64>,
+    basis: Vec<Option<Vec<Basis>>>,
+}
+
+impl Grid {
+    pub fn new(m: &GenerativeModel, nu: usize, nv: usize) -> Grid {
+        let us = grid_params(nu, m.hierarchy.closed_u);
+        let vs = grid_params(nv, m.hierarchy.closed_v);
+        let basis = m
+            .hierarchy
+            .slots
+            .iter()
+            .zip(&m.slots)
+            .map(|(spec, val)| match val {
+                SlotValue::Curve(c) => {
+                    let ts = if spec.param == Param::U { &us } else { &vs };
+                    Some(ts.iter().map(|&t| c.basis(t)).collect())
+                }
+                _ => None,
+            })
+            .collect();
+        Grid { us, vs, basis }
+    }
+
+    pub fn len(&self) -> usize {
+        self.us.len() * self.vs.len()
+    }
+
+    /// (u index, v index) of sample `i`.
+    fn uv(&self, i: usize) -> (usize, usize) {
+        (i % self.us.len(), i / self.us.len())
+    }
+}
+
+/// Model samples: world positions and, optionally, their partials.
+pub(crate) struct Samples {
+    pub x: Vec<[f64; 3]>,
+    /// World-space ∂x/∂(slot component) (eq. 14).
+    pub dcomp: Vec<[[f64; 3]; MAX_PARTIALS]>,
+    /// ∂x/∂q (eq. 15).
+    pub dq: Vec<[[f64; 3]; 4]>,
+}
+
+fn slot_comps(m: &GenerativeModel, grid: &Grid, iu: usize, iv: usize) -> [f64; MAX_PARTIALS] {
+    let mut s = [0.0; MAX_PARTIALS];
+    let offs = &m.surface().comp_offset;
+    for (k, (spec, val)) in m.hierarchy.slots.iter().zip(&m.slots).enumerate() {
+        let o = offs[k];
+        let ti = if spec.param == Param::U { iu } else { iv };
+        match val {
+            SlotValue::Curve(c) => {
+                let b = &grid.basis[k].as_ref().expect("curve basis")[ti];
+                for j in 0..4 {
+                    for d in 0..spec.dim {
+                        s[o + d] += b.n[0][j] * c.control[b.index[j] * spec.dim + d];
+                    }
+                }
+            }
+            SlotValue::Global(x) => match spec.global {
+                GlobalForm::UnitCircle => {
+                    let t = if spec.param == Param::U {
+                        grid.us[iu]
+                    } else {
+                        grid.vs[iv]
+                    };
+                    let a = std::f64::consts::TAU * t;
+                    s[o] = a.cos();
+                    s[o + 1] = a.sin();
+                }
+                _ => s[o] = *x,
+            },
+        }
+    }
+    s
+}
+
+/// ∂(M(q)·x0)/∂q for the four quaternion components (eq. 15), from
+/// M(q)x = (w² − v·v)x + 2(v·x)v + 2w(v × x).
+fn quat_partials(q: [f64; 4], x: [f64; 3]) -> [[f64; 3]; 4] {
+    let (w, v) = (q[0], [q[1], q[2], q[3]]);
+    let vx = crate::model::cross(v, x);
+    let vd = dot(v, x);
+    let mut out = [[0.0; 3]; 4];
+    for a in 0..3 {
+        out[0][a] = 2.0 * (w * x[a] + vx[a]);
+    }
+    for k in 0..3 {
+        let mut e = [0.0; 3];
+        e[k] = 1.0;
+        let ex = crate::model::cross(e, x);
+        for a in 0..3 {
+            out[k + 1][a] = 2.0 * (-v[k] * x[a] + x[k] * v[a] + vd * e[a] + w * ex[a]);
+        }
+    }
+    out
+}
+
+/// Evaluates every sample of the grid (in parallel; results in order).
+pub(crate) fn evaluate(m: &GenerativeModel, grid: &Grid, partials: bool) -> Samples {
+    if !partials {
+        let surf = m.surface();
+        let nc = surf.n_comp;
+        let (q, t) = (m.quaternion, m.translation);
+        let x = (0..grid.len())
+            .into_par_iter()
+            .with_min_len(CHUNK)
+            .map_init(Vec::new, |regs, i| {
+                let (iu, iv) = grid.uv(i);
+                let s = slot_comps(m, grid, iu, iv);
+                let x0 = surf.eval_with(regs, grid.us[iu], grid.vs[iv], &s[..nc]);
+                let r = quat_apply(q, x0);
+                [r[0] + t[0], r[1] + t[1], r[2] + t[2]]
+            })
+            .collect();
+        return Samples {
+            x,
+            dcomp: Vec::new(),
+            dq: Vec::new(),
+        };
+    }
+    // Duals only as wide as the model needs.
+    if m.surface().n_comp <= 4 {
+        evaluate_dual::<4>(m, grid)
+    } else {
+        evaluate_dual::<MAX_PARTIALS>(m, grid)
+    }
+}
+
+fn evaluate_dual<const N: usize>(m: &GenerativeModel, grid: &Grid) -> Samples {
+    let surf = m.surface();
+    let nc = surf.n_comp;
+    let (q, t) = (m.quaternion, m.translation);
+    let out: Vec<_> = (0..grid.len())
+        .into_par_iter()
+        .with_min_len(CHUNK)
+        .map_init(Vec::new, |regs, i| {
+            let (iu, iv) = grid.uv(i);
+            let s = slot_comps(m, grid, iu, iv);
+            let mut d = [Dual::<N>::cst(0.0); MAX_PARTIALS];
+            for k in 0..nc {
+                d[k] = Dual::<N>::var(s[k], k);
+            }
+            let x0d = surf.eval_with(regs, grid.us[iu], grid.vs[iv], &d[..nc]);
+            let x0 = [x0d[0].re, x0d[1].re, x0d[2].re];
+            let r = quat_apply(q, x0);
+            let mut dc = [[0.0; 3]; MAX_PARTIALS];
+            for (k, dck) in dc.iter_mut().enumerate().take(nc) {
+                *dck = quat_apply(q, [x0d[0].du[k], x0d[1].du[k], x0d[2].du[k]]);
+            }
+            (
+                [r[0] + t[0], r[1] + t[1], r[2] + t[2]],
+                dc,
+                quat_partials(q, x0),
+            )
+        })
+        .collect();
+    let mut s = Samples {
+        x: Vec::with_capacity(out.len()),
+        dcomp: Vec::with_capacity(out.len()),
+        dq: Vec::with_capacity(out.len()),
+    };
+    for (x, dc, dq) in out {
+        s.x.push(x);
+        s.dcomp.push(dc);
+        s.dq.push(dq);
+    }
+    s
+}
+
+/// Nearest-neighbour correspondences, frozen for one inner solve, in the
+/// aggregated form that makes the frozen objective O(samples) to evaluate.
+pub(crate) struct Correspondence {
+    /// Nearest data point of each model sample (σd).
+    pub model_nn: Vec<u32>,
+    /// Per model sample: how many data points have it as nearest (|σm⁻¹|),
+    /// their sum and sum of squared norms (point-to-point), or with the
+    /// frozen sample normal n: Σ n·y and Σ (n·y)² (point-to-plane).
+    count: Vec<f64>,
+    sum: Vec<[f64; 3]>,
+    sumsq: Vec<f64>,
+    normal: Vec<[f64; 3]>,
+    residual: Residual,
+    /// The paper's Φ (eq. 8, point-to-point) at the time of the renewal.
+    pub phi: f64,
+    /// |Sd| + |Sm|.
+    pub n_total: usize,
+}
+
+/// Renews the correspondences for the current model (eq. 8): the model
+/// sample tree is rebuilt because the samples moved.
+pub(crate) fn correspond(
+    m: &GenerativeModel,
+    grid: &Grid,
+    cloud: &Cloud,
+    x: &[[f64; 3]],
+    residual: Residual,
+) -> Correspondence {
+    let ns = x.len();
+    let mtree: ImmutableKdTree<f64, 3> =
+        ImmutableKdTree::new_from_slice(x).expect("finite model samples");
+    let fwd: Vec<(u32, f64)> = x
+        .par_iter()
+        .with_min_len(CHUNK)
+        .map(|p| {
+            let (i, d) = cloud.nearest(p);
+            (i as u32, d)
+        })
+        .collect();
+    let back: Vec<(u32, f64)> = cloud
+        .points
+        .par_iter()
+        .with_min_len(CHUNK)
+        .map(|p| {
+            let r = mtree.query(p).nearest_one::<SquaredEuclidean<f64>>().execute();
+            (r.item, r.distance)
+        })
+        .collect();
+    let normal: Vec<[f64; 3]> = if residual == Residual::PointToPlane {
+        sample_normals(m, grid)
+    } else {
+        Vec::new()
+    };
+    let mut count = vec![0.0; ns];
+    let mut sum = vec![[0.0; 3]; ns];
+    let mut sumsq = vec![0.0; ns];
+    for (y, &(i, _)) in cloud.points.iter().zip(&back) {
+        let i = i as usize;
+        count[i] += 1.0;
+        if residual == Residual::PointToPlane {
+            let a = dot(normal[i], *y);
+            sum[i][0] += a;
+            sumsq[i] += a * a;
+        } else {
+            for k in 0..3 {
+                sum[i][k] += y[k];
+            }
+            sumsq[i] += dot(*y, *y);
+        }
+    }
+    let phi = fwd.iter().map(|f| f.1).sum::<f64>() + back.iter().map(|b| b.1).sum::<f64>();
+    Correspondence {
+        model_nn: fwd.iter().map(|f| f.0).collect(),
+        count,
+        sum,
+        sumsq,
+        normal,
+        residual,
+        phi,
+        n_total: ns + cloud.points.len(),
+    }
+}
+
+/// Unit normals at the grid samples (central differences in the parameters).
+fn sample_normals(m: &GenerativeModel, grid: &Grid) -> Vec<[f64; 3]> {
+    (0..grid.len())
+        .into_par_iter()
+        .with_min_len(CHUNK)
+        .map(|i| {
+            let (iu, iv) = grid.uv(i);
+            m.normal(grid.us[iu], grid.vs[iv])
+        })
+        .collect()
+}
+
+impl Correspondence {
+    /// Frozen-correspondence Φ at sample positions `x`.
+    pub fn phi_fixed(&self, cloud: &Cloud, x: &[[f64; 3]]) -> f64 {
+        x.par_chunks(CHUNK)
+            .enumerate()
+            .map(|(c, xs)| {
+                let mut f = 0.0;
+                for (k, xi) in xs.iter().enumerate() {
+                    let i = c * CHUNK + k;
+                    let y = cloud.points[self.model_nn[i] as usize];
+                    let d = [xi[0] - y[0], xi[1] - y[1], xi[2] - y[2]];
+                    f += dot(d, d);
+                    f += self.data_term(i, *xi);
+                }
+                f
+            })
+            .collect::<Vec<_>>()
+            .iter()
+            .sum()
+    }
+
+    fn data_term(&self, i: usize, x: [f64; 3]) -> f64 {
+        let c = self.count[i];
+        if c == 0.0 {
+            return 0.0;
+        }
+        match self.residual {
+            Residual::PointToPoint => c * dot(x, x) - 2.0 * dot(x, self.sum[i]) + self.sumsq[i],
+            Residual::PointToPlane => {
+                let a = dot(self.normal[i], x);
+                c * a * a - 2.0 * a * self.sum[i][0] + self.sumsq[i]
+            }
+        }
+    }
+
+    /// For sample i: b = Jᵀr in x-space (half of ∂Φ/∂x, eq. 9) and the
+    /// weight W = αI + β·n·nᵀ of its Gauss–Newton block.
+    fn residual_block(&self, cloud: &Cloud, i: usize, x: [f64; 3]) -> ([f64; 3], f64, f64) {
+        let y = cloud.points[self.model_nn[i] as usize];
+        let mut b = [x[0] - y[0], x[1] - y[1], x[2] - y[2]];
+        let c = self.count[i];
+        match self.residual {
+            Residual::PointToPoint => {
+                for k in 0..3 {
+                    b[k] += c * x[k] - self.sum[i][k];
+                }
+                (b, 1.0 + c, 0.0)
+            }
+            Residual::PointToPlane => {
+                let n = self.normal[i];
+                let a = c * dot(n, x) - self.sum[i][0];
+                for k in 0..3 {
+                    b[k] += n[k] * a;
+                }
+                (b, 1.0, c)
+            }
+        }
+    }
+}
+
+/// Extra least-squares terms: constraints and smoothness.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Penalties {
+    /// End-slope and positivity constraints.
+    pub constraints: Vec<Constraint>,
+    /// Weight a of the smoothness term a·κ (eq. 21); 0 = off.
+    pub smooth_a: f64,
+}
+
+/// One penalty residual and its sparse gradient.
+pub(crate) struct Term {
+    pub r: f64,
+    pub grad: Vec<(usize, f64)>,
+}
+
+/// Quadrature samples of the curvature integral (eq. 20).
+pub(crate) const KAPPA_SAMPLES: usize = 64;
+
+/// Positivity samples per curve.
+const POSITIVE_SAMPLES: usize = 32;
+
+impl Penalties {
+    pub fn terms(&self, m: &GenerativeModel, layout: &Layout) -> Vec<Term> {
+        let mut out = Vec::new();
+        let curve = |name: &str| {
+            let k = m.hierarchy.slot_index(name)?;
+            match &m.slots[k] {
+                SlotValue::Curve(c) => Some((c, layout.slot_param[k]?)),
+                _ => None,
+            }
+        };
+        for con in &self.constraints {
+            match con {
+                Constraint::EndSlope {
+                    slot,
+                    at,
+                    slope,
+                    weight,
+                } => {
+                    let Some((c, o)) = curve(slot) else { continue };
+                    let w = weight.sqrt();
+                    let ends: &[f64] = match at {
+                        End::Start => &[0.0],
+                        End::End => &[1.0],
+                        End::Both => &[0.0, 1.0],
+                    };
+                    for &u in ends {
+                        let b = c.basis(u);
+                        let d = c.eval_deriv(u, 1)[0];
+                        out.push(Term {
+                            r: w * (d - slope),
+                            grad: (0..4)
+                                .map(|j| (o + b.index[j] * c.dim, w * b.n[1][j]))
+                                .collect(),
+                        });
+                    }
+                }
+                Constraint::Positive { slot, min, weight } => {
+                    let Some((c, o)) = curve(slot) else { continue };
+                    let w = weight.sqrt();
+                    for s in 0..=POSITIVE_SAMPLES {
+                        let u = s as f64 / POSITIVE_SAMPLES as f64;
+                        let val = c.eval(u)[0];
+                        if val < *min {
+                            let b = c.basis(u);
+                            out.push(Term {
+                                r: w * (min - val),
+                                grad: (0..4)
+                                    .map(|j| (o + b.index[j] * c.dim, -w * b.n[0][j]))
+                                    .collect(),
+                            });
+                        }
+                    }
+                }
+                Constraint::EndValue { .. } => {}
+            }
+        }
+        if self.smooth_a > 0.0 {
+            for (k, val) in m.slots.iter().enumerate() {
+                let (SlotValue::Curve(c), Some(o)) = (val, layout.slot_param[k]) else {
+                    continue;
+                };
+                for (term, g) in c.total_curvature_terms(KAPPA_SAMPLES) {
+                    // r² = a·term, so ∂r = a·∂term / (2r); term > 0 always.
+                    let r = (self.smooth_a * term).sqrt();
+                    let f = self.smooth_a / (2.0 * r);
+                    out.push(Term {
+                        r,
+                        grad: g.into_iter().map(|(i, v)| (o + i, f * v)).collect(),
+                    });
+                }
+            }
+        }
+        out
+    }
+}
+
+/// The frozen objective, its gradient and Gauss–Newton matrix at one point.
+pub(crate) struct Linearization {
+    /// Frozen Φ plus penalties.
+    pub f: f64,
+    /// Jᵀr (half the gradient).
+    pub jtr: Vec<f64>,
+    /// JᵀJ, row-major n×n (only when requested).
+    pub jtj: Vec<f64>,
+    /// diag(JᵀJ), always.
+    pub diag: Vec<f64>,
+}
+
+/// The sparse row block ∂x_i/∂p of one sample: (parameter, ∂x/∂p) pairs.
+fn sample_entries(
+    m: &GenerativeModel,
+    layout: &Layout,
+    grid: &Grid,
+    s: &Samples,
+    i: usize,
+    out: &mut Vec<(usize, [f64; 3])>,
+) {
+    out.clear();
+    let (iu, iv) = grid.uv(i);
+    let offs = &m.surface().comp_offset;
+    for (k, (spec, val)) in m.hierarchy.slots.iter().zip(&m.slots).enumerate() {
+        let Some(o) = layout.slot_param[k] else {
+            continue;
+        };
+        let dc = &s.dcomp[i];
+        match val {
+            SlotValue::Global(_) => out.push((o, dc[offs[k]])),
+            SlotValue::Curve(_) => {
+                // Eq. 11/17: ∂x/∂c_j = ∂x/∂γ(u) · N_j(u), four non-zero N_j.
+                let ti = if spec.param == Param::U { iu } else { iv };
+                let b = &grid.basis[k].as_ref().expect("curve basis")[ti];
+                for j in 0..4 {
+                    for d in 0..spec.dim {
+                        let g = dc[offs[k] + d];
+                        let nj = b.n[0][j];
+                        out.push((o + b.index[j] * spec.dim + d, [g[0] * nj, g[1] * nj, g[2] * nj]));
+                    }
+                }
+            }
+        }
+    }
+    out.push((layout.t, [1.0, 0.0, 0.0]));
+    out.push((layout.t + 1, [0.0, 1.0, 0.0]));
+    out.push((layout.t + 2, [0.0, 0.0, 1.0]));
+    for k in 0..4 {
+        out.push((layout.q + k, s.dq[i][k]));
+    }
+}
+
+/// Builds Jᵀr (and JᵀJ when `full`) for the frozen correspondences: every
+/// model sample receives its own residual and those of the data points whose
+/// nearest sample it is (eq. 9).
+pub(crate) fn linearize(
+    m: &GenerativeModel,
+    layout: &Layout,
+    grid: &Grid,
+    cloud: &Cloud,
+    corr: &Correspondence,
+    pen: &Penalties,
+    full: bool,
+) -> (Linearization, Samples) {
+    let s = evaluate(m, grid, true);
+    let n = layout.n;
+    let nsamp = grid.len();
+    let parts: Vec<(f64, Vec<f64>, Vec<f64>, Vec<f64>)> = (0..nsamp.div_ceil(CHUNK))
+        .into_par_iter()
+        .map(|c| {
+            let mut jtr = vec![0.0; n];
+            let mut diag = vec![0.0; n];
+            let mut jtj = if full { vec![0.0; n * n] } else { Vec::new() };
+            let mut f = 0.0;
+            let mut ent = Vec::with_capacity(48);
+            let mut nd = Vec::with_capacity(48);
+            for i in c * CHUNK..((c + 1) * CHUNK).min(nsamp) {
+                let x = s.x[i];
+                let y = cloud.points[corr.model_nn[i] as usize];
+                let d = [x[0] - y[0], x[1] - y[1], x[2] - y[2]];
+                f += dot(d, d) + corr.data_term(i, x);
+                let (b, alpha, beta) = corr.residual_block(cloud, i, x);
+                sample_entries(m, layout, grid, &s, i, &mut ent);
+                nd.clear();
+                let nrm = if beta != 0.0 { corr.normal[i] } else { [0.0; 3] };
+                for &(p, a) in &ent {
+                    jtr[p] += dot(a, b);
+                    nd.push(dot(nrm, a));
+                    diag[p] += alpha * dot(a, a) + beta * nd[nd.len() - 1] * nd[nd.len() - 1];
+                }
+                if full {
+                    // Upper triangle only; mirrored after the reduction.
+                    for (e1, &(p, a)) in ent.iter().enumerate() {
+                        for (e2, &(q, bq)) in ent.iter().enumerate().skip(e1) {
+                            let val = alpha * dot(a, bq) + beta * nd[e1] * nd[e2];
+                            let (r, c) = if p <= q { (p, q) } else { (q, p) };
+                            jtj[r * n + c] += if p == q && e1 != e2 { 2.0 * val } else { val };
+                        }
+                    }
+                }
+            }
+            (f, jtr, jtj, diag)
+        })
+        .collect();
+    let mut lin = Linearization {
+        f: 0.0,
+        jtr: vec![0.0; n],
+        jtj: if full { vec![0.0; n * n] } else { Vec::new() },
+        diag: vec![0.0; n],
+    };
+    for (f, jtr, jtj, diag) in parts {
+        lin.f += f;
+        for (a, b) in lin.jtr.iter_mut().zip(jtr) {
+            *a += b;
+        }
+        for (a, b) in lin.diag.iter_mut().zip(diag) {
+            *a += b;
+        }
+        for (a, b) in lin.jtj.iter_mut().zip(jtj) {
+            *a += b;
+        }
+    }
+    if full {
+        for r in 0..n {
+            for c in 0..r {
+                lin.jtj[r * n + c] = lin.jtj[c * n + r];
+            }
+        }
+    }
+    for t in pen.terms(m, layout) {
+        lin.f += t.r * t.r;
+        for &(p, g) in &t.grad {
+            lin.jtr[p] += g * t.r;
+            lin.diag[p] += g * g;
+            if full {
+                for &(q, h) in &t.grad {
+                    lin.jtj[p * n + q] += g * h;
+                }
+            }
+        }
+    }
+    (lin, s)
+}
+
+/// Frozen objective (Φ plus penalties) of the model as it stands.
+pub(crate) fn objective(
+    m: &GenerativeModel,
+    layout: &Layout,
+    grid: &Grid,
+    cloud: &Cloud,
+    corr: &Correspondence,
+    pen: &Penalties,
+) -> f64 {
+    let s = evaluate(m, grid, false);
+    corr.phi_fixed(cloud, &s.x) + pen.terms(m, layout).iter().map(|t| t.r * t.r).sum::<f64>()
+}
+
+/// The per-curve error term E_u of eq. 16 at each parameter sample of the
+/// curve: Σ_v ∂Φ/∂x(u, v) · ∂x(u, v)/∂γ(u), one 2-vector per sample.
+pub(crate) fn curve_errors(
+    m: &GenerativeModel,
+    grid: &Grid,
+    cloud: &Cloud,
+    corr: &Correspondence,
+    s: &Samples,
+) -> Vec<Option<Vec<[f64; 2]>>> {
+    let offs = &m.surface().comp_offset;
+    m.hierarchy
+        .slots
+        .iter()
+        .zip(&m.slots)
+        .enumerate()
+        .map(|(k, (spec, val))| {
+            if !matches!(val, SlotValue::Curve(_)) {
+                return None;
+            }
+            let len = if spec.param == Param::U {
+                grid.us.len()
+            } else {
+                grid.vs.len()
+            };
+            let mut e = vec![[0.0; 2]; len];
+            for i in 0..grid.len() {
+                let (iu, iv) = grid.uv(i);
+                let ti = if spec.param == Param::U { iu } else { iv };
+                let (b, _, _) = corr.residual_block(cloud, i, s.x[i]);
+                for d in 0..spec.dim {
+                    // ∂Φ/∂x = 2b (eq. 9).
+                    e[ti][d] += 2.0 * dot(b, s.dcomp[i][offs[k] + d]);
+                }
+            }
+            Some(e)
+        })
+        .collect()
+}

@@ -1,0 +1,339 @@
+//! Optimisers over the frozen-correspondence objective: correspondences are
+//! held fixed inside an inner solve (which keeps line searches honest) and
+//! renewed between solves. Nonlinear conjugate gradients (the paper, §3.2)
+//! and Levenberg–Marquardt on the same residuals, whose normal equations are
+//! assembled from the sparse per-sample Jacobian blocks.
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::model::GenerativeModel;
+use crate::objective::{
+    correspond, curve_errors, evaluate, linearize, objective, Cloud, Correspondence, Grid, Layout,
+    Penalties, Residual,
+};
+
+/// Which optimiser runs the inner solves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Optimizer {
+    /// Polak–Ribière conjugate gradients with a diagonal preconditioner.
+    ConjugateGradient,
+    /// Levenberg–Marquardt (damped Gauss–Newton).
+    #[default]
+    LevenbergMarquardt,
+}
+
+/// Limits of one optimisation pass.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct SolveLimits {
+    /// Correspondence renewals.
+    pub max_outer: usize,
+    /// Iterations per frozen solve.
+    pub max_inner: usize,
+    /// Stop when Φ improves by less than this fraction over a renewal.
+    pub tol: f64,
+}
+
+/// What one pass cost.
+#[derive(Clone, Copy, Debug, Default, Serialize, Deserialize, PartialEq)]
+pub struct SolveStats {
+    /// Inner iterations.
+    pub iterations: usize,
+    /// Objective evaluations (each evaluates every model sample).
+    pub evaluations: usize,
+    /// Correspondence renewals.
+    pub renewals: usize,
+}
+
+impl std::ops::AddAssign for SolveStats {
+    fn add_assign(&mut self, o: SolveStats) {
+        self.iterations += o.iterations;
+        self.evaluations += o.evaluations;
+        self.renewals += o.renewals;
+    }
+}
+
+/// A model being fitted to a cloud at one sample density.
+pub(crate) struct Problem<'a> {
+    pub cloud: &'a Cloud,
+    pub model: GenerativeModel,
+    pub layout: Layout,
+    pub grid: Grid,
+    pub residual: Residual,
+    pub penalties: Penalties,
+    pub stats: SolveStats,
+    nu: usize,
+    nv: usize,
+}
+
+impl<'a> Problem<'a> {
+    pub fn new(cloud: &'a Cloud, model: GenerativeModel, nu: usize, nv: usize) -> Problem<'a> {
+        let layout = Layout::new(&model);
+        let grid = Grid::new(&model, nu, nv);
+        Problem {
+            cloud,
+            model,
+            layout,
+            grid,
+            residual: Residual::PointToPoint,
+            penalties: Penalties::default(),
+            stats: SolveStats::default(),
+            nu,
+            nv,
+        }
+    }
+
+    /// Call after changing the model's structure (knots, curves).
+    pub fn rebuild(&mut self) {
+        let fixed = std::mem::take(&mut self.layout.fixed);
+        self.layout = Layout::new(&self.model);
+        if fixed.len() == self.layout.n {
+            self.layout.fixed = fixed;
+        }
+        self.grid = Grid::new(&self.model, self.nu, self.nv);
+    }
+
+    pub fn set_density(&mut self, nu: usize, nv: usize) {
+        self.nu = nu;
+        self.nv = nv;
+        self.grid = Grid::new(&self.model, nu, nv);
+    }
+
+    /// Renews the correspondences at the current parameters.
+    pub fn correspond(&mut self) -> Correspondence {
+        let s = evaluate(&self.model, &self.grid, false);
+        self.stats.evaluations += 1;
+        self.stats.renewals += 1;
+        correspond(&self.model, &self.grid, self.cloud, &s.x, self.residual)
+    }
+
+    /// The paper's Φ (eq. 8, point-to-point, fresh correspondences) and
+    /// D (eq. 5).
+    pub fn phi_and_d(&mut self) -> (f64, f64) {
+        let s = evaluate(&self.model, &self.grid, false);
+        self.stats.evaluations += 1;
+        let c = correspond(
+            &self.model,
+            &self.grid,
+            self.cloud,
+            &s.x,
+            Residual::PointToPoint,
+        );
+        (c.phi, (c.phi / c.n_total as f64).sqrt())
+    }
+
+    fn f_at(&mut self, p: &[f64], corr: &Correspondence) -> f64 {
+        let keep = self.layout.get(&self.model);
+        self.layout.set(&mut self.model, p);
+        self.stats.evaluations += 1;
+        let f = objective(
+            &self.model,
+            &self.layout,
+            &self.grid,
+            self.cloud,
+            corr,
+            &self.penalties,
+        );
+        self.layout.set(&mut self.model, &keep);
+        if f.is_finite() {
+            f
+        } else {
+            f64::INFINITY
+        }
+    }
+
+    /// Per-curve E_u (eq. 16) at the current model, fresh correspondences.
+    pub fn curve_errors(&mut self) -> (Vec<Option<Vec<[f64; 2]>>>, usize) {
+        let corr = self.correspond();
+        let s = evaluate(&self.model, &self.grid, true);
+        (
+            curve_errors(&self.model, &self.grid, self.cloud, &corr, &s),
+            corr.n_total,
+        )
+    }
+
+    /// Runs `opt` until Φ stops improving; keeps the best model seen.
+    pub fn solve(&mut self, opt: Optimizer, lim: SolveLimits) {
+        let mut best_phi = f64::INFINITY;
+        let mut best = self.layout.get(&self.model);
+        for _ in 0..lim.max_outer {
+            let corr = self.correspond();
+            // Judge progress on the frozen objective at the renewal point,
+            // which includes the penalties of this pass.
+            let f0 = self.f_at(&self.layout.get(&self.model), &corr);
+            if f0 < best_phi {
+                let improved = best_phi - f0;
+                best_phi = f0;
+                best = self.layout.get(&self.model);
+                if improved < lim.tol * f0 {
+                    break;
+                }
+            } else {
+                break;
+            }
+            match opt {
+                Optimizer::LevenbergMarquardt => self.lm(&corr, lim.max_inner),
+                Optimizer::ConjugateGradient => self.cg(&corr, lim.max_inner),
+            }
+        }
+        // The last renewal may have been worse: return to the best.
+        let corr = self.correspond();
+        let f = self.f_at(&self.layout.get(&self.model), &corr);
+        if f > best_phi {
+            self.layout.set(&mut self.model, &best);
+        }
+    }
+
+    fn lm(&mut self, corr: &Correspondence, max_inner: usize) {
+        let n = self.layout.n;
+        let mut lambda = 1e-4;
+        for _ in 0..max_inner {
+            self.stats.iterations += 1;
+            let (lin, _) = linearize(
+                &self.model,
+                &self.layout,
+                &self.grid,
+                self.cloud,
+                corr,
+                &self.penalties,
+                true,
+            );
+            self.stats.evaluations += 1;
+            let p0 = self.layout.get(&self.model);
+            let dmax = lin.diag.iter().cloned().fold(0.0, f64::max).max(1e-30);
+            let mut accepted = None;
+            for _ in 0..12 {
+                let mut a = DMatrix::from_row_slice(n, n, &lin.jtj);
+                let mut g = DVector::from_column_slice(&lin.jtr);
+                for i in 0..n {
+                    if self.layout.fixed[i] {
+                        for j in 0..n {
+                            a[(i, j)] = 0.0;
+                            a[(j, i)] = 0.0;
+                        }
+                        a[(i, i)] = 1.0;
+                        g[i] = 0.0;
+                    } else {
+                        a[(i, i)] += lambda * lin.diag[i].max(1e-9 * dmax) + 1e-12 * dmax;
+                    }
+                }
+                let step = match a.cholesky() {
+                    Some(ch) => ch.solve(&(-g)),
+                    None => {
+                        lambda *= 10.0;
+                        continue;
+                    }
+                };
+                let p1: Vec<f64> = p0.iter().zip(step.iter()).map(|(a, b)| a + b).collect();
+                let f1 = self.f_at(&p1, corr);
+                if f1 < lin.f {
+                    accepted = Some((p1, f1));
+                    lambda = (lambda / 3.0).max(1e-9);
+                    break;
+                }
+                lambda *= 4.0;
+            }
+            match accepted {
+                Some((p1, f1)) => {
+                    self.layout.set(&mut self.model, &p1);
+                    if lin.f - f1 < 1e-5 * lin.f {
+                        break;
+                    }
+                }
+                None => break,
+            }
+        }
+    }
+
+    fn cg(&mut self, corr: &Correspondence, max_inner: usize) {
+        let n = self.layout.n;
+        let mut prev_g: Option<Vec<f64>> = None;
+        let mut prev_z: Vec<f64> = vec![0.0; n];
+        let mut dir = vec![0.0; n];
+        for _ in 0..max_inner {
+            self.stats.iterations += 1;
+            let (lin, _) = linearize(
+                &self.model,
+                &self.layout,
+                &self.grid,
+                self.cloud,
+                corr,
+                &self.penalties,
+                false,
+            );
+            self.stats.evaluations += 1;
+            // Gradient of F is 2Jᵀr; precondition with the Gauss–Newton
+            // diagonal 2·diag(JᵀJ).
+            let dmax = lin.diag.iter().cloned().fold(0.0, f64::max).max(1e-30);
+            let g: Vec<f64> = (0..n)
+                .map(|i| if self.layout.fixed[i] { 0.0 } else { 2.0 * lin.jtr[i] })
+                .collect();
+            let z: Vec<f64> = (0..n)
+                .map(|i| g[i] / (2.0 * lin.diag[i].max(1e-9 * dmax)))
+                .collect();
+            // Polak–Ribière+ with restarts.
+            let beta = match &prev_g {
+                Some(pg) => {
+                    let num: f64 = (0..n).map(|i| z[i] * (g[i] - pg[i])).sum();
+                    let den: f64 = (0..n).map(|i| prev_z[i] * pg[i]).sum();
+                    if den > 0.0 {
+                        (num / den).max(0.0)
+                    } else {
+                        0.0
+                    }
+                }
+                None => 0.0,
+            };
+            for i in 0..n {
+                dir[i] = -z[i] + beta * dir[i];
+            }
+            let mut slope: f64 = (0..n).map(|i| g[i] * dir[i]).sum();
+            if slope >= 0.0 {
+                for i in 0..n {
+                    dir[i] = -z[i];
+                }
+                slope = (0..n).map(|i| g[i] * dir[i]).sum();
+            }
+            if slope >= 0.0 {
+                break;
+            }
+            let p0 = self.layout.get(&self.model);
+            let at = |a: f64| -> Vec<f64> { (0..n).map(|i| p0[i] + a * dir[i]).collect() };
+            // Line search: try the preconditioned Newton step α = 1, then
+            // the minimiser of the parabola through φ(0), φ'(0), φ(α).
+            let mut alpha = 1.0;
+            let mut best: Option<(f64, f64)> = None;
+            for _ in 0..12 {
+                let f1 = self.f_at(&at(alpha), corr);
+                if f1 < lin.f {
+                    best = Some((alpha, f1));
+                    let c = (f1 - lin.f - slope * alpha) / (alpha * alpha);
+                    if c > 0.0 {
+                        let a2 = (-slope / (2.0 * c)).min(4.0 * alpha);
+                        if (a2 - alpha).abs() > 1e-3 * alpha {
+                            let f2 = self.f_at(&at(a2), corr);
+                            if f2 < f1 {
+                                best = Some((a2, f2));
+                            }
+                        }
+                    }
+                    break;
+                }
+                let c = (f1 - lin.f - slope * alpha) / (alpha * alpha);
+                alpha = if c > 0.0 && f1.is_finite() {
+                    (-slope / (2.0 * c)).clamp(0.1 * alpha, 0.5 * alpha)
+                } else {
+                    0.25 * alpha
+                };
+            }
+            let Some((a, f1)) = best else { break };
+            self.layout.set(&mut self.model, &at(a));
+            prev_g = Some(g);
+            prev_z = z;
+            if lin.f - f1 < 1e-7 * lin.f {
+                break;
+            }
+        }
+    }
+}

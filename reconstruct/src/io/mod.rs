@@ -1,0 +1,66 @@
+//! Files: range images as OpenEXR ([`write_range_exr`], [`read_range_exr`]),
+//! point clouds and meshes as PLY ([`write_ply`], [`read_ply`],
+//! [`read_ply_scan`], [`write_mesh_ply`]) and meshes as Wavefront OBJ
+//! ([`write_obj`]). Every writer goes through a temporary file in the target
+//! folder that is renamed into place, so an interrupted run never leaves a
+//! half-written file.
+
+mod exr;
+mod obj;
+mod ply;
+
+use std::io::{BufWriter, Write};
+use std::path::Path;
+
+pub use self::exr::{read_range_exr, write_range_exr, RANGE_EXR_FORMAT, RANGE_EXR_VERSION};
+pub use self::obj::write_obj;
+pub use self::ply::{
+    read_ply, read_ply_mesh, read_ply_scan, write_mesh_ply, write_ply, PlyFormat, PlyScan,
+    RangeGrid,
+};
+
+use crate::ReconstructError;
+
+/// Writes `path` atomically: `write` fills a buffered temporary file in the
+/// same folder, which is flushed, synced and renamed over `path` only when
+/// everything succeeded.
+pub(crate) fn write_atomic<F>(path: &Path, write: F) -> Result<(), ReconstructError>
+where
+    F: FnOnce(&mut BufWriter<&mut std::fs::File>) -> std::io::Result<()>,
+{
+    let io_err = |source: std::io::Error| ReconstructError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io_err)?;
+    {
+        let mut w = BufWriter::new(tmp.as_file_mut());
+        write(&mut w).map_err(io_err)?;
+        w.flush().map_err(io_err)?;
+    }
+    tmp.as_file().sync_all().map_err(io_err)?;
+    tmp.persist(path).map_err(|e| io_err(e.error))?;
+    Ok(())
+}
+
+/// Reads a whole input file, naming it in the error.
+pub(crate) fn read_all(path: &Path) -> Result<Vec<u8>, ReconstructError> {
+    std::fs::read(path).map_err(|source| ReconstructError::Io {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+pub(crate) fn format_err(path: &Path, message: impl Into<String>) -> ReconstructError {
+    ReconstructError::Format {
+        path: path.to_path_buf(),
+        message: message.into(),
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,480 @@
+//! Shadow planes from the per-frame edge lines on reference planes, and the
+//! lamp as the point common to all shadow planes.
+
+use genscan_acquire::shadow::{EdgeLine, RegionEdges};
+use genscan_calibration::{Camera, Plane};
+use nalgebra::{Matrix3, Point3, Vector3};
+use serde::Serialize;
+
+use crate::ReconstructError;
+
+/// Maps a pixel to "undistorted pixel" coordinates: `K · undistort(px)`.
+/// Shadow lines on planes are straight in these coordinates; the decoder
+/// fits its edge lines in them (thresholds stay in pixels).
+pub fn undistorted_pixel(camera: &Camera, px: [f64; 2]) -> Option<[f64; 2]> {
+    let n = camera
+        .undistort(nalgebra::Point2::new(px[0], px[1]))
+        .ok()?;
+    Some([
+        camera.fx * n.x + camera.skew * n.y + camera.cx,
+        camera.fy * n.y + camera.cy,
+    ])
+}
+
+/// The camera ray (not normalised, z = 1) through an undistorted pixel.
+pub fn ray_of_undistorted(camera: &Camera, p: [f64; 2]) -> Vector3<f64> {
+    let y = (p[1] - camera.cy) / camera.fy;
+    let x = (p[0] - camera.cx - camera.skew * y) / camera.fx;
+    Vector3::new(x, y, 1.0)
+}
+
+/// A reference region with its plane in the camera frame.
+#[derive(Debug, Clone)]
+pub struct RegionPlane<'a> {
+    pub edges: &'a RegionEdges,
+    /// The name of the reference plane (regions on one plane share it).
+    pub plane_name: String,
+    pub plane: Plane,
+}
+
+/// The lamp as estimated from shadow planes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct LampEstimate {
+    pub position: Point3<f64>,
+    /// RMS distance of the inlier planes to the position.
+    pub rms: f64,
+    /// Planes used (inliers) and planes offered.
+    pub planes: usize,
+    pub offered: usize,
+}
+
+/// The shadow plane of every frame, for the entering and the leaving edge.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShadowPlanes {
+    pub enter: Vec<Option<Plane>>,
+    pub leave: Vec<Option<Plane>>,
+    /// The lamp used to constrain the planes (calibrated or estimated).
+    pub lamp: Option<Point3<f64>>,
+    /// The lamp estimated from planes through two reference planes, when
+    /// the sweep had such frames.
+    pub lamp_estimate: Option<LampEstimate>,
+    /// Frames whose plane was filled by interpolation across a short gap.
+    pub filled: usize,
+}
+
+/// Weighted 3-D points of one edge line, back-projected on its plane.
+fn line_points(
+    camera: &Camera,
+    line: &EdgeLine,
+    plane: &Plane,
+) -> Option<[(Point3<f64>, f64); 2]> {
+    let w = line.inliers as f64 / 2.0;
+    let o = Point3::origin();
+    let mut out = [(o, w); 2];
+    for (slot, e) in out.iter_mut().zip(line.ends) {
+        let p = plane.intersect_point(&o, &ray_of_undistorted(camera, e)).ok()?;
+        if p.z <= 0.0 {
+            return None;
+        }
+        slot.0 = p;
+    }
+    Some(out)
+}
+
+/// The weighted scatter of points about `c`, and its eigen-decomposition
+/// sorted by ascending eigenvalue.
+fn scatter(pts: &[(Point3<f64>, f64)], c: &Point3<f64>) -> ([f64; 3], [Vector3<f64>; 3]) {
+    let mut m = Matrix3::zeros();
+    for (p, w) in pts {
+        let d = p - c;
+        m += d * d.transpose() * *w;
+    }
+    let e = m.symmetric_eigen();
+    let mut idx = [0usize, 1, 2];
+    idx.sort_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]));
+    (
+        idx.map(|i| e.eigenvalues[i]),
+        idx.map(|i| e.eigenvectors.column(i).into_owned()),
+    )
+}
+
+/// Least-squares plane through weighted points (no lamp): needs points on
+/// lines of at least two different planes (else the fit is the reference
+/// plane itself).
+fn plane_free(pts: &[(Point3<f64>, f64)]) -> Option<Plane> {
+    let sw: f64 = pts.iter().map(|p| p.1).sum();
+    if sw <= 0.0 {
+        return None;
+    }
+    let c = Point3::from(pts.iter().map(|(p, w)| p.coords * *w).sum::<Vector3<f64>>() / sw);
+    let (ev, vecs) = scatter(pts, &c);
+    // Collinear points leave two small eigenvalues: no unique plane.
+    if ev[1] <= 1e-9 * ev[2].max(1e-300) {
+        return None;
+    }
+    Plane::from_point_normal(&c, &vecs[0]).ok()
+}
+
+/// Least-squares plane through the lamp and weighted points: the normal
+/// minimises Σ w (n·(P − L))² (smallest eigenvector of the scatter about L).
+fn plane_through(lamp: &Point3<f64>, pts: &[(Point3<f64>, f64)]) -> Option<Plane> {
+    if pts.len() < 2 {
+        return None;
+    }
+    let (ev, vecs) = scatter(pts, lamp);
+    if ev[1] <= 1e-9 * ev[2].max(1e-300) {
+        return None;
+    }
+    Plane::from_point_normal(lamp, &vecs[0]).ok()
+}
+
+/// Least-squares point common to planes (minimises Σ (n·X − d)²), with
+/// iterative rejection of planes farther than 3·RMS (at least `floor`).
+pub fn estimate_lamp(planes: &[Plane], floor: f64) -> Option<LampEstimate> {
+    let offered = planes.len();
+    let mut use_: Vec<bool> = vec![true; offered];
+    let mut est = None;
+    for _ in 0..10 {
+        let mut a = Matrix3::zeros();
+        let mut b = Vector3::zeros();
+        let mut k = 0;
+        for (p, &u) in planes.iter().zip(&use_) {
+            if u {
+                a += p.normal * p.normal.transpose();
+                b += p.normal * p.offset;
+                k += 1;
+            }
+        }
+        if k < 3 {
+            return est;
+        }
+        // All planes sharing one line leave the point undetermined.
+        let e = a.symmetric_eigen();
+        let (lo, hi) = e
+            .eigenvalues
+            .iter()
+            .fold((f64::INFINITY, 0.0f64), |(l, h), &v| (l.min(v), h.max(v)));
+        if lo <= 1e-8 * hi {
+            return est;
+        }
+        let x = a.lu().solve(&b)?;
+        let x = Point3::from(x);
+        let d: Vec<f64> = planes.iter().map(|p| p.signed_distance(&x).abs()).collect();
+        let rms = (d
+            .iter()
+            .zip(&use_)
+            .filter(|(_, &u)| u)
+            .map(|(v, _)| v * v)
+            .sum::<f64>()
+            / k as f64)
+            .sqrt();
+        est = Some(LampEstimate {
+            position: x,
+            rms,
+            planes: k,
+            offered,
+        });
+        let cut = (3.0 * rms).max(floor);
+        let next: Vec<bool> = d.iter().map(|&v| v <= cut).collect();
+        if next == use_ {
+            break;
+        }
+        use_ = next;
+    }
+    est
+}
+
+/// How planes are built when a lamp position is known.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LampUse {
+    /// Use the lamp in every frame (calibrated, or estimated from the
+    /// two-plane frames): the planes pass through it.
+    #[default]
+    Always,
+    /// Use the lamp only in frames where the edge lines alone do not fix the
+    /// plane (all seen lines on one reference plane).
+    WhenNeeded,
+}
+
+/// Builds the shadow planes of every frame.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShadowPlaneBuilder {
+    pub lamp_use: LampUse,
+    /// Longest run of frames without a plane that is bridged by
+    /// interpolation; longer gaps inside the sweep are an error.
+    pub max_gap_frames: usize,
+    /// Smallest distance (calibration units) of the lamp from a reference
+    /// plane it constrains; closer, the shadow planes degenerate.
+    pub min_lamp_plane_distance: f64,
+}
+
+impl Default for ShadowPlaneBuilder {
+    fn default() -> Self {
+        Self {
+            lamp_use: LampUse::Always,
+            max_gap_frames: 3,
+            min_lamp_plane_distance: 1.0,
+        }
+    }
+}
+
+impl ShadowPlaneBuilder {
+    /// The planes of all frames. `lamp` is the calibrated lamp, if any;
+    /// without it, frames whose edges lie on two reference planes give the
+    /// planes and the lamp is estimated from them.
+    pub fn build(
+        &self,
+        camera: &Camera,
+        regions: &[RegionPlane<'_>],
+        lamp: Option<Point3<f64>>,
+        frames: usize,
+    ) -> Result<ShadowPlanes, ReconstructError> {
+        if regions.is_empty() {
+            return Err(ReconstructError::Invalid(
+                "a shadow sweep needs at least one reference region".into(),
+            ));
+        }
+        if let Some(l) = lamp {
+            if !l.iter().all(|v| v.is_finite()) {
+                return Err(ReconstructError::Invalid(format!("lamp position {l:?} is not finite")));
+            }
+            for r in regions {
+                let d = r.plane.signed_distance(&l).abs();
+                if d < self.min_lamp_plane_distance {
+                    return Err(ReconstructError::Invalid(format!(
+                        "lamp ({:.1}, {:.1}, {:.1}) lies on reference plane `{}` (distance {d:.3}): shadow planes through it and a line on that plane are degenerate",
+                        l.x, l.y, l.z, r.plane_name
+                    )));
+                }
+            }
+        }
+        let distinct = {
+            let mut names: Vec<&str> = regions.iter().map(|r| r.plane_name.as_str()).collect();
+            names.sort();
+            names.dedup();
+            names.len()
+        };
+        let points_of = |k: usize, enter: bool| -> (Vec<(Point3<f64>, f64)>, usize) {
+            let mut pts = Vec::new();
+            let mut names: Vec<&str> = Vec::new();
+            for r in regions {
+                let l = if enter { &r.edges.enter } else { &r.edges.leave };
+                if let Some(line) = l.get(k).copied().flatten() {
+                    if let Some(p) = line_points(camera, &line, &r.plane) {
+                        pts.extend(p);
+                        if !names.contains(&r.plane_name.as_str()) {
+                            names.push(r.plane_name.as_str());
+                        }
+                    }
+                }
+            }
+            (pts, names.len())
+        };
+        // Free planes (edges on ≥ 2 reference planes) give the lamp estimate.
+        let mut lamp_estimate = None;
+        let mut lamp_used = lamp;
+        if distinct >= 2 {
+            let mut free = Vec::new();
+            for k in 0..frames {
+                for enter in [true, false] {
+                    let (pts, np) = points_of(k, enter);
+                    if np >= 2 {
+                        if let Some(p) = plane_free(&pts) {
+                            free.push(p);
+                        }
+                    }
+                }
+            }
+            lamp_estimate = estimate_lamp(&free, 0.5);
+            if lamp_used.is_none() {
+                lamp_used = lamp_estimate.map(|e| e.position);
+            }
+        }
+        let plane_of = |k: usize, enter: bool| -> Option<Plane> {
+            let (pts, np) = points_of(k, enter);
+            if pts.is_empty() {
+                return None;
+            }
+            match (lamp_used, self.lamp_use) {
+                (Some(l), LampUse::Always) => plane_through(&l, &pts),
+                (Some(l), LampUse::WhenNeeded) if np < 2 => plane_through(&l, &pts),
+                (_, _) if np >= 2 => plane_free(&pts),
+                _ => None,
+            }
+        };
+        let mut filled = 0;
+        let mut sides = Vec::new();
+        for enter in [true, false] {
+            let mut v: Vec<Option<Plane>> = (0..frames).map(|k| plane_of(k, enter)).collect();
+            orient(&mut v);
+            filled += self.fill_gaps(&mut v, regions, enter)?;
+            sides.push(v);
+        }
+        let leave = sides.pop().unwrap_or_default();
+        let enter = sides.pop().unwrap_or_default();
+        if enter.iter().all(|p| p.is_none()) {
+            let why = if lamp_used.is_none() && distinct < 2 {
+                "no lamp is calibrated and all reference regions lie on one plane, so a shadow plane needs the lamp"
+            } else {
+                "no frame has a usable shadow edge"
+            };
+            return Err(ReconstructError::Invalid(format!(
+                "no shadow plane could be built in any frame: {why}"
+            )));
+        }
+        Ok(ShadowPlanes {
+            enter,
+            leave,
+            lamp: lamp_used,
+            lamp_estimate,
+            filled,
+        })
+    }
+
+    /// Bridges short runs of missing planes inside the sweep by linear
+    /// interpolation; a longer run is an error naming the frames and regions.
+    fn fill_gaps(
+        &self,
+        v: &mut [Option<Plane>],
+        regions: &[RegionPlane<'_>],
+        enter: bool,
+    ) -> Result<usize, ReconstructError> {
+        let known: Vec<usize> = (0..v.len()).filter(|&k| v[k].is_some()).collect();
+        let mut filled = 0;
+        for w in known.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            if b - a <= 1 {
+                continue;
+            }
+            let gap = b - a - 1;
+            if gap > self.max_gap_frames {
+                let names: Vec<String> = regions.iter().map(|r| format!("`{}`", r.edges.name)).collect();
+                return Err(ReconstructError::Invalid(format!(
+                    "frames {}–{}: no {} shadow edge found in reference region {} ({gap} frames in a row inside the sweep; at most {} are bridged)",
+                    a + 1,
+                    b - 1,
+                    if enter { "entering" } else { "leaving" },
+                    names.join(" or "),
+                    self.max_gap_frames
+                )));
+            }
+            let (pa, pb) = (v[a].unwrap_or_else(|| unreachable!()), v[b].unwrap_or_else(|| unreachable!()));
+            for k in a + 1..b {
+                v[k] = Some(lerp_plane(&pa, &pb, (k - a) as f64 / (b - a) as f64));
+                filled += 1;
+            }
+        }
+        Ok(filled)
+    }
+}
+
+/// Flips planes so consecutive normals agree (interpolation needs it).
+fn orient(v: &mut [Option<Plane>]) {
+    let mut last: Option<Vector3<f64>> = None;
+    for p in v.iter_mut().flatten() {
+        let flip = match last {
+            Some(n) => n.dot(&p.normal) < 0.0,
+            // First plane: normal towards +x in the camera frame (any fixed
+            // rule will do).
+            None => p.normal.x < 0.0,
+        };
+        if flip {
+            p.normal = -p.normal;
+            p.offset = -p.offset;
+        }
+        last = Some(p.normal);
+    }
+}
+
+/// Linear interpolation of two consistently oriented planes `(n, d)`,
+/// renormalised. Planes through a common lamp interpolate to a plane
+/// through it.
+pub fn lerp_plane(a: &Plane, b: &Plane, f: f64) -> Plane {
+    let n = a.normal * (1.0 - f) + b.normal * f;
+    let d = a.offset * (1.0 - f) + b.offset * f;
+    let len = n.norm();
+    Plane {
+        normal: n / len,
+        offset: d / len,
+    }
+}
+
+/// The plane at a sub-frame time, interpolated between the two frames
+/// around it; `None` outside the frames or next to a frame without one.
+pub fn plane_at(planes: &[Option<Plane>], t: f64) -> Option<Plane> {
+    if !(t >= 0.0) || t > (planes.len() - 1) as f64 {
+        return None;
+    }
+    let k = (t.floor() as usize).min(planes.len().saturating_sub(2));
+    let f = t - k as f64;
+    let a = planes.get(k).copied().flatten()?;
+    let b = planes.get(k + 1).copied().flatten()?;
+    Some(lerp_plane(&a, &b, f))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn plane_through_points(l: Point3<f64>, a: Point3<f64>, b: Point3<f64>) -> Plane {
+        Plane::from_points(&l, &a, &b).unwrap()
+    }
+
+    #[test]
+    fn lamp_is_the_common_point_of_planes() {
+        let lamp = Point3::new(300.0, -400.0, 200.0);
+        let planes: Vec<Plane> = (0..20)
+            .map(|i| {
+                let a = Point3::new(-100.0 + 10.0 * i as f64, 100.0, 800.0);
+                let b = Point3::new(-90.0 + 12.0 * i as f64, -50.0, 1000.0 + i as f64);
+                plane_through_points(lamp, a, b)
+            })
+            .collect();
+        let e = estimate_lamp(&planes, 0.1).unwrap();
+        assert!((e.position - lamp).norm() < 1e-6, "{:?}", e.position);
+        assert_eq!(e.planes, 20);
+        // One wild plane is rejected.
+        let mut p2 = planes.clone();
+        p2.push(Plane::new(Vector3::new(0.0, 1.0, 0.2), 500.0).unwrap());
+        let e = estimate_lamp(&p2, 0.1).unwrap();
+        assert!((e.position - lamp).norm() < 1e-6);
+        assert_eq!((e.planes, e.offered), (20, 21));
+    }
+
+    #[test]
+    fn planes_sharing_one_line_give_no_lamp() {
+        let a = Point3::new(0.0, 0.0, 500.0);
+        let b = Point3::new(0.0, 100.0, 500.0);
+        let planes: Vec<Plane> = (0..10)
+            .map(|i| plane_through_points(a, b, Point3::new(50.0, 0.0, 400.0 + 30.0 * i as f64)))
+            .collect();
+        assert!(estimate_lamp(&planes, 0.1).is_none());
+    }
+
+    proptest! {
+        #[test]
+        fn interpolated_plane_passes_through_common_lamp(f in 0.0f64..1.0, s in -0.5f64..0.5) {
+            let lamp = Point3::new(100.0, -300.0, 400.0);
+            let a = plane_through_points(lamp, Point3::new(0.0, 0.0, 900.0), Point3::new(10.0, 100.0, 900.0));
+            let b = plane_through_points(lamp, Point3::new(20.0 + s, 0.0, 900.0), Point3::new(25.0, 100.0, 905.0));
+            let mut v = vec![Some(a), Some(b)];
+            orient(&mut v);
+            let p = plane_at(&v, f).unwrap();
+            prop_assert!(p.signed_distance(&lamp).abs() < 1e-9);
+            prop_assert!((p.normal.norm() - 1.0).abs() < 1e-12);
+        }
+    }
+
+    #[test]
+    fn plane_at_is_none_outside_and_next_to_gaps() {
+        let p = Plane::new(Vector3::new(1.0, 0.0, 0.0), 3.0).unwrap();
+        let v = vec![Some(p), None, Some(p)];
+        assert!(plane_at(&v, 0.5).is_none());
+        assert!(plane_at(&v, -0.1).is_none());
+        assert!(plane_at(&v, 2.5).is_none());
+        assert!(plane_at(&v, 2.0).is_none());
+        let v = vec![Some(p), Some(p)];
+        assert!(plane_at(&v, 1.0).is_some());
+    }
+}

@@ -1,0 +1,381 @@
+//! Ray–plane triangulation of shadow times, and the whole scan pipeline.
+
+use std::path::PathBuf;
+
+use genscan_acquire::manifest::PixelBox;
+use genscan_acquire::shadow::{RegionSpec, ShadowDecoder, ShadowDecoding, ShadowTimes};
+use genscan_calibration::{Calibration, Camera, Pose};
+use nalgebra::{Point2, Point3};
+use rayon::prelude::*;
+use serde::Serialize;
+
+use super::planes::{plane_at, undistorted_pixel, RegionPlane, ShadowPlaneBuilder, ShadowPlanes};
+use crate::{RangeImage, ReconstructError};
+
+/// An axis-aligned box in some frame: points outside are dropped.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ClipBox {
+    /// `T_cam_box`: box coordinates into the camera frame (identity = the
+    /// box is in the camera frame).
+    pub pose: Pose,
+    pub min: [f64; 3],
+    pub max: [f64; 3],
+}
+
+impl ClipBox {
+    /// From the manifest's `[xmin, ymin, zmin, xmax, ymax, zmax]`.
+    pub fn from_array(a: [f64; 6], pose: Pose) -> Result<Self, ReconstructError> {
+        if !a.iter().all(|v| v.is_finite()) || a[0] > a[3] || a[1] > a[4] || a[2] > a[5] {
+            return Err(ReconstructError::Invalid(format!(
+                "clip box {a:?} must be finite with min ≤ max on every axis"
+            )));
+        }
+        Ok(Self {
+            pose,
+            min: [a[0], a[1], a[2]],
+            max: [a[3], a[4], a[5]],
+        })
+    }
+
+    pub fn contains(&self, p_cam: &Point3<f64>) -> bool {
+        let q = self.pose.inverse().apply(p_cam);
+        (0..3).all(|i| q[i] >= self.min[i] && q[i] <= self.max[i])
+    }
+}
+
+/// Ray–plane triangulation settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ShadowTriangulator {
+    /// Largest distance between the entering and the leaving estimate of a
+    /// pixel (calibration units); farther apart, the pixel is rejected.
+    pub max_enter_leave_distance: f64,
+    /// Whether a pixel with only one of the two estimates gets a point.
+    pub accept_single: bool,
+    /// Minimum contrast (0–1) for a pixel to be triangulated.
+    pub contrast_threshold: f32,
+    pub clip: Option<ClipBox>,
+    /// Reject a pixel whose entering time differs from the median of its
+    /// 8 neighbours' by more than this many frames (a crossing picked from
+    /// the wrong dip); `None` keeps every pixel.
+    pub max_time_jump: Option<f32>,
+}
+
+impl Default for ShadowTriangulator {
+    fn default() -> Self {
+        Self {
+            max_enter_leave_distance: 5.0,
+            accept_single: true,
+            contrast_threshold: 0.1,
+            clip: None,
+            max_time_jump: Some(1.5),
+        }
+    }
+}
+
+/// What happened to the pixels.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+pub struct ShadowStats {
+    /// Pixels with at least one shadow time.
+    pub timed: usize,
+    /// Points from both edges (merged).
+    pub both: usize,
+    /// Points from one edge only.
+    pub single: usize,
+    /// Rejected: entering and leaving estimates disagreed.
+    pub disagree: usize,
+    /// Rejected: outside the clip box.
+    pub clipped: usize,
+    /// Rejected: no plane at the pixel's time (outside the planes' frames).
+    pub no_plane: usize,
+    /// Rejected: shadow time far from its neighbours'.
+    pub outlier: usize,
+}
+
+/// Whether a pixel's shadow times (entering, or leaving where it has no
+/// entering time) differ from the median of its neighbours' by more than
+/// `jump` frames. Pixels with fewer than 3 timed neighbours are kept.
+fn outlier_time(times: &ShadowTimes, x: usize, y: usize, jump: f32) -> bool {
+    let (w, h) = (times.width as usize, times.height as usize);
+    for t in [&times.t_enter, &times.t_leave] {
+        let c = t[y * w + x];
+        if !c.is_finite() {
+            continue;
+        }
+        let mut nb = [0.0f32; 8];
+        let mut k = 0;
+        for dy in -1i64..=1 {
+            for dx in -1i64..=1 {
+                let (xx, yy) = (x as i64 + dx, y as i64 + dy);
+                if (dx, dy) == (0, 0) || xx < 0 || yy < 0 || xx >= w as i64 || yy >= h as i64 {
+                    continue;
+                }
+                let v = t[yy as usize * w + xx as usize];
+                if v.is_finite() {
+                    nb[k] = v;
+                    k += 1;
+                }
+            }
+        }
+        if k < 3 {
+            continue;
+        }
+        let s = &mut nb[..k];
+        s.sort_by(f32::total_cmp);
+        if (c - s[k / 2]).abs() > jump {
+            return true;
+        }
+    }
+    false
+}
+
+impl ShadowTriangulator {
+    /// Triangulates every pixel of `times` against `planes`.
+    pub fn triangulate(
+        &self,
+        camera: &Camera,
+        times: &ShadowTimes,
+        planes: &ShadowPlanes,
+        unit: &str,
+    ) -> Result<(RangeImage, ShadowStats), ReconstructError> {
+        if (times.width, times.height) != (camera.width, camera.height) {
+            return Err(ReconstructError::Invalid(format!(
+                "shadow times are {}x{} but the camera is {}x{}",
+                times.width, times.height, camera.width, camera.height
+            )));
+        }
+        if !(self.max_enter_leave_distance > 0.0) {
+            return Err(ReconstructError::Invalid(format!(
+                "entering/leaving tolerance {} must be positive",
+                self.max_enter_leave_distance
+            )));
+        }
+        let w = times.width as usize;
+        let mut range = RangeImage::empty(times.width, times.height);
+        range.camera = Some(*camera);
+        range.unit = unit.to_string();
+        let mut lum = vec![0.0f32; range.len()];
+        let o = Point3::origin();
+        let stats = range
+            .points
+            .par_chunks_mut(w)
+            .zip(range.confidence.par_chunks_mut(w))
+            .zip(lum.par_chunks_mut(w))
+            .enumerate()
+            .map(|(y, ((pts, conf), lum))| {
+                let mut st = ShadowStats::default();
+                for x in 0..w {
+                    let i = y * w + x;
+                    lum[x] = times.imax[i];
+                    let (te, tl) = (times.t_enter[i], times.t_leave[i]);
+                    if !(te.is_finite() || tl.is_finite())
+                        || times.contrast(i) < self.contrast_threshold
+                    {
+                        continue;
+                    }
+                    st.timed += 1;
+                    if let Some(j) = self.max_time_jump {
+                        if outlier_time(times, x, y, j) {
+                            st.outlier += 1;
+                            continue;
+                        }
+                    }
+                    let Ok(ray) = camera.unproject(Point2::new(x as f64, y as f64)) else {
+                        continue;
+                    };
+                    let hit = |t: f32, side: &[Option<genscan_calibration::Plane>]| {
+                        if !t.is_finite() {
+                            return None;
+                        }
+                        let p = plane_at(side, t as f64)?;
+                        let s = p.intersect_ray(&o, &ray).ok()?;
+                        (s > 0.0).then(|| o + ray * s)
+                    };
+                    let pe = hit(te, &planes.enter);
+                    let pl = hit(tl, &planes.leave);
+                    let (p, c) = match (pe, pl) {
+                        (Some(a), Some(b)) => {
+                            let d = (a - b).norm();
+                            if d > self.max_enter_leave_distance {
+                                st.disagree += 1;
+                                continue;
+                            }
+                            st.both += 1;
+                            (
+                                Point3::from((a.coords + b.coords) * 0.5),
+                                1.0 - 0.5 * (d / self.max_enter_leave_distance) as f32,
+                            )
+                        }
+                        (Some(a), None) | (None, Some(a)) if self.accept_single => {
+                            st.single += 1;
+                            (a, 0.5)
+                        }
+                        _ => {
+                            st.no_plane += 1;
+                            continue;
+                        }
+                    };
+                    if let Some(cb) = &self.clip {
+                        if !cb.contains(&p) {
+                            st.clipped += 1;
+                            if pe.is_some() && pl.is_some() {
+                                st.both -= 1;
+                            } else {
+                                st.single -= 1;
+                            }
+                            continue;
+                        }
+                    }
+                    pts[x] = [p.x as f32, p.y as f32, p.z as f32];
+                    conf[x] = c;
+                }
+                st
+            })
+            .reduce(ShadowStats::default, |a, b| ShadowStats {
+                timed: a.timed + b.timed,
+                both: a.both + b.both,
+                single: a.single + b.single,
+                disagree: a.disagree + b.disagree,
+                clipped: a.clipped + b.clipped,
+                no_plane: a.no_plane + b.no_plane,
+                outlier: a.outlier + b.outlier,
+            });
+        range.luminance = Some(lum);
+        Ok((range, stats))
+    }
+}
+
+/// A reference region of a shadow capture: a pixel box on a named plane of
+/// the calibration.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShadowRegion {
+    pub name: String,
+    pub plane: String,
+    pub area: PixelBox,
+}
+
+/// The whole shadow pipeline: decode, planes, triangulate.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ShadowScanner {
+    pub decoder: ShadowDecoder,
+    pub planes: ShadowPlaneBuilder,
+    pub triangulator: ShadowTriangulator,
+}
+
+/// A finished shadow scan.
+#[derive(Debug, Clone)]
+pub struct ShadowScan {
+    pub range: RangeImage,
+    pub decoding: ShadowDecoding,
+    pub planes: ShadowPlanes,
+    pub stats: ShadowStats,
+}
+
+impl ShadowScanner {
+    /// Scans image files given in sweep order.
+    pub fn scan_files(
+        &self,
+        files: &[PathBuf],
+        regions: &[ShadowRegion],
+        calib: &Calibration,
+    ) -> Result<ShadowScan, ReconstructError> {
+        let (specs, planes) = self.prepare(regions, calib)?;
+        let cam = calib.camera;
+        let map = move |p: [f64; 2]| undistorted_pixel(&cam, p);
+        let decoding = self.decoder.decode_files(files, &specs, &map)?;
+        self.finish(decoding, regions, &planes, calib)
+    }
+
+    /// Scans frames given by a loader (`load(k)`, `k = 0..n`).
+    pub fn scan<L>(
+        &self,
+        n: usize,
+        load: L,
+        regions: &[ShadowRegion],
+        calib: &Calibration,
+    ) -> Result<ShadowScan, ReconstructError>
+    where
+        L: Fn(usize) -> Result<genscan_acquire::Frame, genscan_acquire::AcquireError> + Sync,
+    {
+        let (specs, planes) = self.prepare(regions, calib)?;
+        let cam = calib.camera;
+        let map = move |p: [f64; 2]| undistorted_pixel(&cam, p);
+        let decoding = self.decoder.decode(n, load, &specs, &map)?;
+        self.finish(decoding, regions, &planes, calib)
+    }
+
+    fn prepare(
+        &self,
+        regions: &[ShadowRegion],
+        calib: &Calibration,
+    ) -> Result<(Vec<RegionSpec>, Vec<genscan_calibration::Plane>), ReconstructError> {
+        calib.validate()?;
+        if regions.is_empty() {
+            return Err(ReconstructError::Invalid(
+                "a shadow sweep needs at least one reference region".into(),
+            ));
+        }
+        let mut planes = Vec::new();
+        for r in regions {
+            let p = calib.plane(&r.plane).ok_or_else(|| {
+                let known: Vec<&str> = calib.planes.iter().map(|p| p.name.as_str()).collect();
+                ReconstructError::Invalid(format!(
+                    "reference region `{}` lies on plane `{}`, which the calibration does not have (it has {known:?})",
+                    r.name, r.plane
+                ))
+            })?;
+            planes.push(*p);
+        }
+        if calib.lamp.is_none() {
+            let mut names: Vec<&str> = regions.iter().map(|r| r.plane.as_str()).collect();
+            names.sort();
+            names.dedup();
+            if names.len() < 2 {
+                return Err(ReconstructError::Invalid(format!(
+                    "all reference regions lie on plane `{}` and the calibration has no lamp: a shadow plane needs either the lamp or edges on two planes",
+                    names[0]
+                )));
+            }
+        }
+        let specs = regions
+            .iter()
+            .map(|r| RegionSpec {
+                name: r.name.clone(),
+                area: r.area,
+            })
+            .collect();
+        Ok((specs, planes))
+    }
+
+    fn finish(
+        &self,
+        decoding: ShadowDecoding,
+        regions: &[ShadowRegion],
+        planes: &[genscan_calibration::Plane],
+        calib: &Calibration,
+    ) -> Result<ShadowScan, ReconstructError> {
+        let rp: Vec<RegionPlane<'_>> = decoding
+            .regions
+            .iter()
+            .zip(regions)
+            .zip(planes)
+            .map(|((e, r), p)| RegionPlane {
+                edges: e,
+                plane_name: r.plane.clone(),
+                plane: *p,
+            })
+            .collect();
+        let lamp = calib.lamp.map(|l| l.position);
+        let sp = self
+            .planes
+            .build(&calib.camera, &rp, lamp, decoding.times.frames)?;
+        let (range, stats) =
+            self.triangulator
+                .triangulate(&calib.camera, &decoding.times, &sp, &calib.unit)?;
+        Ok(ShadowScan {
+            range,
+            decoding,
+            planes: sp,
+            stats,
+        })
+    }
+}

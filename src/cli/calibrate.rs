@@ -1,0 +1,444 @@
+//! `genscan calibrate camera|procam|lamp|plane`: calibration from images,
+//! writing genscan calibration files and printing a summary a person can
+//! judge (RMS, per-view errors, parameters ± std).
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use clap::{Args, Subcommand};
+use genscan_calibration::camera_calib::{BoardSpec, CameraCalibration, CameraCalibrator};
+use genscan_calibration::checkerboard::CheckerboardDetector;
+use genscan_calibration::views::detect_views;
+use genscan_calibration::{write_calibration, Camera, Pose};
+use image::{Rgb, RgbImage};
+use nalgebra::Point2;
+
+use super::util::parse_size;
+use super::CliResult;
+
+#[derive(Subcommand)]
+pub enum CalibrateCommand {
+    /// Camera intrinsics from checkerboard images.
+    Camera(CameraArgs),
+    /// Camera, projector and their relative pose from Gray-code captures of
+    /// a board (one capture folder per board pose).
+    Procam(ProcamArgs),
+}
+
+/// Board and solver options shared by the calibrations.
+#[derive(Args, Clone)]
+pub struct BoardArgs {
+    /// Inner corners of the board, COLSxROWS (a board of 10x7 squares has 9x6).
+    #[arg(long, value_name = "COLSxROWS", value_parser = parse_size)]
+    pub board: (u32, u32),
+    /// Side of one square, in `--unit`.
+    #[arg(long)]
+    pub square: f64,
+    /// Length unit of `--square` (stored in the file).
+    #[arg(long, default_value = "mm")]
+    pub unit: String,
+    /// Keep k3 at zero (usual for ordinary lenses).
+    #[arg(long)]
+    pub fix_k3: bool,
+    /// Keep fx = fy (square pixels).
+    #[arg(long)]
+    pub fix_aspect: bool,
+    /// Keep p1 = p2 = 0.
+    #[arg(long)]
+    pub zero_tangential: bool,
+    /// Half size of the corner refinement window in pixels (default: from
+    /// the corner spacing, 2..11).
+    #[arg(long, value_name = "PX")]
+    pub refine_window: Option<usize>,
+    /// Save a PNG per view with detected (green) and reprojected (red) corners.
+    #[arg(long, value_name = "DIR")]
+    pub preview_dir: Option<PathBuf>,
+}
+
+impl BoardArgs {
+    fn spec(&self) -> Result<BoardSpec, String> {
+        BoardSpec::new(self.board.0 as usize, self.board.1 as usize, self.square).map_err(|e| e.to_string())
+    }
+
+    fn calibrator(&self) -> CameraCalibrator {
+        CameraCalibrator {
+            fix_k3: self.fix_k3,
+            fix_aspect: self.fix_aspect,
+            zero_tangential: self.zero_tangential,
+            ..Default::default()
+        }
+    }
+
+    fn detector(&self) -> CheckerboardDetector {
+        CheckerboardDetector {
+            refine_half_window: self.refine_window,
+            ..Default::default()
+        }
+    }
+}
+
+#[derive(Args)]
+pub struct CameraArgs {
+    /// Checkerboard images (PNG, JPEG, TIFF; 8 or 16 bit).
+    #[arg(required = true)]
+    pub images: Vec<PathBuf>,
+    #[command(flatten)]
+    pub board: BoardArgs,
+    /// Output calibration file (.calib.json, .yml or .xml).
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+#[derive(Args)]
+pub struct ProcamArgs {
+    /// Capture folders, one per board pose (with a manifest, or see --layout).
+    #[arg(required = true)]
+    pub captures: Vec<PathBuf>,
+    #[command(flatten)]
+    pub board: BoardArgs,
+    /// Frame layout for folders without a manifest (`opencv` or `genscan`).
+    #[arg(long)]
+    pub layout: Option<String>,
+    /// Projector size WxH for folders without a manifest.
+    #[arg(long, value_parser = parse_size)]
+    pub projector: Option<(u32, u32)>,
+    /// With --layout: codes are centred ((2^N − W)/2 offset).
+    #[arg(long)]
+    pub centred: bool,
+    /// Half size (camera pixels) of the local-homography window per corner.
+    #[arg(long, default_value_t = 24)]
+    pub window: usize,
+    #[command(flatten)]
+    pub decoder: super::decode::DecoderArgs,
+    /// Output calibration file (.calib.json, .yml or .xml).
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+pub fn run(c: CalibrateCommand) -> CliResult {
+    match c {
+        CalibrateCommand::Camera(a) => camera(a),
+        CalibrateCommand::Procam(a) => procam(a),
+    }
+}
+
+fn procam(a: ProcamArgs) -> CliResult {
+    use genscan_calibration::procam::{view_from_capture, ProcamCalibrator};
+    let board = a.board.spec()?;
+    let cal = ProcamCalibrator {
+        camera: a.board.calibrator(),
+        projector: a.board.calibrator(),
+        window_half: a.window,
+        ..Default::default()
+    };
+    let decoder = super::decode::decoder(&a.decoder);
+    let mut views = Vec::new();
+    let mut cam_size: Option<(u32, u32)> = None;
+    let mut proj_size: Option<(u32, u32)> = None;
+    let mut skipped = Vec::new();
+    let mut used = Vec::new();
+    for dir in &a.captures {
+        let ca = super::decode::CaptureArgs {
+            capture: dir.clone(),
+            layout: a.layout.clone(),
+            projector: a.projector,
+            columns_only: false,
+            no_white_black: false,
+            centred: a.centred,
+        };
+        let (layout, frames) = super::decode::open_graycode(&ca)?;
+        let ps = (layout.projector_width, layout.projector_height);
+        if let Some(p0) = proj_size.filter(|p0| *p0 != ps) {
+            return Err(format!(
+                "{}: projector is {}x{}, but the earlier captures say {}x{}",
+                dir.display(),
+                ps.0,
+                ps.1,
+                p0.0,
+                p0.1
+            )
+            .into());
+        }
+        proj_size = Some(ps);
+        let name = genscan_calibration::views::view_name(&dir.join("x"))
+            .trim_end_matches("/x")
+            .to_string();
+        match view_from_capture(
+            &name,
+            &layout,
+            &frames,
+            &board,
+            &a.board.detector(),
+            &decoder,
+            cal.window_half,
+            cal.min_decoded_fraction,
+        ) {
+            Ok((v, size)) => {
+                if let Some(s0) = cam_size.filter(|s0| *s0 != size) {
+                    return Err(format!(
+                        "{}: camera images are {}x{}, but the earlier captures are {}x{}",
+                        dir.display(),
+                        size.0,
+                        size.1,
+                        s0.0,
+                        s0.1
+                    )
+                    .into());
+                }
+                cam_size = Some(size);
+                let n = v.projector_points.iter().filter(|p| p.is_some()).count();
+                eprintln!("{name}: {} corners, {n} with projector coordinates", v.camera_points.len());
+                views.push(v);
+                used.push(dir.clone());
+            }
+            Err(e @ genscan_calibration::CalibError::BoardNotFound { .. }) => {
+                eprintln!("skipped {}: {e}", dir.display());
+                skipped.push(dir.clone());
+            }
+            Err(e) => return Err(e.into()),
+        }
+    }
+    if views.len() < 3 {
+        return Err(format!(
+            "only {} of {} captures show the {}x{} board; projector–camera calibration needs at least 3",
+            views.len(),
+            a.captures.len(),
+            board.cols,
+            board.rows
+        )
+        .into());
+    }
+    let (cs, ps) = (cam_size.expect("views"), proj_size.expect("views"));
+    let r = cal.calibrate(&views, cs, ps)?;
+    let u = &a.board.unit;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
+        "projector–camera calibration from {} of {} captures ({}x{} corners, {} {u} squares); camera {}x{}, projector {}x{}",
+        views.len(),
+        a.captures.len(),
+        board.cols,
+        board.rows,
+        board.square,
+        cs.0,
+        cs.1,
+        ps.0,
+        ps.1
+    );
+    let _ = writeln!(
+        s,
+        "RMS reprojection error: camera {:.4} px, projector {:.4} px, both {:.4} px ({} iterations)",
+        r.rms_camera, r.rms_projector, r.rms, r.iterations
+    );
+    for (what, c, sd) in [("camera", &r.camera, &r.std_camera), ("projector", &r.projector, &r.std_projector)] {
+        let _ = writeln!(
+            s,
+            "{what}: fx = {:.2} ± {:.2}, fy = {:.2} ± {:.2}, cx = {:.2} ± {:.2}, cy = {:.2} ± {:.2} px",
+            c.fx, sd.fx, c.fy, sd.fy, c.cx, sd.cx, c.cy, sd.cy
+        );
+        let d = c.distortion;
+        let _ = writeln!(
+            s,
+            "  k1 = {:.5} ± {:.5}, k2 = {:.5} ± {:.5}, p1 = {:.5}, p2 = {:.5}, k3 = {:.5}",
+            d.k1, sd.distortion[0], d.k2, sd.distortion[1], d.p1, d.p2, d.k3
+        );
+    }
+    let t = r.pose.translation;
+    let _ = writeln!(
+        s,
+        "projector pose (X_proj = R·X_cam + T): T = ({:.2} ± {:.2}, {:.2} ± {:.2}, {:.2} ± {:.2}) {u}, rotation {:.2}°, baseline {:.2} {u}",
+        t.x,
+        r.std_translation.x,
+        t.y,
+        r.std_translation.y,
+        t.z,
+        r.std_translation.z,
+        r.pose.angle().to_degrees(),
+        r.pose.inverse().translation.norm()
+    );
+    let _ = writeln!(s, "per view:");
+    for (i, n) in r.names.iter().enumerate() {
+        let _ = writeln!(
+            s,
+            "  {:<24} camera RMS {:.4} px, projector RMS {:.4} px ({} corners in the projector)",
+            n, r.view_rms_camera[i], r.view_rms_projector[i], r.projector_corners[i]
+        );
+    }
+    for p in &skipped {
+        let _ = writeln!(s, "skipped (board not found): {}", p.display());
+    }
+    print!("{s}");
+    if let Some(dir) = &a.board.preview_dir {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        for (i, v) in views.iter().enumerate() {
+            let ca = super::decode::CaptureArgs {
+                capture: used[i].clone(),
+                layout: a.layout.clone(),
+                projector: a.projector,
+                columns_only: false,
+                no_white_black: false,
+                centred: a.centred,
+            };
+            let (_, frames) = super::decode::open_graycode(&ca)?;
+            if let Some(white) = frames.files.get(&genscan_acquire::graycode::FrameRole::White) {
+                let out = dir.join(format!("view_{i:02}.png"));
+                write_preview(white, &out, &v.camera_points, &reproject(&r.camera, &r.board_poses[i], &board))?;
+            }
+        }
+        println!("previews in {}", dir.display());
+    }
+    let mut calib = r.to_calibration();
+    calib.unit = u.clone();
+    write_calibration(&a.output, &calib)?;
+    println!("wrote {}", a.output.display());
+    Ok(())
+}
+
+fn camera(a: CameraArgs) -> CliResult {
+    let board = a.board.spec()?;
+    for p in &a.images {
+        if same_path(p, &a.output) {
+            return Err(format!("{}: the output would overwrite an input image", a.output.display()).into());
+        }
+    }
+    let det = detect_views(&a.images, &board, &a.board.detector())?;
+    for (p, why) in &det.skipped {
+        eprintln!("skipped {}: {why}", p.display());
+    }
+    if det.views.len() < 3 {
+        return Err(format!(
+            "only {} of {} images show the {}x{} board; calibration needs at least 3 usable views",
+            det.views.len(),
+            a.images.len(),
+            board.cols,
+            board.rows
+        )
+        .into());
+    }
+    let r = a.board.calibrator().calibrate(&det.views, det.size)?;
+    print!(
+        "{}",
+        summary(&r, &a.board, det.size, a.images.len(), &det.skipped.iter().map(|s| s.0.clone()).collect::<Vec<_>>())
+    );
+    if let Some(dir) = &a.board.preview_dir {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        for (i, p) in det.paths.iter().enumerate() {
+            let out = dir.join(format!("view_{i:02}.png"));
+            write_preview(p, &out, &det.views[i].image_points, &reproject(&r.camera, &r.poses[i], &board))?;
+        }
+        println!("previews in {}", dir.display());
+    }
+    let mut calib = r.to_calibration();
+    calib.unit = a.board.unit.clone();
+    write_calibration(&a.output, &calib)?;
+    println!("wrote {}", a.output.display());
+    Ok(())
+}
+
+fn same_path(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => false,
+    }
+}
+
+/// Projected board corners of a view.
+pub fn reproject(cam: &Camera, pose: &Pose, board: &BoardSpec) -> Vec<Point2<f64>> {
+    board
+        .object_points()
+        .iter()
+        .filter_map(|p| cam.project(&pose.apply(p)).ok())
+        .collect()
+}
+
+/// The calibration in words.
+pub fn summary(r: &CameraCalibration, b: &BoardArgs, size: (u32, u32), n_images: usize, skipped: &[PathBuf]) -> String {
+    let mut s = String::new();
+    let c = &r.camera;
+    let u = &b.unit;
+    let _ = writeln!(
+        s,
+        "camera calibrated from {} of {n_images} images ({}x{} inner corners, {} {u} squares, {}x{} px), {} iterations",
+        r.poses.len(),
+        b.board.0,
+        b.board.1,
+        b.square,
+        size.0,
+        size.1,
+        r.iterations
+    );
+    let _ = writeln!(s, "RMS reprojection error {:.4} px", r.rms);
+    let sd = &r.std;
+    let _ = writeln!(s, "  fx = {:.3} ± {:.3} px    fy = {:.3} ± {:.3} px", c.fx, sd.fx, c.fy, sd.fy);
+    let _ = writeln!(s, "  cx = {:.3} ± {:.3} px    cy = {:.3} ± {:.3} px", c.cx, sd.cx, c.cy, sd.cy);
+    let d = c.distortion.as_array();
+    let names = ["k1", "k2", "p1", "p2", "k3"];
+    let parts: Vec<String> = (0..5)
+        .map(|i| {
+            if sd.distortion[i] == 0.0 && d[i] == 0.0 {
+                format!("{} = 0 (fixed)", names[i])
+            } else {
+                format!("{} = {:.5} ± {:.5}", names[i], d[i], sd.distortion[i])
+            }
+        })
+        .collect();
+    let _ = writeln!(s, "  {}", parts.join(", "));
+    let (h, v) = c.field_of_view_deg();
+    let _ = writeln!(s, "  field of view {h:.2}° × {v:.2}°");
+    let _ = writeln!(s, "per view:");
+    for (i, name) in r.names.iter().enumerate() {
+        let flag = if r.outliers.contains(&i) { "  <- outlier" } else { "" };
+        let _ = writeln!(
+            s,
+            "  {:<28} RMS {:.4} px, board {:.0} {u} away{flag}",
+            name,
+            r.view_rms[i],
+            r.poses[i].translation.norm()
+        );
+    }
+    for &i in &r.outliers {
+        let _ = writeln!(
+            s,
+            "warning: view {} has RMS {:.3} px, far above the others: check it for blur, a misdetected corner or a bent board, and consider leaving it out",
+            r.names[i], r.view_rms[i]
+        );
+    }
+    for p in skipped {
+        let _ = writeln!(s, "skipped (board not found): {}", p.display());
+    }
+    s
+}
+
+/// Draws detected corners as green crosses and reprojected ones as red
+/// squares on the image, written as PNG.
+pub fn write_preview(src: &Path, out: &Path, detected: &[Point2<f64>], projected: &[Point2<f64>]) -> CliResult {
+    let img = image::open(src).map_err(|e| format!("{}: {e}", src.display()))?;
+    let mut rgb: RgbImage = img.to_rgb8();
+    let (w, h) = (rgb.width() as i64, rgb.height() as i64);
+    let mut put = |x: i64, y: i64, c: Rgb<u8>| {
+        if x >= 0 && y >= 0 && x < w && y < h {
+            rgb.put_pixel(x as u32, y as u32, c);
+        }
+    };
+    for p in detected {
+        let (x, y) = (p.x.round() as i64, p.y.round() as i64);
+        for k in -4..=4 {
+            put(x + k, y, Rgb([0, 255, 0]));
+            put(x, y + k, Rgb([0, 255, 0]));
+        }
+    }
+    for p in projected {
+        let (x, y) = (p.x.round() as i64, p.y.round() as i64);
+        for k in -3..=3 {
+            put(x + k, y - 3, Rgb([255, 0, 0]));
+            put(x + k, y + 3, Rgb([255, 0, 0]));
+            put(x - 3, y + k, Rgb([255, 0, 0]));
+            put(x + 3, y + k, Rgb([255, 0, 0]));
+        }
+    }
+    let mut bytes = Vec::new();
+    rgb.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .map_err(|e| format!("{}: {e}", out.display()))?;
+    super::util::write_atomic(out, &bytes).map_err(|e| format!("{}: {e}", out.display()))?;
+    Ok(())
+}

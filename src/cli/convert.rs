@@ -1,0 +1,90 @@
+//! `genscan convert`: between EXR range images and PLY clouds.
+//!
+//! EXR → PLY writes the valid pixels (with grid normals unless
+//! `--no-normals`); PLY → EXR needs a grid: a Stanford scan's `range_grid`,
+//! or `--calib` to project the cloud through that calibration's camera.
+
+use std::path::PathBuf;
+
+use clap::Args;
+use genscan_calibration::file::read_calibration;
+use genscan_reconstruct::io::{
+    read_ply_scan, read_range_exr, write_ply, write_range_exr, PlyFormat,
+};
+use genscan_reconstruct::merge::is_exr;
+use genscan_reconstruct::normals::GridNormals;
+use genscan_reconstruct::RangeImage;
+
+use super::CliResult;
+
+#[derive(Args)]
+pub struct ConvertArgs {
+    /// Input: .exr range image or .ply cloud/scan.
+    pub input: PathBuf,
+    /// Output: .exr or .ply.
+    pub output: PathBuf,
+    /// PLY encoding: ascii, binary_little_endian or binary_big_endian.
+    #[arg(long, default_value = "binary_little_endian")]
+    pub format: PlyFormat,
+    /// EXR → PLY: leave out normals.
+    #[arg(long)]
+    pub no_normals: bool,
+    /// PLY → EXR: project the cloud through this calibration's camera.
+    #[arg(long, value_name = "FILE")]
+    pub calib: Option<PathBuf>,
+}
+
+pub fn run(args: ConvertArgs) -> CliResult {
+    if args.input.canonicalize().ok() == args.output.canonicalize().ok() && args.output.exists() {
+        return Err(format!(
+            "{}: output would overwrite the input",
+            args.output.display()
+        )
+        .into());
+    }
+    let (from_exr, to_exr) = (is_exr(&args.input), is_exr(&args.output));
+    let count;
+    match (from_exr, to_exr) {
+        (true, false) => {
+            let range = read_range_exr(&args.input)?;
+            let cloud = if args.no_normals {
+                range.to_cloud()
+            } else {
+                GridNormals::default()
+                    .cloud(&range)
+                    .map_err(|e| format!("{}: {e}", args.input.display()))?
+            };
+            count = cloud.len();
+            write_ply(&args.output, &cloud, args.format)?;
+        }
+        (true, true) => {
+            let range = read_range_exr(&args.input)?;
+            count = range.valid_count();
+            write_range_exr(&args.output, &range)?;
+        }
+        (false, to_exr) => {
+            let scan = read_ply_scan(&args.input)?;
+            if !to_exr {
+                count = scan.cloud.len();
+                write_ply(&args.output, &scan.cloud, args.format)?;
+            } else {
+                let range = if let Some(calib) = &args.calib {
+                    let cam = read_calibration(calib)?.camera;
+                    RangeImage::from_cloud(&scan.cloud, &cam)?
+                } else if let Some(grid) = &scan.grid {
+                    RangeImage::from_grid(&scan.cloud, grid)?
+                } else {
+                    return Err(format!(
+                        "{}: a PLY cloud without range_grid needs --calib to become a range image",
+                        args.input.display()
+                    )
+                    .into());
+                };
+                count = range.valid_count();
+                write_range_exr(&args.output, &range)?;
+            }
+        }
+    }
+    println!("{count} points -> {}", args.output.display());
+    Ok(())
+}

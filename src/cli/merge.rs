@@ -1,0 +1,206 @@
+//! `genscan merge`: place several scans in one frame (poses file, Stanford
+//! .conf, or turntable), optionally refine by multi-view ICP, fuse by voxel
+//! averaging and write one PLY.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use genscan_calibration::Pose;
+use genscan_reconstruct::icp::{Icp, MultiViewIcp};
+use genscan_reconstruct::io::{write_ply, PlyFormat};
+use genscan_reconstruct::merge::{load_view, Merger};
+use genscan_reconstruct::poses::{
+    parse_axis, read_poses, read_stanford_conf, turntable_poses, write_poses, ViewPose,
+};
+use nalgebra::Point3;
+
+use super::{verbose, CliResult};
+
+#[derive(Args)]
+pub struct MergeArgs {
+    /// Scans: EXR range images or PLY files (Stanford range scans too).
+    /// With --poses or --conf they may be left out: every scan listed there
+    /// is merged.
+    pub inputs: Vec<PathBuf>,
+    /// A genscan poses file (JSON) giving each scan's pose.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["conf", "turntable"])]
+    pub poses: Option<PathBuf>,
+    /// A Stanford 3D Scanning Repository .conf file (bmesh lines).
+    #[arg(long, value_name = "FILE", conflicts_with = "turntable")]
+    pub conf: Option<PathBuf>,
+    /// Turntable axis (x, y, z, -y, or a,b,c) in the first view's frame.
+    #[arg(long, value_name = "AXIS", requires = "angles")]
+    pub turntable: Option<String>,
+    /// Turntable angle of each input in degrees (comma-separated, one per input).
+    #[arg(
+        long,
+        value_name = "LIST",
+        value_delimiter = ',',
+        requires = "turntable"
+    )]
+    pub angles: Vec<f64>,
+    /// A point on the turntable axis (x,y,z in the first view's frame).
+    #[arg(
+        long,
+        value_name = "X,Y,Z",
+        value_delimiter = ',',
+        num_args = 3,
+        requires = "turntable"
+    )]
+    pub center: Option<Vec<f64>>,
+    /// Refine the poses by point-to-plane ICP (all views together; the first stays fixed).
+    #[arg(long)]
+    pub icp: bool,
+    /// Coarsest ICP correspondence distance (file units); default from the data.
+    #[arg(long, value_name = "D", requires = "icp")]
+    pub max_distance: Option<f64>,
+    /// Fuse by confidence-weighted voxel averaging with this voxel size (file units).
+    #[arg(long, value_name = "SIZE")]
+    pub voxel: Option<f64>,
+    /// Write the final poses to this poses file.
+    #[arg(long, value_name = "FILE")]
+    pub poses_out: Option<PathBuf>,
+    /// PLY encoding: ascii, binary_little_endian or binary_big_endian.
+    #[arg(long, default_value = "binary_little_endian")]
+    pub format: PlyFormat,
+    /// Output PLY file.
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+fn same_file(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => false,
+    }
+}
+
+/// Pairs each input with its pose from a poses/conf listing.
+fn match_listed(
+    inputs: &[PathBuf],
+    listed: Vec<ViewPose>,
+    file: &Path,
+) -> Result<(Vec<PathBuf>, Vec<Pose>), String> {
+    if inputs.is_empty() {
+        return Ok(listed.into_iter().map(|v| (v.scan, v.pose)).unzip());
+    }
+    let mut paths = Vec::new();
+    let mut poses = Vec::new();
+    for input in inputs {
+        if !input.exists() {
+            return Err(format!("{}: no such scan", input.display()));
+        }
+        let found = listed
+            .iter()
+            .find(|v| same_file(&v.scan, input))
+            .ok_or_else(|| {
+                format!(
+                    "{}: {} gives no pose for this scan",
+                    input.display(),
+                    file.display()
+                )
+            })?;
+        paths.push(input.clone());
+        poses.push(found.pose);
+    }
+    Ok((paths, poses))
+}
+
+pub fn run(args: MergeArgs) -> CliResult {
+    let (paths, poses) = if let Some(file) = &args.poses {
+        match_listed(&args.inputs, read_poses(file)?, file)?
+    } else if let Some(file) = &args.conf {
+        match_listed(&args.inputs, read_stanford_conf(file)?, file)?
+    } else if let Some(axis) = &args.turntable {
+        let axis = parse_axis(axis)?;
+        if args.angles.len() != args.inputs.len() {
+            return Err(format!(
+                "--angles lists {} angles for {} inputs",
+                args.angles.len(),
+                args.inputs.len()
+            )
+            .into());
+        }
+        let c = args.center.as_deref().unwrap_or(&[0.0, 0.0, 0.0]);
+        let centre = Point3::new(c[0], c[1], c[2]);
+        (
+            args.inputs.clone(),
+            turntable_poses(axis, centre, &args.angles)?,
+        )
+    } else {
+        // No poses: the scans already share one frame.
+        let n = args.inputs.len();
+        (args.inputs.clone(), vec![Pose::identity(); n])
+    };
+    if paths.is_empty() {
+        return Err("no scans to merge: give INPUTS or --poses/--conf".into());
+    }
+    if paths.iter().any(|p| same_file(p, &args.output)) {
+        return Err(format!("{}: output would overwrite an input", args.output.display()).into());
+    }
+    let mut views = Vec::with_capacity(paths.len());
+    for p in &paths {
+        let v = load_view(p)?;
+        if verbose() {
+            eprintln!("genscan: {}: {} points", p.display(), v.cloud.len());
+        }
+        views.push(v);
+    }
+    if let Some(v) = args.voxel {
+        if !(v > 0.0 && v.is_finite()) {
+            return Err(format!("--voxel {v} must be a positive size").into());
+        }
+    }
+    let merger = Merger {
+        icp: args.icp.then(|| MultiViewIcp {
+            icp: Icp {
+                max_distance: args.max_distance,
+                ..Default::default()
+            },
+            ..Default::default()
+        }),
+        anchor: 0,
+        voxel: args.voxel,
+    };
+    let merged = merger.merge(&views, &poses)?;
+    if let Some(report) = &merged.icp {
+        for (v, r) in views.iter().zip(&report.views) {
+            if let Some(r) = r {
+                eprintln!(
+                    "genscan: icp {}: rmse {:.4} ({} pairs, overlap {:.0} %, {} iterations{})",
+                    v.name,
+                    r.rmse,
+                    r.inliers,
+                    r.overlap * 100.0,
+                    r.iterations,
+                    if r.converged { "" } else { ", NOT converged" }
+                );
+            }
+        }
+        if !report.converged {
+            eprintln!(
+                "genscan: warning: poses still changing after {} rounds",
+                report.rounds
+            );
+        }
+    }
+    write_ply(&args.output, &merged.cloud, args.format)?;
+    if let Some(out) = &args.poses_out {
+        let listed: Vec<ViewPose> = paths
+            .iter()
+            .zip(&merged.poses)
+            .map(|(p, pose)| ViewPose {
+                scan: std::path::absolute(p).unwrap_or_else(|_| p.clone()),
+                pose: *pose,
+            })
+            .collect();
+        write_poses(out, &listed, &merged.cloud.unit)?;
+    }
+    println!(
+        "merged {} scans into {} points -> {}",
+        views.len(),
+        merged.cloud.len(),
+        args.output.display()
+    );
+    Ok(())
+}

@@ -1,0 +1,563 @@
+//! Shadow sweeps: `genscan decode shadow CAPTURE -o times.exr` and the
+//! shadow branch of `genscan triangulate`.
+
+use std::path::{Path, PathBuf};
+
+use clap::Args;
+use genscan_acquire::shadow::{write_times_exr, RegionEdges, ShadowDecoder, ShadowTimes};
+use genscan_acquire::{Capture, CaptureKind, ShadowManifest};
+use genscan_calibration::fiducial::{read_fiducials, FiducialFit};
+use genscan_calibration::{Calibration, Pose, ReferencePlane};
+use genscan_reconstruct::shadow::{
+    undistorted_pixel, ClipBox, LampUse, ShadowRegion, ShadowScan, ShadowScanner,
+};
+use genscan_reconstruct::RangeImage;
+
+use super::CliResult;
+
+type BoxError = Box<dyn std::error::Error + Send + Sync>;
+
+#[derive(Args, Debug)]
+pub struct ShadowDecodeArgs {
+    /// The capture folder (manifest kind = "shadow").
+    pub capture: PathBuf,
+    /// Output shadow times (EXR: t_enter, t_leave, imin, imax, contrast).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Contrast threshold (0–1), overriding the manifest's.
+    #[arg(long)]
+    pub contrast_threshold: Option<f32>,
+    /// Calibration: fit edge lines in undistorted coordinates.
+    #[arg(long)]
+    pub calib: Option<PathBuf>,
+    /// Also write every frame's edge lines per region (JSON).
+    #[arg(long)]
+    pub edges: Option<PathBuf>,
+    /// Do not write the PNG visualisations (OUTPUT stem + `-time.png`,
+    /// `-contrast.png`).
+    #[arg(long)]
+    pub no_png: bool,
+}
+
+/// Shadow-only options of `genscan triangulate`.
+#[derive(Args, Debug, Clone, Default)]
+pub struct ShadowTriangulateArgs {
+    /// Shadow: fiducial file (TOML/JSON rectangles: plane, size, corners)
+    /// giving reference planes; overrides the manifest's `fiducials`.
+    #[arg(long)]
+    pub fiducials: Option<PathBuf>,
+    /// Shadow: reject a pixel whose entering and leaving points are farther
+    /// apart than this (calibration units; default: manifest, else 5).
+    #[arg(long)]
+    pub max_enter_leave: Option<f64>,
+    /// Shadow: use the lamp only where the edges alone do not fix a plane
+    /// (default: every plane passes through the calibrated or estimated lamp).
+    #[arg(long)]
+    pub lamp_when_needed: bool,
+    /// Shadow: write a shaded PNG preview of the range image.
+    #[arg(long)]
+    pub preview: Option<PathBuf>,
+}
+
+/// A shadow capture opened: its manifest part and the sweep's files.
+pub(crate) struct ShadowCapture {
+    pub(crate) capture: Capture,
+    pub(crate) manifest: ShadowManifest,
+    pub(crate) files: Vec<PathBuf>,
+    pub(crate) first_frame: usize,
+}
+
+pub(crate) fn open_shadow(dir: &Path) -> Result<ShadowCapture, BoxError> {
+    let capture = Capture::open(dir)?;
+    let path = capture.manifest_path.display().to_string();
+    if capture.manifest.kind != CaptureKind::Shadow {
+        return Err(format!("{path}: kind is not \"shadow\"").into());
+    }
+    let manifest = capture
+        .manifest
+        .shadow
+        .clone()
+        .ok_or_else(|| format!("{path}: no [shadow] table"))?;
+    let all: Vec<PathBuf> = if manifest.files.is_empty() {
+        capture.images_in_name_order()?
+    } else {
+        manifest.files.iter().map(|f| dir.join(f)).collect()
+    };
+    let (a, b) = match manifest.frames {
+        Some([a, b]) => (a, b),
+        None => (0, all.len().saturating_sub(1)),
+    };
+    if !all.is_empty() && (a > b || b >= all.len()) {
+        return Err(format!(
+            "{path}: field `shadow.frames`: expected a range within 0–{} (first ≤ last), found [{a}, {b}]",
+            all.len() - 1
+        )
+        .into());
+    }
+    let files: Vec<PathBuf> = all.get(a..=b).map(|s| s.to_vec()).unwrap_or_default();
+    if !(0.0..1.0).contains(&manifest.contrast_threshold) {
+        return Err(format!(
+            "{path}: field `shadow.contrast_threshold`: expected a fraction in 0–1, found {}",
+            manifest.contrast_threshold
+        )
+        .into());
+    }
+    if manifest.regions.is_empty() {
+        return Err(format!("{path}: field `shadow.regions`: expected at least one region").into());
+    }
+    Ok(ShadowCapture {
+        capture,
+        manifest,
+        files,
+        first_frame: a,
+    })
+}
+
+pub(crate) fn regions_of(m: &ShadowManifest) -> Vec<ShadowRegion> {
+    m.regions
+        .iter()
+        .map(|r| ShadowRegion {
+            name: r.name.clone(),
+            plane: r.plane.clone(),
+            area: r.area,
+        })
+        .collect()
+}
+
+fn check_not_input(out: &Path, sc: &ShadowCapture) -> Result<(), BoxError> {
+    let canon = |p: &Path| std::fs::canonicalize(p).ok();
+    if let Some(o) = canon(out) {
+        if sc.files.iter().any(|f| canon(f).as_ref() == Some(&o)) || canon(&sc.capture.manifest_path) == Some(o) {
+            return Err(format!("{}: refusing to overwrite an input file", out.display()).into());
+        }
+    }
+    Ok(())
+}
+
+/// `genscan decode shadow`.
+pub fn decode(a: ShadowDecodeArgs) -> CliResult {
+    let sc = open_shadow(&a.capture)?;
+    check_not_input(&a.output, &sc)?;
+    let decoder = ShadowDecoder {
+        contrast_threshold: a
+            .contrast_threshold
+            .unwrap_or(sc.manifest.contrast_threshold as f32),
+        ..Default::default()
+    };
+    let calib = a
+        .calib
+        .as_deref()
+        .map(genscan_calibration::read_calibration)
+        .transpose()?;
+    let specs: Vec<_> = regions_of(&sc.manifest)
+        .into_iter()
+        .map(|r| genscan_acquire::shadow::RegionSpec {
+            name: r.name,
+            area: r.area,
+        })
+        .collect();
+    let cam = calib.as_ref().map(|c| c.camera);
+    let map = move |p: [f64; 2]| match &cam {
+        Some(c) => undistorted_pixel(c, p),
+        None => Some(p),
+    };
+    let mut out = decoder.decode_files(&sc.files, &specs, &map)?;
+    out.times.first_frame = sc.first_frame;
+    write_times_exr(&a.output, &out.times)?;
+    let (e, l, any) = out.times.counts();
+    println!(
+        "{} frames; {} pixels timed ({} entering, {} leaving) of {}",
+        out.times.frames,
+        any,
+        e,
+        l,
+        out.times.width * out.times.height
+    );
+    print_regions(&out.regions);
+    println!("wrote {}", a.output.display());
+    if !a.no_png {
+        let stem = a.output.with_extension("");
+        let tp = PathBuf::from(format!("{}-time.png", stem.display()));
+        let cp = PathBuf::from(format!("{}-contrast.png", stem.display()));
+        write_time_png(&tp, &out.times)?;
+        write_contrast_png(&cp, &out.times, decoder.contrast_threshold)?;
+        println!("wrote {} and {}", tp.display(), cp.display());
+    }
+    if let Some(p) = &a.edges {
+        let json = serde_json::to_vec_pretty(&out.regions)?;
+        super::util::write_atomic(p, &json).map_err(|e| format!("{}: {e}", p.display()))?;
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn print_regions(regions: &[RegionEdges]) {
+    for r in regions {
+        println!(
+            "region `{}`: entering edge in {} of {} frames, leaving edge in {}; scanned along {:?}, shadow moving {}",
+            r.name,
+            r.enter_count(),
+            r.enter.len(),
+            r.leave.iter().filter(|l| l.is_some()).count(),
+            r.scan,
+            match (r.scan, r.direction > 0) {
+                (genscan_acquire::shadow::ScanOrder::Rows, true) => "right",
+                (genscan_acquire::shadow::ScanOrder::Rows, false) => "left",
+                (_, true) => "down",
+                (_, false) => "up",
+            }
+        );
+    }
+}
+
+/// Loads the calibration and adds the fiducial rectangles' planes.
+pub(crate) fn calibration_with_fiducials(
+    calib_path: &Path,
+    sc: &ShadowCapture,
+    fiducials: Option<&Path>,
+) -> Result<(Calibration, Vec<FiducialFit>), BoxError> {
+    let mut calib = genscan_calibration::read_calibration(calib_path)?;
+    let fid_path = fiducials
+        .map(Path::to_path_buf)
+        .or_else(|| sc.manifest.fiducials.as_ref().map(|f| sc.capture.dir.join(f)));
+    let mut fits = Vec::new();
+    if let Some(fp) = fid_path {
+        let set = read_fiducials(&fp)?;
+        for r in &set.rectangles {
+            let fit = r
+                .solve(&calib.camera)
+                .map_err(|e| format!("{}: {e}", fp.display()))?;
+            calib.planes.retain(|p| p.name != fit.plane_name);
+            calib.planes.push(ReferencePlane {
+                name: fit.plane_name.clone(),
+                plane: fit.plane,
+            });
+            fits.push(fit);
+        }
+    }
+    Ok((calib, fits))
+}
+
+/// The shadow branch of `genscan triangulate`.
+#[allow(clippy::too_many_arguments)]
+pub fn triangulate(
+    capture: &Path,
+    calib_path: &Path,
+    output: &Path,
+    ply: Option<&Path>,
+    min_depth: Option<f64>,
+    max_depth: Option<f64>,
+    opts: &ShadowTriangulateArgs,
+) -> CliResult {
+    let sc = open_shadow(capture)?;
+    check_not_input(output, &sc)?;
+    let (calib, fits) = calibration_with_fiducials(calib_path, &sc, opts.fiducials.as_deref())?;
+    for f in &fits {
+        let n = f.plane.normal;
+        println!(
+            "fiducial `{}`: plane normal ({:.4}, {:.4}, {:.4}), {:.1} {} from the camera, corner RMS {:.2} px",
+            f.plane_name,
+            n.x,
+            n.y,
+            n.z,
+            f.plane.offset.abs(),
+            calib.unit,
+            f.rms
+        );
+    }
+    if fits.len() >= 2 {
+        println!(
+            "angle between `{}` and `{}`: {:.2}° (the dihedral angle on the camera's side)",
+            fits[0].plane_name,
+            fits[1].plane_name,
+            dihedral_deg(&fits[0].plane, &fits[1].plane)
+        );
+    }
+    let scanner = configure_scanner(&sc, &fits, opts)?;
+    let regions = regions_of(&sc.manifest);
+    let mut scan = scanner
+        .scan_files(&sc.files, &regions, &calib)
+        .map_err(|e| format!("{}: {e}", sc.capture.dir.display()))?;
+    apply_depth_range(&mut scan.range, min_depth, max_depth);
+    report(&scan, &calib, &regions);
+    let n = scan.range.valid_count();
+    if n == 0 {
+        return Err(format!(
+            "{}: no pixel triangulated; check the reference regions, planes and contrast threshold",
+            capture.display()
+        )
+        .into());
+    }
+    finish_outputs(output, ply, opts, &sc, &scan)
+}
+
+/// The shadow scanner a capture's manifest and the options describe (clip
+/// box, thresholds, lamp use).
+pub(crate) fn configure_scanner(
+    sc: &ShadowCapture,
+    fits: &[FiducialFit],
+    opts: &ShadowTriangulateArgs,
+) -> Result<ShadowScanner, BoxError> {
+    let m = &sc.manifest;
+    let clip = match &m.clip {
+        None => None,
+        Some(c) => {
+            let pose = match &m.clip_frame {
+                None => Pose::identity(),
+                Some(name) => fits
+                    .iter()
+                    .find(|f| &f.plane_name == name)
+                    .map(|f| f.pose)
+                    .ok_or_else(|| {
+                        format!(
+                            "{}: field `shadow.clip_frame`: no fiducial rectangle named `{name}`",
+                            sc.capture.manifest_path.display()
+                        )
+                    })?,
+            };
+            Some(ClipBox::from_array(*c, pose)?)
+        }
+    };
+    let mut scanner = ShadowScanner::default();
+    scanner.decoder.contrast_threshold = m.contrast_threshold as f32;
+    scanner.triangulator.contrast_threshold = m.contrast_threshold as f32;
+    scanner.triangulator.clip = clip;
+    if let Some(d) = opts.max_enter_leave.or(m.max_enter_leave_distance) {
+        scanner.triangulator.max_enter_leave_distance = d;
+    }
+    if opts.lamp_when_needed {
+        scanner.planes.lamp_use = LampUse::WhenNeeded;
+    }
+    Ok(scanner)
+}
+
+fn finish_outputs(
+    output: &Path,
+    ply: Option<&Path>,
+    opts: &ShadowTriangulateArgs,
+    sc: &ShadowCapture,
+    scan: &ShadowScan,
+) -> CliResult {
+    genscan_reconstruct::io::write_range_exr(output, &scan.range)?;
+    println!("wrote {}", output.display());
+    if let Some(p) = ply {
+        check_not_input(p, &sc)?;
+        genscan_reconstruct::io::write_ply(
+            p,
+            &scan.range.to_cloud(),
+            genscan_reconstruct::io::PlyFormat::BinaryLittleEndian,
+        )?;
+        println!("wrote {}", p.display());
+    }
+    if let Some(p) = &opts.preview {
+        check_not_input(p, &sc)?;
+        write_preview_png(p, &scan.range)?;
+        println!("wrote {}", p.display());
+    }
+    Ok(())
+}
+
+fn apply_depth_range(r: &mut RangeImage, lo: Option<f64>, hi: Option<f64>) {
+    if lo.is_none() && hi.is_none() {
+        return;
+    }
+    let (lo, hi) = (lo.unwrap_or(f64::NEG_INFINITY), hi.unwrap_or(f64::INFINITY));
+    for (p, c) in r.points.iter_mut().zip(r.confidence.iter_mut()) {
+        let z = p[2] as f64;
+        if z.is_finite() && !(lo..=hi).contains(&z) {
+            *p = [f32::NAN; 3];
+            *c = 0.0;
+        }
+    }
+}
+
+fn report(scan: &ShadowScan, calib: &Calibration, regions: &[ShadowRegion]) {
+    let s = &scan.stats;
+    println!(
+        "{} frames; {} points from {} timed pixels ({} from both edges, {} from one; rejected: {} entering/leaving disagree, {} clipped, {} outside the planes' frames)",
+        scan.decoding.times.frames,
+        scan.range.valid_count(),
+        s.timed,
+        s.both,
+        s.single,
+        s.disagree,
+        s.clipped,
+        s.no_plane
+    );
+    print_regions(&scan.decoding.regions);
+    let planes = scan.planes.enter.iter().filter(|p| p.is_some()).count();
+    println!(
+        "shadow planes: {planes} entering, {} leaving ({} bridged across gaps)",
+        scan.planes.leave.iter().filter(|p| p.is_some()).count(),
+        scan.planes.filled
+    );
+    if let Some(e) = &scan.planes.lamp_estimate {
+        let p = e.position;
+        println!(
+            "lamp estimated from {} of {} two-plane shadow planes: ({:.1}, {:.1}, {:.1}) {u}, {:.1} {u} from the camera, planes pass it at {:.2} {u} RMS",
+            e.planes,
+            e.offered,
+            p.x,
+            p.y,
+            p.z,
+            p.coords.norm(),
+            e.rms,
+            u = calib.unit
+        );
+    }
+    if let Some(l) = &calib.lamp {
+        let p = l.position;
+        println!("calibrated lamp: ({:.1}, {:.1}, {:.1}) {}", p.x, p.y, p.z, calib.unit);
+    }
+    // Flatness of the reconstructed reference regions: a check on the whole
+    // chain (planes, times, calibration).
+    for r in regions {
+        let a = r.area;
+        let mut pts = Vec::new();
+        for y in a.y0..=a.y1.min(scan.range.height - 1) {
+            for x in a.x0..=a.x1.min(scan.range.width - 1) {
+                if let Some(p) = scan.range.get(x, y) {
+                    pts.push(p);
+                }
+            }
+        }
+        if let Some(Some(plane)) = (pts.len() >= 3).then(|| fit_plane(&pts)) {
+            let rms = (pts
+                .iter()
+                .map(|p| plane.signed_distance(p).powi(2))
+                .sum::<f64>()
+                / pts.len() as f64)
+                .sqrt();
+            println!(
+                "region `{}`: {} points, RMS {:.3} {} to their best-fit plane",
+                r.name,
+                pts.len(),
+                rms,
+                calib.unit
+            );
+        }
+    }
+}
+
+/// The angle between two planes measured on the camera's side: 180° minus
+/// the angle between their normals, both turned towards the camera.
+pub fn dihedral_deg(a: &genscan_calibration::Plane, b: &genscan_calibration::Plane) -> f64 {
+    // n·x = d: the camera (origin) is on the normal's side when d < 0.
+    let face = |p: &genscan_calibration::Plane| if p.offset > 0.0 { -p.normal } else { p.normal };
+    let c = face(a).dot(&face(b)).clamp(-1.0, 1.0);
+    180.0 - c.acos().to_degrees()
+}
+
+/// Least-squares plane through points (centroid + smallest eigenvector).
+pub fn fit_plane(pts: &[nalgebra::Point3<f64>]) -> Option<genscan_calibration::Plane> {
+    let n = pts.len() as f64;
+    let c = pts.iter().map(|p| p.coords).sum::<nalgebra::Vector3<f64>>() / n;
+    let mut m = nalgebra::Matrix3::zeros();
+    for p in pts {
+        let d = p.coords - c;
+        m += d * d.transpose();
+    }
+    let e = m.symmetric_eigen();
+    let i = (0..3).min_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]))?;
+    genscan_calibration::Plane::from_point_normal(&nalgebra::Point3::from(c), &e.eigenvectors.column(i).into_owned()).ok()
+}
+
+/// A false-colour ramp (blue → cyan → green → yellow → red).
+fn ramp(v: f32) -> [u8; 3] {
+    let v = v.clamp(0.0, 1.0) * 4.0;
+    let (r, g, b) = match v as u32 {
+        0 => (0.0, v, 1.0),
+        1 => (0.0, 1.0, 2.0 - v),
+        2 => (v - 2.0, 1.0, 0.0),
+        _ => (1.0, (4.0 - v).max(0.0), 0.0),
+    };
+    [(r * 255.0) as u8, (g * 255.0) as u8, (b * 255.0) as u8]
+}
+
+fn save_rgb(path: &Path, w: u32, h: u32, data: Vec<u8>) -> Result<(), BoxError> {
+    let img = image::RgbImage::from_raw(w, h, data).ok_or("image buffer size mismatch")?;
+    let mut bytes = std::io::Cursor::new(Vec::new());
+    img.write_to(&mut bytes, image::ImageFormat::Png)
+        .map_err(|e| format!("{}: {e}", path.display()))?;
+    super::util::write_atomic(path, bytes.get_ref()).map_err(|e| format!("{}: {e}", path.display()))?;
+    Ok(())
+}
+
+/// Entering time in false colour (black: never shadowed).
+fn write_time_png(path: &Path, t: &ShadowTimes) -> Result<(), BoxError> {
+    let span = (t.frames.max(2) - 1) as f32;
+    let data = t
+        .t_enter
+        .iter()
+        .flat_map(|&v| if v.is_finite() { ramp(v / span) } else { [0, 0, 0] })
+        .collect();
+    save_rgb(path, t.width, t.height, data)
+}
+
+/// Contrast as grey; pixels below the threshold tinted red.
+fn write_contrast_png(path: &Path, t: &ShadowTimes, thr: f32) -> Result<(), BoxError> {
+    let data = (0..t.t_enter.len())
+        .flat_map(|i| {
+            let c = t.contrast(i).clamp(0.0, 1.0);
+            let g = (c * 255.0) as u8;
+            if c < thr {
+                [g.saturating_add(80), g / 2, g / 2]
+            } else {
+                [g, g, g]
+            }
+        })
+        .collect();
+    save_rgb(path, t.width, t.height, data)
+}
+
+/// A shaded view of a range image: Lambertian shading of per-pixel normals
+/// (from neighbouring points), tinted by depth; black where there is no data.
+pub fn write_preview_png(path: &Path, r: &RangeImage) -> Result<(), BoxError> {
+    let (w, h) = (r.width, r.height);
+    let zs: Vec<f64> = r.points.iter().filter(|p| p[2].is_finite()).map(|p| p[2] as f64).collect();
+    let (zmin, zmax) = zs
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| (a.min(z), b.max(z)));
+    let light = nalgebra::Vector3::new(-0.3, -0.5, -1.0).normalize();
+    let mut data = vec![0u8; (w * h * 3) as usize];
+    for y in 0..h {
+        for x in 0..w {
+            let Some(p) = r.get(x, y) else { continue };
+            let nb = |dx: i32, dy: i32| {
+                let (xx, yy) = (x as i32 + dx, y as i32 + dy);
+                if xx < 0 || yy < 0 || xx >= w as i32 || yy >= h as i32 {
+                    None
+                } else {
+                    r.get(xx as u32, yy as u32)
+                }
+            };
+            let dx = match (nb(1, 0), nb(-1, 0)) {
+                (Some(a), Some(b)) => a - b,
+                (Some(a), None) => a - p,
+                (None, Some(b)) => p - b,
+                _ => nalgebra::Vector3::zeros(),
+            };
+            let dy = match (nb(0, 1), nb(0, -1)) {
+                (Some(a), Some(b)) => a - b,
+                (Some(a), None) => a - p,
+                (None, Some(b)) => p - b,
+                _ => nalgebra::Vector3::zeros(),
+            };
+            let n = dx.cross(&dy);
+            let shade = if n.norm() > 0.0 {
+                let n = n.normalize();
+                let n = if n.z > 0.0 { -n } else { n };
+                (0.15 + 0.85 * n.dot(&light).max(0.0)) as f32
+            } else {
+                0.5
+            };
+            let depth = if zmax > zmin { ((p.z - zmin) / (zmax - zmin)) as f32 } else { 0.5 };
+            let c = ramp(0.15 + 0.7 * depth);
+            let i = ((y * w + x) * 3) as usize;
+            for k in 0..3 {
+                data[i + k] = ((0.35 * c[k] as f32 + 0.65 * 255.0) * shade).min(255.0) as u8;
+            }
+        }
+    }
+    save_rgb(path, w, h, data)
+}

@@ -1,0 +1,745 @@
+//! The scan pipeline: capture folders → decode → triangulate → merge →
+//! segment → fit → model, mesh and report, all written into one output
+//! folder that appears only when complete. Every stage calls the library
+//! crates (the same functions the single-stage subcommands use).
+
+pub mod output;
+pub mod segment;
+
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use genscan_acquire::graycode::{Axis, FrameRole, GrayCodeLayout};
+use genscan_acquire::{Capture, CaptureKind};
+use genscan_calibration::{Calibration, Pose};
+use genscan_fit::file::ModelFile;
+use genscan_fit::recognise::{FitOptions, FitResult, Fitter};
+use genscan_fit::{GenerativeModel, Hierarchy};
+use genscan_reconstruct::icp::MultiViewIcp;
+use genscan_reconstruct::io::{write_ply, write_range_exr, PlyFormat};
+use genscan_reconstruct::merge::{load_view, Merger};
+use genscan_reconstruct::{PointCloud, ProcamTriangulator, RangeImage};
+use image::RgbImage;
+use indicatif::{ProgressBar, ProgressStyle};
+use nalgebra::{Point3, Vector3};
+
+use crate::cli::decode::{CaptureArgs, DecoderArgs};
+use crate::cli::shadow::ShadowTriangulateArgs;
+use crate::report::render::{self, View};
+use crate::report::{self, CaptureSection, Figure, ScanReport, TreeNode};
+use output::Staging;
+use segment::{Segmentation, Segmenter};
+
+pub type BoxError = Box<dyn std::error::Error + Send + Sync>;
+
+/// How several captures are placed in one frame.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Placement {
+    /// All in the first capture's camera frame (one view, or a fixed rig).
+    Identity,
+    /// A genscan poses file listing every capture's range image by name
+    /// (`range-NN.exr`) or in order.
+    File(PathBuf),
+    /// A turntable: axis and a point on it (first view's frame), one angle
+    /// in degrees per capture.
+    Turntable {
+        axis: Vector3<f64>,
+        centre: Point3<f64>,
+        angles: Vec<f64>,
+    },
+}
+
+/// Everything a scan needs; `Default` gives the documented defaults.
+#[derive(Debug, Clone)]
+pub struct ScanConfig {
+    pub captures: Vec<PathBuf>,
+    pub calib: PathBuf,
+    pub hierarchy: Hierarchy,
+    pub out: PathBuf,
+    pub force: bool,
+    pub placement: Placement,
+    /// Refine several views' poses by multi-view ICP.
+    pub icp: bool,
+    /// Voxel size of the fused cloud (calibration units); None: keep all.
+    pub voxel: Option<f64>,
+    pub decoder: DecoderArgs,
+    pub shadow: ShadowTriangulateArgs,
+    pub segmenter: Segmenter,
+    /// Cap on the points handed to the fitter (an even subsample).
+    pub max_fit_points: usize,
+    pub fit: FitOptions,
+    /// The true model in the first view's camera frame (synthetic data):
+    /// the report and the outcome then state the accuracy.
+    pub truth: Option<GenerativeModel>,
+    pub title: String,
+    /// Print one line per stage.
+    pub log: bool,
+}
+
+/// A finished scan.
+#[derive(Debug, Clone)]
+pub struct ScanOutcome {
+    pub out: PathBuf,
+    pub report: PathBuf,
+    pub model: ModelFile,
+    /// Symmetric RMS of truth vs model as % of the truth's major axis.
+    pub error_percent: Option<f64>,
+    pub stages: Vec<(String, f64)>,
+    pub segmentation: String,
+}
+
+/// One capture decoded and triangulated.
+struct CaptureOutcome {
+    name: String,
+    section: CaptureSection,
+    range: RangeImage,
+    calib: Calibration,
+}
+
+/// Stage log: a line per stage with its wall time.
+struct Stages {
+    log: bool,
+    list: Vec<(String, f64, String)>,
+    spinner: Option<ProgressBar>,
+}
+
+impl Stages {
+    /// Starts a stage; long ones show a spinner when stderr is a terminal.
+    fn begin(&mut self, what: &str, long: bool) -> Instant {
+        if long && self.log && std::io::stderr().is_terminal() {
+            let pb = ProgressBar::new_spinner();
+            pb.set_style(ProgressStyle::with_template("{spinner} {msg} {elapsed}").unwrap_or(ProgressStyle::default_spinner()));
+            pb.set_message(what.to_string());
+            pb.enable_steady_tick(Duration::from_millis(120));
+            self.spinner = Some(pb);
+        }
+        Instant::now()
+    }
+
+    fn end(&mut self, name: &str, t0: Instant, detail: String) {
+        if let Some(pb) = self.spinner.take() {
+            pb.finish_and_clear();
+        }
+        let s = t0.elapsed().as_secs_f64();
+        if self.log {
+            println!("{name:<26} {s:>7.2} s  {detail}");
+        }
+        self.list.push((name.to_string(), s, detail));
+    }
+}
+
+fn folder_name(p: &Path) -> String {
+    p.file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
+}
+
+/// A small picture of an image file (for the report's input row).
+fn thumbnail(path: &Path, width: u32) -> Result<RgbImage, BoxError> {
+    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?.to_rgb8();
+    let h = (img.height() as f64 * width as f64 / img.width().max(1) as f64).round().max(1.0) as u32;
+    Ok(image::imageops::thumbnail(&img, width, h))
+}
+
+/// A map in false colour over `lo..hi` (dark grey where undefined).
+fn false_colour(w: u32, h: u32, values: &[f32], lo: f64, hi: f64) -> RgbImage {
+    RgbImage::from_fn(w, h, |x, y| {
+        let v = values[(y * w + x) as usize];
+        if v.is_finite() {
+            let c = render::colormap((v as f64 - lo) / (hi - lo).max(1e-12));
+            image::Rgb(c.map(|c| (c * 255.0) as u8))
+        } else {
+            image::Rgb([40, 40, 40])
+        }
+    })
+}
+
+fn image_size(first: &Path) -> Result<(u32, u32), BoxError> {
+    Ok(image::image_dimensions(first).map_err(|e| format!("{}: {e}", first.display()))?)
+}
+
+fn check_size(calib_path: &Path, calib: &Calibration, capture: &Path, size: (u32, u32)) -> Result<(), BoxError> {
+    if (calib.camera.width, calib.camera.height) != size {
+        return Err(format!(
+            "{}: the calibration's camera is {}x{} but the images of {} are {}x{}: this calibration does not belong to these images",
+            calib_path.display(),
+            calib.camera.width,
+            calib.camera.height,
+            capture.display(),
+            size.0,
+            size.1
+        )
+        .into());
+    }
+    Ok(())
+}
+
+fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxError> {
+    use genscan_calibration::{read_calibration_with, ImportOptions};
+    let input = CaptureArgs {
+        capture: dir.to_path_buf(),
+        layout: None,
+        projector: None,
+        columns_only: false,
+        no_white_black: false,
+        centred: false,
+    };
+    let (layout, frames): (GrayCodeLayout, _) = crate::cli::decode::open_graycode(&input)?;
+    let first = frames.files.values().min().ok_or_else(|| format!("{}: the capture holds no frames", dir.display()))?;
+    let size = image_size(first)?;
+    let calib = read_calibration_with(
+        &cfg.calib,
+        &ImportOptions {
+            image_size: Some(size),
+            projector_size: Some((layout.projector_width, layout.projector_height)),
+        },
+    )?;
+    check_size(&cfg.calib, &calib, dir, size)?;
+    let codes = crate::cli::decode::decoder(&cfg.decoder)
+        .decode(&layout, &frames)
+        .map_err(|e| format!("{}: {e}", dir.display()))?;
+    let (range, st) = ProcamTriangulator::default()
+        .triangulate(&calib, &codes)
+        .map_err(|e| format!("{}: {e}", cfg.calib.display()))?;
+    if st.points == 0 {
+        return Err(format!(
+            "{}: no pixel triangulated ({} decoded); check that {} is the calibration of this rig",
+            dir.display(),
+            st.candidates,
+            cfg.calib.display()
+        )
+        .into());
+    }
+    let s = codes.stats;
+    let summary = format!(
+        "Gray code, projector {}x{}: decoded {} of {} pixels ({:.1} %), {} points triangulated ({}; median ray gap {:.3} {u}, {} rejected by gap, {} by depth, {} by geometry)",
+        layout.projector_width,
+        layout.projector_height,
+        s.decoded,
+        s.pixels,
+        100.0 * s.decoded as f64 / s.pixels.max(1) as f64,
+        st.points,
+        if codes.row.is_some() { "ray–ray" } else { "ray–plane" },
+        st.median_gap,
+        st.rejected_gap,
+        st.rejected_depth,
+        st.rejected_geometry,
+        u = calib.unit
+    );
+    let mut thumbs = Vec::new();
+    let mut want = vec![
+        ("white frame".to_string(), FrameRole::White),
+        ("column bit 0 (MSB)".into(), FrameRole::Pattern { axis: Axis::Column, bit: 0, inverse: false }),
+        ("column bit 3".into(), FrameRole::Pattern { axis: Axis::Column, bit: 3, inverse: false }),
+    ];
+    if layout.rows {
+        want.push(("row bit 2".into(), FrameRole::Pattern { axis: Axis::Row, bit: 2, inverse: false }));
+    }
+    for (label, role) in want {
+        if let Some(p) = frames.files.get(&role) {
+            thumbs.push(Figure::new(label, thumbnail(p, 200)?, folder_name(p)));
+        }
+    }
+    let (w, h) = (codes.width, codes.height);
+    let mut maps = vec![Figure::new(
+        "decoded projector column",
+        false_colour(w, h, &codes.column, 0.0, layout.projector_width as f64),
+        format!("0 (blue) … {} (red); dark: not decoded", layout.projector_width),
+    )];
+    if let Some(r) = &codes.row {
+        maps.push(Figure::new(
+            "decoded projector row",
+            false_colour(w, h, r, 0.0, layout.projector_height as f64),
+            format!("0 (blue) … {} (red)", layout.projector_height),
+        ));
+    }
+    let conf: Vec<f32> = codes.confidence.iter().map(|&c| if c > 0.0 { c } else { f32::NAN }).collect();
+    maps.push(Figure::new("confidence", false_colour(w, h, &conf, 0.0, 1.0), "0 … 1 (contrast, halved per uncertain bit)".into()));
+    Ok(CaptureOutcome {
+        name: folder_name(dir),
+        section: CaptureSection {
+            name: folder_name(dir),
+            kind: "Gray-code structured light".into(),
+            summary,
+            frames: thumbs,
+            maps,
+            range: Figure::new("range image", render::render_range(&range, None), "shaded, tinted by depth (near: blue)".into()),
+        },
+        range,
+        calib,
+    })
+}
+
+fn shadow_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxError> {
+    use crate::cli::shadow::{calibration_with_fiducials, configure_scanner, open_shadow, regions_of};
+    let sc = open_shadow(dir)?;
+    let first = sc.files.first().ok_or_else(|| format!("{}: the sweep holds no frames", dir.display()))?;
+    let size = image_size(first)?;
+    let (calib, fits) = calibration_with_fiducials(&cfg.calib, &sc, cfg.shadow.fiducials.as_deref())?;
+    check_size(&cfg.calib, &calib, dir, size)?;
+    let scanner = configure_scanner(&sc, &fits, &cfg.shadow)?;
+    let regions = regions_of(&sc.manifest);
+    let scan = scanner
+        .scan_files(&sc.files, &regions, &calib)
+        .map_err(|e| format!("{}: {e}", dir.display()))?;
+    let n = scan.range.valid_count();
+    if n == 0 {
+        return Err(format!(
+            "{}: no pixel triangulated; check the reference regions, planes and contrast threshold",
+            dir.display()
+        )
+        .into());
+    }
+    let s = &scan.stats;
+    let t = &scan.decoding.times;
+    let summary = format!(
+        "shadow sweep of {} frames: {} pixels timed, {} points ({} from both edges, {} from one; rejected {} entering/leaving disagree, {} clipped, {} outside the planes' frames); {} entering shadow planes",
+        t.frames,
+        s.timed,
+        n,
+        s.both,
+        s.single,
+        s.disagree,
+        s.clipped,
+        s.no_plane,
+        scan.planes.enter.iter().filter(|p| p.is_some()).count()
+    );
+    let mut thumbs = Vec::new();
+    let k = sc.files.len();
+    for f in [0.15, 0.5, 0.85] {
+        let i = ((k - 1) as f64 * f).round() as usize;
+        thumbs.push(Figure::new(format!("frame {i}"), thumbnail(&sc.files[i], 200)?, folder_name(&sc.files[i])));
+    }
+    let (w, h) = (t.width, t.height);
+    let contrast: Vec<f32> = (0..t.t_enter.len()).map(|i| t.contrast(i)).collect();
+    let maps = vec![
+        Figure::new(
+            "shadow time (entering)",
+            false_colour(w, h, &t.t_enter, 0.0, (t.frames.max(2) - 1) as f64),
+            format!("frame 0 (blue) … {} (red); dark: never shadowed", t.frames.saturating_sub(1)),
+        ),
+        Figure::new("contrast Imax − Imin", false_colour(w, h, &contrast, 0.0, 1.0), "0 … 1".into()),
+    ];
+    Ok(CaptureOutcome {
+        name: folder_name(dir),
+        section: CaptureSection {
+            name: folder_name(dir),
+            kind: "shadow sweep (Bouguet–Perona)".into(),
+            summary,
+            frames: thumbs,
+            maps,
+            range: Figure::new("range image", render::render_range(&scan.range, None), "shaded, tinted by depth (near: blue)".into()),
+        },
+        range: scan.range,
+        calib,
+    })
+}
+
+/// Decodes and triangulates one capture folder of either kind.
+fn process_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxError> {
+    let cap = Capture::open(dir).map_err(|e| {
+        format!(
+            "{}: not a capture folder (neither Gray-code nor shadow sweep): {e}",
+            dir.display()
+        )
+    })?;
+    match cap.manifest.kind {
+        CaptureKind::Graycode => graycode_capture(dir, cfg),
+        CaptureKind::Shadow => shadow_capture(dir, cfg),
+    }
+}
+
+fn poses_for(cfg: &ScanConfig, ranges: &[PathBuf]) -> Result<Vec<Pose>, BoxError> {
+    use genscan_reconstruct::poses::{read_poses, turntable_poses};
+    let n = ranges.len();
+    match &cfg.placement {
+        Placement::Identity => {
+            if n > 1 && !cfg.icp {
+                eprintln!("genscan: warning: {n} captures without --poses or --turntable: they are assumed to share one frame");
+            }
+            Ok(vec![Pose::identity(); n])
+        }
+        Placement::Turntable { axis, centre, angles } => {
+            if angles.len() != n {
+                return Err(format!("--angles lists {} angles for {n} captures", angles.len()).into());
+            }
+            Ok(turntable_poses(*axis, *centre, angles)?)
+        }
+        Placement::File(f) => {
+            let listed = read_poses(f)?;
+            if listed.len() != n {
+                return Err(format!("{}: lists {} poses for {n} captures (one per capture, in order)", f.display(), listed.len()).into());
+            }
+            Ok(listed.into_iter().map(|v| v.pose).collect())
+        }
+    }
+}
+
+/// Distance from each point to the model surface: the nearest of 256 × 256
+/// samples, refined by the tangent plane there (so the sample spacing does
+/// not show up as error), falling back to the Euclidean distance beyond the
+/// surface's edge.
+pub fn distances_to_model(model: &GenerativeModel, pts: &[Point3<f64>]) -> Vec<f64> {
+    use kiddo::{ImmutableKdTree, SquaredEuclidean};
+    use rayon::prelude::*;
+    let n = 256;
+    let us = genscan_fit::model::grid_params(n, model.hierarchy.closed_u);
+    let vs = genscan_fit::model::grid_params(n, false);
+    let uv: Vec<(f64, f64)> = vs.iter().flat_map(|&v| us.iter().map(move |&u| (u, v))).collect();
+    let samples: Vec<[f64; 3]> = uv.iter().map(|&(u, v)| model.eval(u, v)).collect();
+    let normals: Vec<Vector3<f64>> = uv.iter().map(|&(u, v)| Vector3::from(model.normal(u, v))).collect();
+    // Typical spacing between neighbouring samples along either parameter.
+    let mut gaps: Vec<f64> = (0..samples.len() - 1)
+        .step_by(97)
+        .map(|i| (Vector3::from(samples[i + 1]) - Vector3::from(samples[i])).norm())
+        .chain((0..samples.len() - n).step_by(89).map(|i| (Vector3::from(samples[i + n]) - Vector3::from(samples[i])).norm()))
+        .collect();
+    gaps.sort_by(f64::total_cmp);
+    let h = gaps.get(gaps.len() * 3 / 4).copied().unwrap_or(0.0);
+    let Ok(tree) = ImmutableKdTree::<f64, 3>::new_from_slice(&samples) else {
+        return vec![f64::NAN; pts.len()];
+    };
+    pts.par_iter()
+        .map(|p| {
+            let r = tree.query(&[p.x, p.y, p.z]).nearest_one::<SquaredEuclidean<f64>>().execute();
+            let i = r.item as usize;
+            let d = p.coords - Vector3::from(samples[i]);
+            let nrm = normals[i];
+            if !(nrm.norm() > 0.5) {
+                return r.distance.sqrt();
+            }
+            let along = nrm.dot(&d);
+            let tangential = (d - nrm * along).norm();
+            (along * along + (tangential - h).max(0.0).powi(2)).sqrt()
+        })
+        .collect()
+}
+
+fn percentile(v: &[f64], q: f64) -> f64 {
+    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if s.is_empty() {
+        return f64::NAN;
+    }
+    s.sort_by(f64::total_cmp);
+    s[((s.len() - 1) as f64 * q).round() as usize]
+}
+
+const MODEL_COLOUR: [f64; 3] = [0.93, 0.72, 0.45];
+const TRUTH_COLOUR: [f64; 3] = [0.55, 0.75, 0.95];
+
+/// Runs the whole scan.
+pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
+    if cfg.captures.is_empty() {
+        return Err("give at least one capture folder".into());
+    }
+    cfg.hierarchy.compile().map_err(|e| format!("hierarchy `{}`: {e}", cfg.hierarchy.name))?;
+    if !cfg.calib.is_file() {
+        return Err(format!("{}: no such calibration file", cfg.calib.display()).into());
+    }
+    let mut inputs = cfg.captures.clone();
+    inputs.push(cfg.calib.clone());
+    let staging = Staging::new(&cfg.out, cfg.force, &inputs)?;
+    let dir = staging.path().to_path_buf();
+    let mut st = Stages {
+        log: cfg.log,
+        list: Vec::new(),
+        spinner: None,
+    };
+    let total = Instant::now();
+
+    // Decode and triangulate every capture, writing its range image.
+    let mut outcomes = Vec::new();
+    let mut range_files = Vec::new();
+    for (i, c) in cfg.captures.iter().enumerate() {
+        let t0 = st.begin(&format!("decode + triangulate {}", folder_name(c)), true);
+        let o = process_capture(c, cfg)?;
+        let file = dir.join(format!("range-{i:02}.exr"));
+        write_range_exr(&file, &o.range)?;
+        range_files.push(file);
+        let detail = format!("{}: {} points", o.name, o.range.valid_count());
+        st.end(&format!("capture {} ({})", i, if o.section.kind.starts_with("Gray") { "gray code" } else { "shadow" }), t0, detail);
+        outcomes.push(o);
+    }
+    let calib = outcomes[0].calib.clone();
+    let unit = calib.unit.clone();
+
+    // Merge.
+    let t0 = st.begin("merge", outcomes.len() > 1);
+    let poses = poses_for(cfg, &range_files)?;
+    let mut views = Vec::new();
+    for f in &range_files {
+        views.push(load_view(f)?);
+    }
+    let merger = Merger {
+        icp: (cfg.icp && views.len() > 1).then(MultiViewIcp::default),
+        anchor: 0,
+        voxel: cfg.voxel,
+    };
+    let merged = merger.merge(&views, &poses)?;
+    write_ply(dir.join("cloud.ply"), &merged.cloud, PlyFormat::BinaryLittleEndian)?;
+    let icp_note = match &merged.icp {
+        Some(r) => format!(", ICP {} rounds{}", r.rounds, if r.converged { "" } else { " (not converged)" }),
+        None => String::new(),
+    };
+    st.end("merge", t0, format!("{} view(s) → {} points{icp_note}", views.len(), merged.cloud.len()));
+
+    // Segment.
+    let t0 = st.begin("segment", false);
+    let seg: Segmentation = cfg.segmenter.segment(&merged.cloud.points, &calib.planes)?;
+    let keep: Vec<usize> = (0..seg.keep.len()).filter(|&i| seg.keep[i]).collect();
+    let object = merged.cloud.select(&keep);
+    if object.len() < 50 {
+        return Err(format!(
+            "only {} points left after removing the desk ({}); is there an object in view?",
+            object.len(),
+            seg.summary(&unit)
+        )
+        .into());
+    }
+    write_ply(dir.join("object.ply"), &object, PlyFormat::BinaryLittleEndian)?;
+    let mut seg_line = seg.summary(&unit);
+    if let Some(t) = &cfg.truth {
+        // Synthetic data: how far the kept points are from the true surface
+        // (measures triangulation and segmentation before any fitting).
+        let d = distances_to_model(t, &object.points);
+        let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
+        seg_line += &format!(
+            "; object points vs truth: RMS {rms:.3} {unit}, 99th percentile {:.3} {unit}",
+            percentile(&d, 0.99)
+        );
+    }
+    st.end("segment", t0, seg_line.clone());
+
+    // Fit.
+    let t0 = st.begin(&format!("fit hierarchy {}", cfg.hierarchy.name), true);
+    let stride = object.len().div_ceil(cfg.max_fit_points.max(10));
+    let pts: Vec<[f64; 3]> = object.points.iter().step_by(stride).map(|p| [p.x, p.y, p.z]).collect();
+    let fit: FitResult = Fitter::new(cfg.fit.clone())
+        .fit(&pts, &cfg.hierarchy)
+        .map_err(|e| format!("fit: {e}"))?;
+    let mf = ModelFile::from_fit(&fit, Some(unit.clone()));
+    mf.write(&dir.join("model.json"))?;
+    let mesh = fit.model.tessellate(64, 64);
+    mesh.write(&dir.join("model.ply"))?;
+    let node = if mf.node.is_empty() { "root".to_string() } else { mf.node.join(" + ") };
+    st.end(
+        "fit",
+        t0,
+        format!(
+            "{} points; node {node}; D = {:.4} {unit}; {} parameters",
+            pts.len(),
+            fit.stats.d,
+            fit.stats.parameters
+        ),
+    );
+
+    // Accuracy against the truth, when known.
+    let error = cfg.truth.as_ref().map(|t| genscan_fit::metrics::error_percent(t, &fit.model));
+
+    // Report.
+    let t0 = st.begin("report", true);
+    let rep = build_report(cfg, &outcomes, &merged.cloud, &seg, &object, &fit, error, &st.list, total.elapsed().as_secs_f64(), &unit, pts.len())?;
+    let html = report::to_html(&rep);
+    crate::cli::util::write_atomic(&dir.join("report.html"), html.as_bytes())?;
+    st.end("report", t0, "report.html".into());
+
+    let out = staging.commit()?;
+    Ok(ScanOutcome {
+        report: out.join("report.html"),
+        out,
+        model: mf,
+        error_percent: error,
+        stages: st.list.iter().map(|(n, s, _)| (n.clone(), *s)).collect(),
+        segmentation: seg_line,
+    })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn build_report(
+    cfg: &ScanConfig,
+    outcomes: &[CaptureOutcome],
+    cloud: &PointCloud,
+    seg: &Segmentation,
+    object: &PointCloud,
+    fit: &FitResult,
+    error: Option<f64>,
+    stages: &[(String, f64, String)],
+    seconds: f64,
+    unit: &str,
+    fit_points: usize,
+) -> Result<ScanReport, BoxError> {
+    let view3 = |w, h| View::camera_frame(35.0, 25.0, w, h);
+    // Frame the object and its surroundings, not the whole desk.
+    let (oc, or) = render::bounding_sphere(&object.points).ok_or("no object points")?;
+    let frame = (oc, or * 1.8);
+    // The merged cloud, and the same coloured by segmentation label.
+    let shade_cols = vec![[0.85, 0.85, 0.85]; cloud.len()];
+    let normals = (cloud.normals.len() == cloud.len()).then_some(cloud.normals.as_slice());
+    let cloud_fig = Figure::new(
+        "merged cloud",
+        render::render_points_framed(&cloud.points, normals, &shade_cols, &view3(480, 360), frame)?,
+        format!("{} points, around the object, seen from 35° azimuth, 25° elevation", cloud.len()),
+    );
+    let seg_cols: Vec<[f64; 3]> = seg
+        .label
+        .iter()
+        .map(|l| match l {
+            0 => [0.95, 0.55, 0.15],
+            1 => [0.70, 0.72, 0.75],
+            2 => [0.35, 0.35, 0.40],
+            _ => [0.60, 0.30, 0.80],
+        })
+        .collect();
+    let seg_fig = Figure::new(
+        "segmentation",
+        render::render_points_framed(&cloud.points, normals, &seg_cols, &view3(480, 360), frame)?,
+        "orange: object (kept); grey: support plane; dark: behind it; purple: small clusters (dropped)".into(),
+    );
+    // Tree thumbnails (node models live in the normalised frame, which keeps
+    // the data's orientation).
+    let thumb_view = View::camera_frame(30.0, 25.0, 150, 112);
+    let tree: Vec<TreeNode> = fit
+        .tree
+        .iter()
+        .enumerate()
+        .map(|(i, n)| TreeNode {
+            parent: n.parent,
+            label: if n.curves.is_empty() { "root".into() } else { n.curves.join(" + ") },
+            d: n.d,
+            cost: n.cost,
+            parameters: n.parameters,
+            seconds: n.seconds,
+            chosen: n.chosen,
+            thumbnail: fit
+                .node_models
+                .get(i)
+                .and_then(|m| render::render_model(m, &thumb_view, if n.chosen { MODEL_COLOUR } else { [0.8, 0.8, 0.8] }).ok()),
+        })
+        .collect();
+    let mut model_figs = vec![
+        Figure::new(
+            "recovered model",
+            render::render_model(&fit.model, &view3(420, 315), MODEL_COLOUR)?,
+            format!("{} parameters", fit.stats.parameters),
+        ),
+        Figure::new(
+            "recovered model, camera's view",
+            render::render_model(&fit.model, &View::camera_frame(0.0, 0.0, 420, 315), MODEL_COLOUR)?,
+            "as the (first) camera saw it".into(),
+        ),
+    ];
+    if let Some(t) = &cfg.truth {
+        model_figs.push(Figure::new(
+            "ground truth",
+            render::render_model(t, &view3(420, 315), TRUTH_COLOUR)?,
+            "the synthetic scene's true model, same view".into(),
+        ));
+    }
+    let curves = crate::report::plot::plot_model_curves(&fit.model)?
+        .into_iter()
+        .map(|(name, img)| Figure::new(name.clone(), img, String::new()))
+        .collect();
+    // Data coloured by distance to the model.
+    let dist = distances_to_model(&fit.model, &object.points);
+    let hi = percentile(&dist, 0.98).max(1e-9);
+    let cols: Vec<[f64; 3]> = dist.iter().map(|&d| render::colormap(d / hi)).collect();
+    let onorm = (object.normals.len() == object.len()).then_some(object.normals.as_slice());
+    let rms = (dist.iter().filter(|d| d.is_finite()).map(|d| d * d).sum::<f64>() / dist.len().max(1) as f64).sqrt();
+    let distance = vec![
+        Figure::new(
+            "object points by distance to the model",
+            render::render_points(&object.points, onorm, &cols, &view3(480, 360))?,
+            String::new(),
+        ),
+        Figure::new("colour scale", crate::report::plot::colour_bar(0.0, hi, unit, 480, 70)?, String::new()),
+    ];
+    let distance_summary = format!(
+        "{} object points: RMS {:.3} {unit}, median {:.3} {unit}, 98th percentile {:.3} {unit} (the colour scale's top), max {:.3} {unit} (distance to the nearest of 200×200 model samples)",
+        dist.len(),
+        rms,
+        percentile(&dist, 0.5),
+        hi,
+        percentile(&dist, 1.0)
+    );
+    let node = if fit.model.curve_names().is_empty() { "root".to_string() } else { fit.model.curve_names().join(" + ") };
+    let mut summary = vec![
+        ("hierarchy".into(), format!("{} — {}", cfg.hierarchy.name, cfg.hierarchy.description)),
+        ("chosen node".into(), node),
+        ("fit D".into(), format!("{:.4} {unit} ({:.5} at unit size), C = {:.5}", fit.stats.d, fit.stats.d_unit, fit.stats.cost)),
+        ("parameters".into(), fit.stats.parameters.to_string()),
+        ("points".into(), format!("{} in the merged cloud, {} on the object, {} given to the fitter", cloud.len(), object.len(), fit_points)),
+        ("total time".into(), format!("{seconds:.1} s")),
+    ];
+    if let Some(e) = error {
+        summary.insert(
+            2,
+            (
+                "accuracy vs truth".into(),
+                format!("{e:.3} % of the major axis (symmetric RMS distance between the true and the recovered surface)"),
+            ),
+        );
+    }
+    let o = &cfg.fit;
+    let mut parameters = vec![
+        ("captures".into(), cfg.captures.iter().map(|c| c.display().to_string()).collect::<Vec<_>>().join(", ")),
+        ("calibration".into(), cfg.calib.display().to_string()),
+        ("placement".into(), format!("{:?}", cfg.placement)),
+        ("ICP".into(), cfg.icp.to_string()),
+        ("voxel".into(), cfg.voxel.map_or("none".into(), |v| format!("{v} {unit}"))),
+        (
+            "Gray-code decoder".into(),
+            format!(
+                "contrast ≥ {}, margin {}, ≤ {} uncertain bits, robust {}, sub-pixel {}",
+                cfg.decoder.contrast_threshold, cfg.decoder.margin, cfg.decoder.max_uncertain_bits, cfg.decoder.robust, !cfg.decoder.no_subpixel
+            ),
+        ),
+        (
+            "segmentation".into(),
+            format!(
+                "≤ {} support planes of ≥ {:.0} % of the points, RANSAC {} hypotheses (seed {}), cut at {}σ, clusters linked within {}× the spacing",
+                cfg.segmenter.max_planes,
+                100.0 * cfg.segmenter.min_plane_fraction,
+                cfg.segmenter.ransac_iterations,
+                cfg.segmenter.seed,
+                cfg.segmenter.plane_sigma_factor,
+                cfg.segmenter.cluster_spacing_factor
+            ),
+        ),
+        ("fit points".into(), format!("at most {} (every {}-th object point)", cfg.max_fit_points, object.len().div_ceil(cfg.max_fit_points.max(10)))),
+        (
+            "fitter".into(),
+            format!(
+                "Q = {}, optimiser {:?}, samples {:?} → {:?}, τ = {}, K = {}, final residual {:?}",
+                o.q, o.optimizer, o.samples, o.final_samples, o.tau, o.smoothness_k, o.final_residual
+            ),
+        ),
+    ];
+    parameters.push(("fit stages".into(), fit.stages.iter().map(|s| format!("{} {:.2} s (D {:.5})", s.stage, s.seconds, s.d)).collect::<Vec<_>>().join("; ")));
+    let files = vec![
+        ("model.json".into(), "the generative model (genscan-model v1): curves, extrinsics, fit statistics, recognition tree".into()),
+        ("model.ply".into(), "the model tessellated (64 × 64)".into()),
+        ("cloud.ply".into(), "the merged point cloud (all views, with the desk)".into()),
+        ("object.ply".into(), "the object's points after segmentation".into()),
+    ];
+    let mut files: Vec<(String, String)> = files;
+    for (i, o) in outcomes.iter().enumerate() {
+        files.push((format!("range-{i:02}.exr"), format!("range image of {}", o.name)));
+    }
+    Ok(ScanReport {
+        title: cfg.title.clone(),
+        summary,
+        captures: outcomes.iter().map(|o| o.section.clone()).collect(),
+        cloud: vec![cloud_fig, seg_fig],
+        segmentation: seg.summary(unit),
+        tree,
+        q: o.q,
+        model: model_figs,
+        curves,
+        distance,
+        distance_summary,
+        timings: stages.to_vec(),
+        parameters,
+        files,
+    })
+}
