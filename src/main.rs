@@ -48,7 +48,7 @@ enum Command {
     Synth(cli::synth::SynthArgs),
     /// The whole pipeline: decode, triangulate, merge, segment, fit; model, mesh and HTML report.
     Scan(cli::scan::ScanArgs),
-    /// Render two synthetic scans (spoon: structured light; bowl: shadow sweep) and scan them.
+    /// Render two synthetic scans (spoon: structured light; banana: shadow sweep) and scan them.
     Demo(cli::demo::DemoArgs),
     /// Render a model file, PLY mesh/cloud or range image to a PNG.
     Show(cli::show::ShowArgs),

@@ -42,7 +42,8 @@ impl BoardSpec {
     pub fn object_points(&self) -> Vec<Point3<f64>> {
         (0..self.rows)
             .flat_map(|r| {
-                (0..self.cols).map(move |c| Point3::new(c as f64 * self.square, r as f64 * self.square, 0.0))
+                (0..self.cols)
+                    .map(move |c| Point3::new(c as f64 * self.square, r as f64 * self.square, 0.0))
             })
             .collect()
     }
@@ -138,7 +139,8 @@ const K3: usize = 8;
 
 /// Full intrinsics [fx, fy, cx, cy, k1, k2, p1, p2, k3] → camera.
 pub(crate) fn camera_from_params(size: (u32, u32), q: &[f64]) -> Camera {
-    Camera::new(size.0, size.1, q[0], q[1], q[2], q[3]).with_distortion(Distortion::from_slice(&q[4..9]))
+    Camera::new(size.0, size.1, q[0], q[1], q[2], q[3])
+        .with_distortion(Distortion::from_slice(&q[4..9]))
 }
 
 pub(crate) fn params_from_camera(c: &Camera) -> [f64; 9] {
@@ -148,7 +150,10 @@ pub(crate) fn params_from_camera(c: &Camera) -> [f64; 9] {
 
 /// Pose from 6 parameters (axis-angle, translation).
 pub(crate) fn pose_from6(p: &[f64]) -> Pose {
-    Pose::from_axis_angle(Vector3::new(p[0], p[1], p[2]), Vector3::new(p[3], p[4], p[5]))
+    Pose::from_axis_angle(
+        Vector3::new(p[0], p[1], p[2]),
+        Vector3::new(p[3], p[4], p[5]),
+    )
 }
 
 pub(crate) fn pose_to6(p: &Pose) -> [f64; 6] {
@@ -160,7 +165,13 @@ pub(crate) fn pose_to6(p: &Pose) -> [f64; 6] {
 /// Projects board points through `pose` and intrinsics `q` (full 9-vector),
 /// pushing (u − u_obs, v − v_obs). Points behind the camera get a large but
 /// finite residual so the solver backs away from them.
-pub(crate) fn push_residuals(q: &[f64], pose: &Pose, obj: &[Point3<f64>], img: &[Point2<f64>], out: &mut Vec<f64>) {
+pub(crate) fn push_residuals(
+    q: &[f64],
+    pose: &Pose,
+    obj: &[Point3<f64>],
+    img: &[Point2<f64>],
+    out: &mut Vec<f64>,
+) {
     let d = Distortion::from_slice(&q[4..9]);
     for (x, m) in obj.iter().zip(img) {
         let p = pose.apply(x);
@@ -269,7 +280,9 @@ impl LeastSquares for CameraProblem<'_> {
         let (mut rp, mut rm) = (Vec::new(), Vec::new());
         for v in 0..self.views.len() {
             let m = 2 * self.views[v].object_points.len();
-            let mut p6: [f64; 6] = p[ni + 6 * v..ni + 6 * v + 6].try_into().expect("6 pose params");
+            let mut p6: [f64; 6] = p[ni + 6 * v..ni + 6 * v + 6]
+                .try_into()
+                .expect("6 pose params");
             for k in 0..6 {
                 let x = p6[k];
                 let h = crate::lm::step(x);
@@ -292,11 +305,18 @@ impl LeastSquares for CameraProblem<'_> {
 
 /// Zhang's closed form (falling back to a principal point at the image
 /// centre when the views do not determine it) and each view's pose.
-pub fn initial_guess(views: &[ViewObservation], size: (u32, u32)) -> Result<(Camera, Vec<Pose>), CalibError> {
+pub fn initial_guess(
+    views: &[ViewObservation],
+    size: (u32, u32),
+) -> Result<(Camera, Vec<Pose>), CalibError> {
     let hs = views
         .iter()
         .map(|v| {
-            let plane: Vec<Point2<f64>> = v.object_points.iter().map(|p| Point2::new(p.x, p.y)).collect();
+            let plane: Vec<Point2<f64>> = v
+                .object_points
+                .iter()
+                .map(|p| Point2::new(p.x, p.y))
+                .collect();
             homography(&plane, &v.image_points).map_err(|e| CalibError::InvalidModel {
                 what: format!("view `{}`", v.name),
                 message: e.to_string(),
@@ -335,7 +355,11 @@ pub fn initial_guess(views: &[ViewObservation], size: (u32, u32)) -> Result<(Cam
 
 impl CameraCalibrator {
     /// Calibrates from at least 3 views (each ≥ 4 points).
-    pub fn calibrate(&self, views: &[ViewObservation], size: (u32, u32)) -> Result<CameraCalibration, CalibError> {
+    pub fn calibrate(
+        &self,
+        views: &[ViewObservation],
+        size: (u32, u32),
+    ) -> Result<CameraCalibration, CalibError> {
         if views.len() < 3 {
             return Err(CalibError::InvalidModel {
                 what: "calibration".into(),
@@ -478,7 +502,11 @@ pub(crate) mod tests {
         (0..n)
             .map(|i| {
                 let a = i as f64 * 2.0 * std::f64::consts::PI / n as f64;
-                let tilt = Vector3::new(0.45 * a.cos(), 0.45 * a.sin(), 0.2 * (i as f64 - n as f64 / 2.0) / n as f64);
+                let tilt = Vector3::new(
+                    0.45 * a.cos(),
+                    0.45 * a.sin(),
+                    0.2 * (i as f64 - n as f64 / 2.0) / n as f64,
+                );
                 let rot = Rotation3::new(tilt);
                 let dist = 330.0 + 35.0 * (i % 3) as f64;
                 let shift = Vector3::new(40.0 * (a * 2.0).sin(), 28.0 * (a * 3.0).cos(), dist);
@@ -488,7 +516,13 @@ pub(crate) mod tests {
             .collect()
     }
 
-    pub fn synth_views(cam: &Camera, board: &BoardSpec, poses: &[Pose], sigma: f64, seed: u64) -> Vec<ViewObservation> {
+    pub fn synth_views(
+        cam: &Camera,
+        board: &BoardSpec,
+        poses: &[Pose],
+        sigma: f64,
+        seed: u64,
+    ) -> Vec<ViewObservation> {
         let mut noise = Noise::new(seed);
         poses
             .iter()
@@ -543,17 +577,41 @@ pub(crate) mod tests {
         };
         let r = cal.calibrate(&views, (640, 480)).unwrap();
         let c = r.camera;
-        assert!((c.fx / truth.fx - 1.0).abs() < 0.002, "fx {} vs {}", c.fx, truth.fx);
-        assert!((c.fy / truth.fy - 1.0).abs() < 0.002, "fy {} vs {}", c.fy, truth.fy);
-        assert!((c.cx - truth.cx).abs() < 1.0 && (c.cy - truth.cy).abs() < 1.0, "{c:?} {:?}", r.std);
+        assert!(
+            (c.fx / truth.fx - 1.0).abs() < 0.002,
+            "fx {} vs {}",
+            c.fx,
+            truth.fx
+        );
+        assert!(
+            (c.fy / truth.fy - 1.0).abs() < 0.002,
+            "fy {} vs {}",
+            c.fy,
+            truth.fy
+        );
+        assert!(
+            (c.cx - truth.cx).abs() < 1.0 && (c.cy - truth.cy).abs() < 1.0,
+            "{c:?} {:?}",
+            r.std
+        );
         let d = max_displacement_diff(&truth, &c);
         assert!(d < 0.1, "distortion displacement differs by {d} px");
         // RMS per point of 2-D Gaussian noise is σ√2 (less the fitted dof).
         let expect = sigma * 2f64.sqrt();
-        assert!((r.rms - expect).abs() < 0.1 * expect, "rms {} vs {}", r.rms, expect);
+        assert!(
+            (r.rms - expect).abs() < 0.1 * expect,
+            "rms {} vs {}",
+            r.rms,
+            expect
+        );
         assert!(r.outliers.is_empty());
         // The uncertainties are of the right size: the truth within 4σ.
-        assert!((c.fx - truth.fx).abs() < 4.0 * r.std.fx + 1e-9, "{} ± {}", c.fx, r.std.fx);
+        assert!(
+            (c.fx - truth.fx).abs() < 4.0 * r.std.fx + 1e-9,
+            "{} ± {}",
+            c.fx,
+            r.std.fx
+        );
         assert!(r.std.fx > 0.0 && r.std.fx < 5.0);
         for (p, q) in r.poses.iter().zip(&poses) {
             assert!((p.translation - q.translation).norm() < 1.0);
@@ -565,7 +623,9 @@ pub(crate) mod tests {
         let truth = truth_camera();
         let board = BoardSpec::new(8, 6, 30.0).unwrap();
         let views = synth_views(&truth, &board, &board_poses(&board, 6), 0.0, 1);
-        let r = CameraCalibrator::default().calibrate(&views, (640, 480)).unwrap();
+        let r = CameraCalibrator::default()
+            .calibrate(&views, (640, 480))
+            .unwrap();
         assert!(r.rms < 1e-6, "rms {}", r.rms);
         assert!((r.camera.fx - truth.fx).abs() < 1e-4);
         assert!((r.camera.distortion.k1 - truth.distortion.k1).abs() < 1e-6);
@@ -598,7 +658,9 @@ pub(crate) mod tests {
         let truth = truth_camera();
         let board = BoardSpec::new(9, 6, 25.0).unwrap();
         let views = synth_views(&truth, &board, &board_poses(&board, 2), 0.0, 1);
-        let e = CameraCalibrator::default().calibrate(&views, (640, 480)).unwrap_err();
+        let e = CameraCalibrator::default()
+            .calibrate(&views, (640, 480))
+            .unwrap_err();
         assert!(e.to_string().contains("at least 3"), "{e}");
     }
 
@@ -611,7 +673,9 @@ pub(crate) mod tests {
         for p in views[3].image_points.iter_mut().step_by(2) {
             p.x += 3.0;
         }
-        let r = CameraCalibrator::default().calibrate(&views, (640, 480)).unwrap();
+        let r = CameraCalibrator::default()
+            .calibrate(&views, (640, 480))
+            .unwrap();
         assert_eq!(r.outliers, vec![3], "{:?}", r.view_rms);
     }
 }

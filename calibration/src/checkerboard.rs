@@ -69,7 +69,12 @@ pub fn frame_to_gray8(f: &Frame) -> GrayImage {
 
 impl CheckerboardDetector {
     /// Finds the board in a frame; `name` names the image in errors.
-    pub fn detect(&self, frame: &Frame, board: &BoardSpec, name: &str) -> Result<BoardDetection, CalibError> {
+    pub fn detect(
+        &self,
+        frame: &Frame,
+        board: &BoardSpec,
+        name: &str,
+    ) -> Result<BoardDetection, CalibError> {
         let gray = frame_to_gray8(frame);
         let not_found = |detail: String| CalibError::BoardNotFound {
             image: name.to_string(),
@@ -77,8 +82,12 @@ impl CheckerboardDetector {
             rows: board.rows,
             detail,
         };
-        let found = detect::detect_chessboard(&gray, &detect::default_chess_config(), &ChessboardParams::default())
-            .map_err(|_| not_found(String::new()))?;
+        let found = detect::detect_chessboard(
+            &gray,
+            &detect::default_chess_config(),
+            &ChessboardParams::default(),
+        )
+        .map_err(|_| not_found(String::new()))?;
         let (mut umin, mut umax, mut vmin, mut vmax) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
         for c in &found.corners {
             let (u, v) = (c.grid.u as i64, c.grid.v as i64);
@@ -99,7 +108,10 @@ impl CheckerboardDetector {
         // Grid to (c, r) of the given board.
         let mut grid = vec![Point2::origin(); board.len()];
         for c in &found.corners {
-            let (u, v) = ((c.grid.u as i64 - umin) as usize, (c.grid.v as i64 - vmin) as usize);
+            let (u, v) = (
+                (c.grid.u as i64 - umin) as usize,
+                (c.grid.v as i64 - vmin) as usize,
+            );
             let (col, row) = if transposed { (v, u) } else { (u, v) };
             grid[row * board.cols + col] = Point2::new(c.position.x as f64, c.position.y as f64);
         }
@@ -222,7 +234,8 @@ fn bilinear(f: &Frame, x: f64, y: f64) -> Option<f64> {
     let (ax, ay) = (x - x0 as f64, y - y0 as f64);
     let g = |x, y| f.get(x, y) as f64;
     Some(
-        (1.0 - ay) * ((1.0 - ax) * g(x0, y0) + ax * g(x1, y0)) + ay * ((1.0 - ax) * g(x0, y1) + ax * g(x1, y1)),
+        (1.0 - ay) * ((1.0 - ax) * g(x0, y0) + ax * g(x1, y0))
+            + ay * ((1.0 - ax) * g(x0, y1) + ax * g(x1, y1)),
     )
 }
 
@@ -231,7 +244,13 @@ fn bilinear(f: &Frame, x: f64, y: f64) -> Option<f64> {
 /// estimate is resampled bilinearly, its gradients weighted by
 /// exp(−(x² + y²)) over the window normalised to [−1, 1]², and the estimate
 /// moved to the solution of Σ w g gᵀ · q = Σ w g gᵀ · p.
-pub fn refine_corner(f: &Frame, start: Point2<f64>, half: usize, max_iter: usize, eps: f64) -> Point2<f64> {
+pub fn refine_corner(
+    f: &Frame,
+    start: Point2<f64>,
+    half: usize,
+    max_iter: usize,
+    eps: f64,
+) -> Point2<f64> {
     let h = half as i64;
     let mut q = start;
     for _ in 0..max_iter {
@@ -309,7 +328,10 @@ pub(crate) mod tests {
                         let t = -o.z / d.z;
                         let p = o + d * t;
                         let (u, v) = (p.x / b.square + 1.0, p.y / b.square + 1.0);
-                        let inside = u >= 0.0 && v >= 0.0 && u < (b.cols + 1) as f64 && v < (b.rows + 1) as f64;
+                        let inside = u >= 0.0
+                            && v >= 0.0
+                            && u < (b.cols + 1) as f64
+                            && v < (b.rows + 1) as f64;
                         let val = if !inside {
                             0.85
                         } else if (u.floor() as i64 + v.floor() as i64) % 2 == 0 {
@@ -336,11 +358,18 @@ pub(crate) mod tests {
     }
 
     fn truth(cam: &Camera, pose: &Pose, b: &BoardSpec) -> Vec<Point2<f64>> {
-        b.object_points().iter().map(|p| cam.project(&pose.apply(p)).unwrap()).collect()
+        b.object_points()
+            .iter()
+            .map(|p| cam.project(&pose.apply(p)).unwrap())
+            .collect()
     }
 
     fn pose_for(b: &BoardSpec, angle: f64, tilt: f64) -> Pose {
-        let c = Vector3::new((b.cols - 1) as f64 * b.square / 2.0, (b.rows - 1) as f64 * b.square / 2.0, 0.0);
+        let c = Vector3::new(
+            (b.cols - 1) as f64 * b.square / 2.0,
+            (b.rows - 1) as f64 * b.square / 2.0,
+            0.0,
+        );
         let rot = nalgebra::Rotation3::new(Vector3::new(tilt, 0.1, angle));
         Pose::new(*rot.matrix(), Vector3::new(3.0, -2.0, 330.0) - rot * c)
     }
@@ -351,9 +380,16 @@ pub(crate) mod tests {
         let c = cam();
         let pose = pose_for(&b, 0.15, 0.3);
         let f = render_board(&c, &pose, &b);
-        let d = CheckerboardDetector::default().detect(&f, &b, "render").unwrap();
+        let d = CheckerboardDetector::default()
+            .detect(&f, &b, "render")
+            .unwrap();
         let t = truth(&c, &pose, &b);
-        let worst = d.corners.iter().zip(&t).map(|(a, b)| (a - b).norm()).fold(0.0, f64::max);
+        let worst = d
+            .corners
+            .iter()
+            .zip(&t)
+            .map(|(a, b)| (a - b).norm())
+            .fold(0.0, f64::max);
         assert!(worst < 0.1, "worst corner error {worst} px");
     }
 
@@ -364,9 +400,16 @@ pub(crate) mod tests {
         for angle in [0.1, 0.1 + std::f64::consts::PI, 1.5, -1.6] {
             let pose = pose_for(&b, angle, 0.2);
             let f = render_board(&c, &pose, &b);
-            let d = CheckerboardDetector::default().detect(&f, &b, "render").unwrap();
+            let d = CheckerboardDetector::default()
+                .detect(&f, &b, "render")
+                .unwrap();
             let t = truth(&c, &pose, &b);
-            assert!((d.corners[0] - t[0]).norm() < 0.2, "angle {angle}: corner 0 at {} not {}", d.corners[0], t[0]);
+            assert!(
+                (d.corners[0] - t[0]).norm() < 0.2,
+                "angle {angle}: corner 0 at {} not {}",
+                d.corners[0],
+                t[0]
+            );
             assert!((d.corners[8] - t[8]).norm() < 0.2);
         }
     }
@@ -377,11 +420,19 @@ pub(crate) mod tests {
         let c = cam();
         let f = render_board(&c, &pose_for(&b, 0.1, 0.2), &b);
         let wrong = BoardSpec::new(8, 7, 25.0).unwrap();
-        let e = CheckerboardDetector::default().detect(&f, &wrong, "view3.png").unwrap_err().to_string();
-        assert!(e.contains("view3.png") && e.contains("8x7") && e.contains("--board 7x6"), "{e}");
+        let e = CheckerboardDetector::default()
+            .detect(&f, &wrong, "view3.png")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("view3.png") && e.contains("8x7") && e.contains("--board 7x6"),
+            "{e}"
+        );
         // A swapped size is the same board: it is found, columns along the given side.
         let swapped = BoardSpec::new(6, 7, 25.0).unwrap();
-        let d = CheckerboardDetector::default().detect(&f, &swapped, "v").unwrap();
+        let d = CheckerboardDetector::default()
+            .detect(&f, &swapped, "v")
+            .unwrap();
         assert_eq!(d.corners.len(), 42);
     }
 
@@ -394,7 +445,10 @@ pub(crate) mod tests {
             data: vec![0.5; 160 * 120],
         };
         let b = BoardSpec::new(9, 6, 25.0).unwrap();
-        let e = CheckerboardDetector::default().detect(&f, &b, "blank.png").unwrap_err().to_string();
+        let e = CheckerboardDetector::default()
+            .detect(&f, &b, "blank.png")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("blank.png") && e.contains("9x6"), "{e}");
     }
 }

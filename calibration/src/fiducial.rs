@@ -187,23 +187,30 @@ impl FiducialRectangle {
         let [w, h] = self.size;
         // DLT with the rectangle scaled to the unit square (conditioning).
         let mut a = SMatrix::<f64, 8, 9>::zeros();
-        for i in 0..4 {
+        for (i, mi) in m.iter().enumerate() {
             let o = object_corner([1.0, 1.0], i);
             let (x, y) = (o.x, o.y);
-            let (u, v) = (m[i].x, m[i].y);
+            let (u, v) = (mi.x, mi.y);
             let r = 2 * i;
-            a.row_mut(r).copy_from_slice(&[x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y, -u]);
-            a.row_mut(r + 1).copy_from_slice(&[0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y, -v]);
+            a.row_mut(r)
+                .copy_from_slice(&[x, y, 1.0, 0.0, 0.0, 0.0, -u * x, -u * y, -u]);
+            a.row_mut(r + 1)
+                .copy_from_slice(&[0.0, 0.0, 0.0, x, y, 1.0, -v * x, -v * y, -v]);
         }
         let ata = a.transpose() * a;
         let eig = ata.symmetric_eigen();
-        let (imin, _) = eig
-            .eigenvalues
-            .iter()
-            .enumerate()
-            .fold((0, f64::INFINITY), |b, (i, &v)| if v < b.1 { (i, v) } else { b });
+        let (imin, _) =
+            eig.eigenvalues
+                .iter()
+                .enumerate()
+                .fold(
+                    (0, f64::INFINITY),
+                    |b, (i, &v)| if v < b.1 { (i, v) } else { b },
+                );
         let hv = eig.eigenvectors.column(imin);
-        let hs = Matrix3::new(hv[0], hv[1], hv[2], hv[3], hv[4], hv[5], hv[6], hv[7], hv[8]);
+        let hs = Matrix3::new(
+            hv[0], hv[1], hv[2], hv[3], hv[4], hv[5], hv[6], hv[7], hv[8],
+        );
         // Undo the scaling: H maps (X/w, Y/h, 1), so H·diag(1/w, 1/h, 1).
         let hm = hs * Matrix3::new(1.0 / w, 0.0, 0.0, 0.0, 1.0 / h, 0.0, 0.0, 0.0, 1.0);
         let (h1, h2, h3) = (hm.column(0), hm.column(1), hm.column(2));
@@ -240,7 +247,9 @@ impl FiducialRectangle {
     fn residuals(&self, camera: &Camera, pose: &Pose) -> Option<SVector<f64, 8>> {
         let mut r = SVector::<f64, 8>::zeros();
         for i in 0..4 {
-            let p = camera.project(&pose.apply(&object_corner(self.size, i))).ok()?;
+            let p = camera
+                .project(&pose.apply(&object_corner(self.size, i)))
+                .ok()?;
             r[2 * i] = p.x - self.corners[i][0];
             r[2 * i + 1] = p.y - self.corners[i][1];
         }
@@ -248,7 +257,8 @@ impl FiducialRectangle {
     }
 
     fn rms(&self, camera: &Camera, pose: &Pose) -> Option<f64> {
-        self.residuals(camera, pose).map(|r| (r.norm_squared() / 4.0).sqrt())
+        self.residuals(camera, pose)
+            .map(|r| (r.norm_squared() / 4.0).sqrt())
     }
 
     /// Levenberg–Marquardt over (rotation increment, translation), with
@@ -293,7 +303,8 @@ impl FiducialRectangle {
                 let cand = apply(&pose, &delta);
                 if let Some(rc) = self.residuals(camera, &cand) {
                     if rc.norm_squared() < r.norm_squared() {
-                        let done = r.norm_squared() - rc.norm_squared() < 1e-18 + 1e-14 * r.norm_squared();
+                        let done =
+                            r.norm_squared() - rc.norm_squared() < 1e-18 + 1e-14 * r.norm_squared();
                         pose = cand;
                         r = rc;
                         mu = (mu * 0.3).max(1e-12);

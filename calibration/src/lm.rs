@@ -211,7 +211,11 @@ mod tests {
     #[test]
     fn solves_rosenbrock() {
         let r = LevenbergMarquardt::default().solve(&Rosen, &[-1.2, 1.0]);
-        assert!((r.params[0] - 1.0).abs() < 1e-8 && (r.params[1] - 1.0).abs() < 1e-8, "{:?}", r.params);
+        assert!(
+            (r.params[0] - 1.0).abs() < 1e-8 && (r.params[1] - 1.0).abs() < 1e-8,
+            "{:?}",
+            r.params
+        );
     }
 
     /// Fitting a line to noisy points: std devs match the closed form.
@@ -241,6 +245,11 @@ mod tests {
         let s2 = r.sum_squares / (n - 2.0);
         let sd_slope = (s2 / sxx).sqrt();
         let sd = r.std_devs();
-        assert!((sd[0] - sd_slope).abs() < 1e-6 * sd_slope, "{} vs {}", sd[0], sd_slope);
+        assert!(
+            (sd[0] - sd_slope).abs() < 1e-6 * sd_slope,
+            "{} vs {}",
+            sd[0],
+            sd_slope
+        );
     }
 }

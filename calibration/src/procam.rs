@@ -7,12 +7,14 @@
 //! projector and their relative pose are refined together (their §3.3, a
 //! stereo calibration) over all views.
 
-use genscan_acquire::graycode::{CodeMaps, FrameRole, FrameSource, GrayCodeDecoder, GrayCodeLayout};
+use genscan_acquire::graycode::{
+    CodeMaps, FrameRole, FrameSource, GrayCodeDecoder, GrayCodeLayout,
+};
 use nalgebra::{Matrix3, Point2, Point3, Vector3};
 
 use crate::camera_calib::{
-    camera_from_params, params_from_camera, pose_from6, pose_to6, push_residuals, CameraCalibration,
-    CameraCalibrator, IntrinsicMask, IntrinsicsStd, ViewObservation,
+    camera_from_params, params_from_camera, pose_from6, pose_to6, push_residuals,
+    CameraCalibration, CameraCalibrator, IntrinsicMask, IntrinsicsStd, ViewObservation,
 };
 use crate::lm::{LeastSquares, LevenbergMarquardt};
 use crate::zhang::{apply_h, homography};
@@ -271,7 +273,11 @@ impl ProcamCalibrator {
             .collect();
         let pidx: Vec<Vec<usize>> = views
             .iter()
-            .map(|v| (0..v.projector_points.len()).filter(|&i| v.projector_points[i].is_some()).collect())
+            .map(|v| {
+                (0..v.projector_points.len())
+                    .filter(|&i| v.projector_points[i].is_some())
+                    .collect()
+            })
             .collect();
         let proj_views: Vec<ViewObservation> = views
             .iter()
@@ -279,7 +285,10 @@ impl ProcamCalibrator {
             .map(|(v, idx)| ViewObservation {
                 name: v.name.clone(),
                 object_points: idx.iter().map(|&i| v.object_points[i]).collect(),
-                image_points: idx.iter().map(|&i| v.projector_points[i].expect("filtered")).collect(),
+                image_points: idx
+                    .iter()
+                    .map(|&i| v.projector_points[i].expect("filtered"))
+                    .collect(),
             })
             .collect();
         for pv in &proj_views {
@@ -293,13 +302,20 @@ impl ProcamCalibrator {
         }
         let cam = self.camera.calibrate(&cam_views, camera_size)?;
         let proj = self.projector.calibrate(&proj_views, projector_size)?;
-        let rel: Vec<Pose> = cam.poses.iter().zip(&proj.poses).map(|(c, p)| p.compose(&c.inverse())).collect();
+        let rel: Vec<Pose> = cam
+            .poses
+            .iter()
+            .zip(&proj.poses)
+            .map(|(c, p)| p.compose(&c.inverse()))
+            .collect();
         let t0 = mean_pose(&rel);
 
         let cmask = IntrinsicMask::new(&self.camera, params_from_camera(&cam.camera));
         let pmask = IntrinsicMask::new(&self.projector, params_from_camera(&proj.camera));
-        let pobs: Vec<Vec<Point2<f64>>> = proj_views.iter().map(|v| v.image_points.clone()).collect();
-        let pobj: Vec<Vec<Point3<f64>>> = proj_views.iter().map(|v| v.object_points.clone()).collect();
+        let pobs: Vec<Vec<Point2<f64>>> =
+            proj_views.iter().map(|v| v.image_points.clone()).collect();
+        let pobj: Vec<Vec<Point3<f64>>> =
+            proj_views.iter().map(|v| v.object_points.clone()).collect();
         let problem = Joint {
             cam: &cmask,
             proj: &pmask,
@@ -319,7 +335,9 @@ impl ProcamCalibrator {
         let projector = camera_from_params(projector_size, &qp);
         camera.validate("calibrated camera")?;
         projector.validate("calibrated projector")?;
-        let board_poses: Vec<Pose> = (0..views.len()).map(|v| pose_from6(&poses[6 * v..6 * v + 6])).collect();
+        let board_poses: Vec<Pose> = (0..views.len())
+            .map(|v| pose_from6(&poses[6 * v..6 * v + 6]))
+            .collect();
 
         let mut row = 0;
         let (mut rc, mut rp) = (Vec::new(), Vec::new());
@@ -384,12 +402,16 @@ mod tests {
             ..Default::default()
         });
         // A projector with lens shift (principal point below its image).
-        let proj = Camera::new(800, 600, 1400.0, 1400.0, 400.0, 700.0).with_distortion(Distortion {
-            k1: 0.02,
-            ..Default::default()
-        });
+        let proj =
+            Camera::new(800, 600, 1400.0, 1400.0, 400.0, 700.0).with_distortion(Distortion {
+                k1: 0.02,
+                ..Default::default()
+            });
         // Projector 150 mm to the camera's right, turned 12° towards it.
-        let t_cam_proj = Pose::from_axis_angle(Vector3::new(0.0, -0.21, 0.0), Vector3::new(150.0, -10.0, 5.0));
+        let t_cam_proj = Pose::from_axis_angle(
+            Vector3::new(0.0, -0.21, 0.0),
+            Vector3::new(150.0, -10.0, 5.0),
+        );
         (cam, proj, t_cam_proj.inverse())
     }
 
@@ -406,7 +428,11 @@ mod tests {
             .map(|(i, p)| {
                 let obj = board.object_points();
                 let mut n = |v: f64| v + 0.05 * noise.gauss();
-                let cp = obj.iter().map(|x| cam.project(&p.apply(x)).unwrap()).map(|q| Point2::new(n(q.x), n(q.y))).collect();
+                let cp = obj
+                    .iter()
+                    .map(|x| cam.project(&p.apply(x)).unwrap())
+                    .map(|q| Point2::new(n(q.x), n(q.y)))
+                    .collect();
                 let pp = obj
                     .iter()
                     .map(|x| proj.project(&t_pc.apply(&p.apply(x))).unwrap())
@@ -435,12 +461,29 @@ mod tests {
         };
         let r = cal.calibrate(&views, (640, 480), (800, 600)).unwrap();
         let rel = |a: f64, b: f64| (a / b - 1.0).abs();
-        assert!(rel(r.projector.fx, proj.fx) < 0.005, "proj fx {}", r.projector.fx);
-        assert!(rel(r.projector.fy, proj.fy) < 0.005, "proj fy {}", r.projector.fy);
-        assert!((r.projector.cy - proj.cy).abs() < 0.005 * proj.fy, "proj cy {}", r.projector.cy);
+        assert!(
+            rel(r.projector.fx, proj.fx) < 0.005,
+            "proj fx {}",
+            r.projector.fx
+        );
+        assert!(
+            rel(r.projector.fy, proj.fy) < 0.005,
+            "proj fy {}",
+            r.projector.fy
+        );
+        assert!(
+            (r.projector.cy - proj.cy).abs() < 0.005 * proj.fy,
+            "proj cy {}",
+            r.projector.cy
+        );
         assert!(rel(r.camera.fx, cam.fx) < 0.002);
         let dt = (r.pose.translation - t_pc.translation).norm();
-        assert!(dt < 0.5, "translation off by {dt} mm: {} vs {}", r.pose.translation, t_pc.translation);
+        assert!(
+            dt < 0.5,
+            "translation off by {dt} mm: {} vs {}",
+            r.pose.translation,
+            t_pc.translation
+        );
         assert!(r.rms < 0.1, "rms {}", r.rms);
     }
 
@@ -448,7 +491,10 @@ mod tests {
     /// published 0.857 px, and T close to the published one.
     #[test]
     fn real_procam_captures() {
-        let root = std::path::Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/procam-chessboard"));
+        let root = std::path::Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../shared/data/procam-chessboard"
+        ));
         if !root.exists() {
             eprintln!("skipping: {} is absent", root.display());
             return;
@@ -461,7 +507,8 @@ mod tests {
         let mut size = (0, 0);
         for i in 0..5 {
             let dir = root.join(format!("capture_{i}"));
-            let frames = genscan_acquire::graycode::FileFrames::in_name_order(&layout, &dir).unwrap();
+            let frames =
+                genscan_acquire::graycode::FileFrames::in_name_order(&layout, &dir).unwrap();
             let (v, s) = view_from_capture(
                 &format!("capture_{i}"),
                 &layout,
@@ -490,8 +537,14 @@ mod tests {
         // gives our numbers to 4 digits, so the difference lies in the
         // published run's projector coordinates, not in the solver.
         let published = Vector3::new(85.74, -630.46, -100.84);
-        assert!((t.x - published.x).abs() < 0.025 * published.norm(), "T {t}");
-        assert!((t.y - published.y).abs() < 0.025 * published.norm(), "T {t}");
+        assert!(
+            (t.x - published.x).abs() < 0.025 * published.norm(),
+            "T {t}"
+        );
+        assert!(
+            (t.y - published.y).abs() < 0.025 * published.norm(),
+            "T {t}"
+        );
         assert!(r.projector_corners.iter().all(|&n| n == 63));
     }
 
@@ -522,7 +575,11 @@ mod tests {
         let c = Point2::new(60.3, 44.7);
         let got = projector_corners(&codes, &[c, Point2::new(-100.0, -100.0)], 10, 0.2);
         let want = apply_h(&h, c);
-        assert!((got[0].unwrap() - want).norm() < 1e-3, "{:?} vs {want}", got[0]);
+        assert!(
+            (got[0].unwrap() - want).norm() < 1e-3,
+            "{:?} vs {want}",
+            got[0]
+        );
         assert!(got[1].is_none());
     }
 }

@@ -27,7 +27,10 @@ pub struct DetectedViews {
 /// A short name for an image in reports: its file name, with the parent
 /// folder when the file names alone would be ambiguous (capture_0/white.png).
 pub fn view_name(p: &Path) -> String {
-    let file = p.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+    let file = p
+        .file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
     match p.parent().and_then(|d| d.file_name()) {
         Some(d) => format!("{}/{file}", d.to_string_lossy()),
         None => file,
@@ -107,7 +110,10 @@ mod tests {
     use crate::camera_calib::CameraCalibrator;
 
     fn lowres() -> Option<Vec<PathBuf>> {
-        let d = Path::new(concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/shadow-two-plane-lowres/calib"));
+        let d = Path::new(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../../shared/data/shadow-two-plane-lowres/calib"
+        ));
         if !d.exists() {
             eprintln!("skipping: {} is absent", d.display());
             return None;
@@ -155,15 +161,24 @@ mod tests {
         let v = detect_views(&paths, &board, &CheckerboardDetector::default()).unwrap();
         assert_eq!(v.views.len(), 3);
         assert_eq!(v.skipped.len(), 1);
-        assert!(v.skipped[0].1.contains("000100.jpg") && v.skipped[0].1.contains("8x6"), "{:?}", v.skipped);
+        assert!(
+            v.skipped[0].1.contains("000100.jpg") && v.skipped[0].1.contains("8x6"),
+            "{:?}",
+            v.skipped
+        );
         let other = Path::new(concat!(
             env!("CARGO_MANIFEST_DIR"),
             "/../../shared/data/procam-chessboard/capture_0/graycode_40.png"
         ));
         if other.exists() {
             paths.push(other.to_path_buf());
-            let e = detect_views(&paths, &board, &CheckerboardDetector::default()).unwrap_err().to_string();
-            assert!(e.contains("graycode_40.png") && e.contains("1280x1024") && e.contains("512x384"), "{e}");
+            let e = detect_views(&paths, &board, &CheckerboardDetector::default())
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("graycode_40.png") && e.contains("1280x1024") && e.contains("512x384"),
+                "{e}"
+            );
         }
     }
 }

@@ -9,7 +9,10 @@ use crate::{CalibError, Pose};
 
 /// The homography mapping plane points (x, y) to pixels, normalised DLT
 /// (Hartley & Zisserman, Alg. 4.2), at least 4 points.
-pub fn homography(plane: &[Point2<f64>], image: &[Point2<f64>]) -> Result<Matrix3<f64>, CalibError> {
+pub fn homography(
+    plane: &[Point2<f64>],
+    image: &[Point2<f64>],
+) -> Result<Matrix3<f64>, CalibError> {
     let n = plane.len();
     if n < 4 || image.len() != n {
         return Err(CalibError::InvalidModel {
@@ -58,13 +61,20 @@ pub fn apply_h(h: &Matrix3<f64>, p: Point2<f64>) -> Point2<f64> {
 /// Similarity moving the centroid to 0 and the mean distance to √2.
 fn normaliser(p: &[Point2<f64>]) -> (Matrix3<f64>, Vec<Point2<f64>>) {
     let n = p.len() as f64;
-    let c = p.iter().fold(Vector3::zeros(), |a, q| a + Vector3::new(q.x, q.y, 0.0)) / n;
+    let c = p
+        .iter()
+        .fold(Vector3::zeros(), |a, q| a + Vector3::new(q.x, q.y, 0.0))
+        / n;
     let d = p
         .iter()
         .map(|q| ((q.x - c.x).powi(2) + (q.y - c.y).powi(2)).sqrt())
         .sum::<f64>()
         / n;
-    let s = if d > 0.0 { std::f64::consts::SQRT_2 / d } else { 1.0 };
+    let s = if d > 0.0 {
+        std::f64::consts::SQRT_2 / d
+    } else {
+        1.0
+    };
     let t = Matrix3::new(s, 0.0, -s * c.x, 0.0, s, -s * c.y, 0.0, 0.0, 1.0);
     let q = p
         .iter()
@@ -150,7 +160,7 @@ pub fn focal_with_center(hs: &[Matrix3<f64>], c: (f64, f64)) -> Option<[f64; 4]>
     let mut rhs = nalgebra::DVector::zeros(2 * hs.len());
     for (k, h) in hs.iter().enumerate() {
         let h = t * h;
-        let h = &h / h.norm();
+        let h = h / h.norm();
         let (h1, h2) = (h.column(0), h.column(1));
         // r1·r2 = 0:  h1x h2x/fx² + h1y h2y/fy² + h1z h2z = 0
         a[(2 * k, 0)] = h1[0] * h2[0];
@@ -164,7 +174,13 @@ pub fn focal_with_center(hs: &[Matrix3<f64>], c: (f64, f64)) -> Option<[f64; 4]>
     let x = a.svd(true, true).solve(&rhs, 1e-15).ok()?;
     if !(x[0] > 0.0 && x[1] > 0.0) {
         // One axis undetermined: assume square pixels from the other.
-        let f2 = if x[0] > 0.0 { x[0] } else if x[1] > 0.0 { x[1] } else { return None };
+        let f2 = if x[0] > 0.0 {
+            x[0]
+        } else if x[1] > 0.0 {
+            x[1]
+        } else {
+            return None;
+        };
         let f = 1.0 / f2.sqrt();
         return Some([f, f, c.0, c.1]);
     }
@@ -176,7 +192,11 @@ pub fn focal_with_center(hs: &[Matrix3<f64>], c: (f64, f64)) -> Option<[f64; 4]>
 pub fn pose_from_homography(k: &Matrix3<f64>, h: &Matrix3<f64>) -> Option<Pose> {
     let ki = k.try_inverse()?;
     let m = ki * h;
-    let (m1, m2, m3) = (m.column(0).into_owned(), m.column(1).into_owned(), m.column(2).into_owned());
+    let (m1, m2, m3) = (
+        m.column(0).into_owned(),
+        m.column(1).into_owned(),
+        m.column(2).into_owned(),
+    );
     let mut l = 1.0 / m1.norm();
     // The plane must be in front of the camera.
     if m3.z * l < 0.0 {

@@ -69,7 +69,12 @@ fn objects_json(world: &World) -> serde_json::Value {
         .collect()
 }
 
-fn truth_json(world: &World, scene: &Scene, kind: &str, extra: serde_json::Value) -> serde_json::Value {
+fn truth_json(
+    world: &World,
+    scene: &Scene,
+    kind: &str,
+    extra: serde_json::Value,
+) -> serde_json::Value {
     let mut v = json!({
         "format": "genscan-truth",
         "version": 1,
@@ -99,7 +104,12 @@ fn write_calib(dir: &Path, calib: &Calibration) -> Result<(), DatasetError> {
 fn write_truth_previews(dir: &Path, truth: &Truth) -> Result<(), DatasetError> {
     let pv = dir.join("preview");
     make_dir(&pv)?;
-    write_false_colour(&pv.join("depth.png"), truth.width, truth.height, &truth.depth)
+    write_false_colour(
+        &pv.join("depth.png"),
+        truth.width,
+        truth.height,
+        &truth.depth,
+    )
 }
 
 /// Image names for n frames: `{prefix}00.png` … with at least two digits.
@@ -146,14 +156,20 @@ pub fn write_graycode_folder(
     let files = names("graycode_", roles.len(), 0, 2);
     let (w, h, bits) = (sensor.width, sensor.height, sensor.bit_depth);
     let mut preview: Option<Vec<u16>> = None;
-    render_graycode(world, sensor, scene.camera.supersampling, &layout, |i, role, values| {
-        sensor.write_png(&dir.join(&files[i]), &values)?;
-        // The white frame if there is one, else the first pattern.
-        if role == FrameRole::White || preview.is_none() {
-            preview = Some(values);
-        }
-        Ok(())
-    })?;
+    render_graycode(
+        world,
+        sensor,
+        scene.camera.supersampling,
+        &layout,
+        |i, role, values| {
+            sensor.write_png(&dir.join(&files[i]), &values)?;
+            // The white frame if there is one, else the first pattern.
+            if role == FrameRole::White || preview.is_none() {
+                preview = Some(values);
+            }
+            Ok(())
+        },
+    )?;
     let manifest = CaptureManifest {
         format: MANIFEST_FORMAT.into(),
         version: MANIFEST_VERSION,
@@ -180,7 +196,10 @@ pub fn write_graycode_folder(
             serde_json::to_value(layout).unwrap_or_default(),
         );
     }
-    write_json(&dir.join(TRUTH_JSON), &truth_json(world, scene, "graycode", extra))?;
+    write_json(
+        &dir.join(TRUTH_JSON),
+        &truth_json(world, scene, "graycode", extra),
+    )?;
     write_truth_previews(dir, &truth)?;
     let pv = dir.join("preview");
     if let Some(v) = preview {
@@ -282,7 +301,8 @@ pub fn render_shadow_capture(scene: &Scene, dir: &Path) -> Result<RenderSummary,
     };
     let regions = match world.wall {
         Some(wall) => {
-            let wall_box = clean_box(&truth, world.objects[wall].id, true).ok_or_else(|| not_found("wall"))?;
+            let wall_box =
+                clean_box(&truth, world.objects[wall].id, true).ok_or_else(|| not_found("wall"))?;
             let desk_box = clean_box(&truth, desk_id, false).ok_or_else(|| not_found("desk"))?;
             vec![
                 ReferenceRegion {
@@ -299,7 +319,8 @@ pub fn render_shadow_capture(scene: &Scene, dir: &Path) -> Result<RenderSummary,
         }
         None => {
             let top = clean_box(&truth, desk_id, true).ok_or_else(|| not_found("top desk"))?;
-            let bottom = clean_box(&truth, desk_id, false).ok_or_else(|| not_found("bottom desk"))?;
+            let bottom =
+                clean_box(&truth, desk_id, false).ok_or_else(|| not_found("bottom desk"))?;
             if bottom.y0 <= top.y1 {
                 return Err(not_found("second, separate desk"));
             }
@@ -322,13 +343,19 @@ pub fn render_shadow_capture(scene: &Scene, dir: &Path) -> Result<RenderSummary,
     let (w, h, bits) = (sensor.width, sensor.height, sensor.bit_depth);
     let pv = dir.join("preview");
     make_dir(&pv)?;
-    render_shadow(&world, &sensor, scene.camera.supersampling, &sweep, |i, values| {
-        sensor.write_png(&dir.join(&files[i]), &values)?;
-        if i == n / 2 {
-            write_grey_preview(&pv.join("middle.png"), w, h, bits, &values)?;
-        }
-        Ok(())
-    })?;
+    render_shadow(
+        &world,
+        &sensor,
+        scene.camera.supersampling,
+        &sweep,
+        |i, values| {
+            sensor.write_png(&dir.join(&files[i]), &values)?;
+            if i == n / 2 {
+                write_grey_preview(&pv.join("middle.png"), w, h, bits, &values)?;
+            }
+            Ok(())
+        },
+    )?;
     let manifest = CaptureManifest {
         format: MANIFEST_FORMAT.into(),
         version: MANIFEST_VERSION,
@@ -365,7 +392,10 @@ pub fn render_shadow_capture(scene: &Scene, dir: &Path) -> Result<RenderSummary,
         },
         "shadow_times": "lamp centre; enter/leave = the stick's near/far tangent plane through the lamp centre passes the point",
     });
-    write_json(&dir.join(TRUTH_JSON), &truth_json(&world, scene, "shadow", extra))?;
+    write_json(
+        &dir.join(TRUTH_JSON),
+        &truth_json(&world, scene, "shadow", extra),
+    )?;
     write_truth_previews(dir, &truth)?;
     write_false_colour(&pv.join("shadow_enter.png"), w, h, &truth.shadow_enter)?;
     Ok(RenderSummary {
@@ -402,7 +432,11 @@ fn board_object(corners: [u32; 2], square: f64, pose: Pose) -> Object {
 
 /// Draws seeded board poses (`T_cam_board`) with every corner inside the
 /// camera image (and the projector's, when `projector` is set).
-fn board_poses(scene: &Scene, world: &World, need_projector: bool) -> Result<Vec<Pose>, DatasetError> {
+fn board_poses(
+    scene: &Scene,
+    world: &World,
+    need_projector: bool,
+) -> Result<Vec<Pose>, DatasetError> {
     let b = scene.board.as_ref().ok_or(DatasetError::Missing {
         renderer: "board",
         what: "a [board]",
@@ -417,7 +451,8 @@ fn board_poses(scene: &Scene, world: &World, need_projector: bool) -> Result<Vec
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix64(scene.seed ^ 0xB0A4D));
     let cam = &world.camera;
     let (w, h) = (cam.width as f64, cam.height as f64);
-    let inside = |m: &genscan_calibration::Camera, p: &Point3<f64>, margin: f64| match m.project(p) {
+    let inside = |m: &genscan_calibration::Camera, p: &Point3<f64>, margin: f64| match m.project(p)
+    {
         Ok(px) => {
             px.x >= margin
                 && px.y >= margin
@@ -436,13 +471,27 @@ fn board_poses(scene: &Scene, world: &World, need_projector: bool) -> Result<Vec
         let dir = rng.random_range(0.0..std::f64::consts::TAU);
         let spin = rng.random_range(-15f64..15.0).to_radians();
         let dist = rng.random_range(b.distance[0]..=b.distance[1]);
-        let (u, v) = (rng.random_range(0.3 * w..0.7 * w), rng.random_range(0.3 * h..0.7 * h));
-        let Ok(ray) = cam.unproject(nalgebra::Point2::new(u, v)) else { continue };
+        let (u, v) = (
+            rng.random_range(0.3 * w..0.7 * w),
+            rng.random_range(0.3 * h..0.7 * h),
+        );
+        let Ok(ray) = cam.unproject(nalgebra::Point2::new(u, v)) else {
+            continue;
+        };
         let centre = ray * (dist / ray.z);
         let r = Rotation3::from_axis_angle(&Vector3::z_axis(), spin)
             * Rotation3::new(Vector3::new(dir.cos(), dir.sin(), 0.0) * tilt);
         let pose = Pose::new(*r.matrix(), centre);
-        let all_in = corners.iter().all(|c| {
+        // The whole board, white margin included, must be in the camera's
+        // view: corner detectors need the quiet zone around the squares.
+        let half = [
+            (b.corners[0] as f64 + 3.0) * b.square / 2.0,
+            (b.corners[1] as f64 + 3.0) * b.square / 2.0,
+        ];
+        let outline_in = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+            .iter()
+            .all(|(sx, sy)| inside(cam, &pose.apply(&Point3::new(sx * half[0], sy * half[1], 0.0)), 1.0));
+        let all_in = outline_in && corners.iter().all(|c| {
             let p = pose.apply(&Point3::new(c[0], c[1], 0.0));
             inside(cam, &p, b.margin_px)
                 && (!need_projector
@@ -508,16 +557,27 @@ pub fn render_checkerboard_views(scene: &Scene, dir: &Path) -> Result<RenderSumm
         let values = render_still(&world, &sensor, scene.camera.supersampling, 0);
         sensor.write_png(&dir.join(&files[i]), &values)?;
         if i == 0 {
-            write_grey_preview(&pv.join("view_00.png"), sensor.width, sensor.height, sensor.bit_depth, &values)?;
+            write_grey_preview(
+                &pv.join("view_00.png"),
+                sensor.width,
+                sensor.height,
+                sensor.bit_depth,
+                &values,
+            )?;
         }
         let px: Vec<[f64; 2]> = corners
             .iter()
             .map(|c| {
-                let p = world.camera.project(&pose_cb.apply(c)).expect("corners are in view");
+                let p = world
+                    .camera
+                    .project(&pose_cb.apply(c))
+                    .expect("corners are in view");
                 [p.x, p.y]
             })
             .collect();
-        views.push(json!({"image": files[i], "pose_cam_board": pose_json(pose_cb), "corners_px": px}));
+        views.push(
+            json!({"image": files[i], "pose_cam_board": pose_json(pose_cb), "corners_px": px}),
+        );
         calib.views.push(CalibrationView {
             name: files[i].clone(),
             pose: *pose_cb,
@@ -583,8 +643,10 @@ pub fn render_procam_board(scene: &Scene, dir: &Path) -> Result<RenderSummary, D
             .collect();
         let extra = json!({"board_pose_cam_board": pose_json(pose_cb), "corners_px": cam_px, "corners_projector_px": proj_px});
         write_graycode_folder(&world, scene, &sensor, &sub, extra)?;
-        views.push(json!({"capture": format!("capture_{i}"), "pose_cam_board": pose_json(pose_cb),
-                          "corners_px": cam_px, "corners_projector_px": proj_px}));
+        views.push(
+            json!({"capture": format!("capture_{i}"), "pose_cam_board": pose_json(pose_cb),
+                          "corners_px": cam_px, "corners_projector_px": proj_px}),
+        );
         calib.views.push(CalibrationView {
             name: format!("capture_{i}"),
             pose: *pose_cb,
@@ -631,7 +693,10 @@ pub fn render_pencil_shots(scene: &Scene, dir: &Path) -> Result<RenderSummary, D
     if lamp.position.z <= spec.height {
         return Err(DatasetError::invalid(
             "pencil.height",
-            format!("{} must be below the lamp (z = {})", spec.height, lamp.position.z),
+            format!(
+                "{} must be below the lamp (z = {})",
+                spec.height, lamp.position.z
+            ),
         ));
     }
     make_dir(dir)?;
@@ -641,9 +706,12 @@ pub fn render_pencil_shots(scene: &Scene, dir: &Path) -> Result<RenderSummary, D
     let files = names("shot_", spec.shots as usize, 0, 2);
     let cam = &base.camera;
     let to_px = |p: &Point3<f64>| {
-        cam.project(&base.cam_pose.apply(p))
-            .ok()
-            .filter(|px| px.x >= 2.0 && px.y >= 2.0 && px.x <= cam.width as f64 - 3.0 && px.y <= cam.height as f64 - 3.0)
+        cam.project(&base.cam_pose.apply(p)).ok().filter(|px| {
+            px.x >= 2.0
+                && px.y >= 2.0
+                && px.x <= cam.width as f64 - 3.0
+                && px.y <= cam.height as f64 - 3.0
+        })
     };
     let mut toml_text = format!(
         "# Pencil shots for lamp calibration (Bouguet & Perona): a pencil of known\n\
@@ -659,7 +727,10 @@ pub fn render_pencil_shots(scene: &Scene, dir: &Path) -> Result<RenderSummary, D
         attempts += 1;
         if attempts > tries {
             return Err(DatasetError::Placement {
-                what: format!("{} pencil places with base and shadow tip in view", spec.shots),
+                what: format!(
+                    "{} pencil places with base and shadow tip in view",
+                    spec.shots
+                ),
                 tries,
                 message: "make pencil.area smaller or nearer the image centre".into(),
             });
@@ -670,7 +741,9 @@ pub fn render_pencil_shots(scene: &Scene, dir: &Path) -> Result<RenderSummary, D
         let tip = Point3::new(x, y, spec.height);
         let l = lamp.position;
         let shadow_tip = l + (tip - l) * (l.z / (l.z - tip.z));
-        let (Some(bp), Some(tp)) = (to_px(&foot), to_px(&shadow_tip)) else { continue };
+        let (Some(bp), Some(tp)) = (to_px(&foot), to_px(&shadow_tip)) else {
+            continue;
+        };
         // The shadow tip must be visible: not hidden by the pencil itself.
         let mut world = base.clone();
         world.add(
@@ -680,7 +753,10 @@ pub fn render_pencil_shots(scene: &Scene, dir: &Path) -> Result<RenderSummary, D
                     radius: spec.radius,
                     height: spec.height,
                 }),
-                Pose::new(nalgebra::Matrix3::identity(), Vector3::new(x, y, spec.height / 2.0)),
+                Pose::new(
+                    nalgebra::Matrix3::identity(),
+                    Vector3::new(x, y, spec.height / 2.0),
+                ),
                 0.8,
                 None,
             )
@@ -698,7 +774,13 @@ pub fn render_pencil_shots(scene: &Scene, dir: &Path) -> Result<RenderSummary, D
         let values = render_still(&world, &sensor, scene.camera.supersampling, 0);
         sensor.write_png(&dir.join(&files[i]), &values)?;
         if i == 0 {
-            write_grey_preview(&pv.join("shot_00.png"), sensor.width, sensor.height, sensor.bit_depth, &values)?;
+            write_grey_preview(
+                &pv.join("shot_00.png"),
+                sensor.width,
+                sensor.height,
+                sensor.bit_depth,
+                &values,
+            )?;
         }
         toml_text.push_str(&format!(
             "\n[[shot]]\nimage = \"{}\"\nbase = [{:.9}, {:.9}]\ntip = [{:.9}, {:.9}]\n",
@@ -714,7 +796,10 @@ pub fn render_pencil_shots(scene: &Scene, dir: &Path) -> Result<RenderSummary, D
     crate::sensor::write_atomic(&dir.join(PENCIL_FILE), toml_text.as_bytes())?;
     write_calib(dir, &base.calibration(true))?;
     let extra = json!({"pencil": {"height": spec.height, "radius": spec.radius}, "shots": shots});
-    write_json(&dir.join(TRUTH_JSON), &truth_json(&base, scene, "pencil", extra))?;
+    write_json(
+        &dir.join(TRUTH_JSON),
+        &truth_json(&base, scene, "pencil", extra),
+    )?;
     Ok(RenderSummary {
         dir: dir.to_path_buf(),
         captures: vec![dir.to_path_buf()],
@@ -756,12 +841,18 @@ pub fn render_turntable(scene: &Scene, dir: &Path) -> Result<RenderSummary, Data
         // T_world_table(i): rotation by angle about the axis.
         let table = Pose::new(*rz.matrix(), centre - rz * centre);
         let cam_table = cam_pose.compose(&table);
-        let object_poses: Vec<Pose> = s.objects.iter().map(|o| cam_pose.compose(&o.pose())).collect();
+        let object_poses: Vec<Pose> = s
+            .objects
+            .iter()
+            .map(|o| cam_pose.compose(&o.pose()))
+            .collect();
         if i == 0 {
             first_poses = object_poses.clone();
         }
         // Maps this view's camera-frame points onto view 0's.
-        let to_first = cam_pose.compose(&table.inverse()).compose(&cam_pose.inverse());
+        let to_first = cam_pose
+            .compose(&table.inverse())
+            .compose(&cam_pose.inverse());
         let extra = json!({"turntable": {"view": i, "angle_deg": t.step_deg * i as f64,
             "pose_cam_table": pose_json(&cam_table), "pose_view0_view": pose_json(&to_first)}});
         write_graycode_folder(&world, &s, &sensor, &sub, extra)?;

@@ -57,7 +57,10 @@ impl TriMesh {
                 triangles.len()
             ));
         }
-        if let Some(i) = vertices.iter().position(|v| !v.iter().all(|c| c.is_finite())) {
+        if let Some(i) = vertices
+            .iter()
+            .position(|v| !v.iter().all(|c| c.is_finite()))
+        {
             return Err(format!("vertex {i} is not finite: {:?}", vertices[i]));
         }
         let n = vertices.len() as u32;
@@ -232,10 +235,7 @@ fn read_ply(path: &Path) -> Result<RawMesh, String> {
             _ => return None,
         })
     };
-    let verts = ply
-        .payload
-        .get("vertex")
-        .ok_or("no `vertex` element")?;
+    let verts = ply.payload.get("vertex").ok_or("no `vertex` element")?;
     let mut v = Vec::with_capacity(verts.len());
     for (i, e) in verts.iter().enumerate() {
         let c = |k: &str| {
@@ -372,6 +372,9 @@ mod tests {
         assert_eq!(TriMesh::load(&obj, 1.0).unwrap().triangles.len(), 1);
         let bad = dir.path().join("t.stl");
         std::fs::write(&bad, "x").unwrap();
-        assert!(TriMesh::load(&bad, 1.0).unwrap_err().to_string().contains("t.stl"));
+        assert!(TriMesh::load(&bad, 1.0)
+            .unwrap_err()
+            .to_string()
+            .contains("t.stl"));
     }
 }

@@ -152,8 +152,12 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
         "sphere-on-desk" => {
             let mut s = base(desk_cam());
             s.projector = Some(projector_1280());
-            s.objects
-                .push(object("sphere", ShapeSpec::Sphere { radius: 60.0 }, [0.0, 0.0, 60.0], 0.8));
+            s.objects.push(object(
+                "sphere",
+                ShapeSpec::Sphere { radius: 60.0 },
+                [0.0, 0.0, 60.0],
+                0.8,
+            ));
             s
         }
         "desk-lamp-shadow" => {
@@ -178,8 +182,12 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
                 frames: 120,
                 exposure: 0.9,
             });
-            s.objects
-                .push(object("sphere", ShapeSpec::Sphere { radius: 50.0 }, [-60.0, 40.0, 50.0], 0.8));
+            s.objects.push(object(
+                "sphere",
+                ShapeSpec::Sphere { radius: 50.0 },
+                [-60.0, 40.0, 50.0],
+                0.8,
+            ));
             s.objects.push(object(
                 "cylinder",
                 ShapeSpec::Cylinder {
@@ -217,8 +225,12 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
                 frames: 120,
                 exposure: 0.9,
             });
-            s.objects
-                .push(object("sphere", ShapeSpec::Sphere { radius: 45.0 }, [-70.0, 20.0, 45.0], 0.8));
+            s.objects.push(object(
+                "sphere",
+                ShapeSpec::Sphere { radius: 45.0 },
+                [-70.0, 20.0, 45.0],
+                0.8,
+            ));
             s.objects.push(object(
                 "cylinder",
                 ShapeSpec::Cylinder {
@@ -290,7 +302,7 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
             s.lamp = Some(LampSpec {
                 position: [-350.0, 100.0, 450.0],
                 radius: 3.0,
-                brightness: 1.0,
+                brightness: 0.7,
                 reference_distance: 580.0,
                 samples: 12,
             });
@@ -315,8 +327,12 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
             );
             b.rotation_deg = [0.0, 0.0, 20.0];
             s.objects.push(b);
-            s.objects
-                .push(object("sphere", ShapeSpec::Sphere { radius: 25.0 }, [50.0, 10.0, 25.0], 0.8));
+            s.objects.push(object(
+                "sphere",
+                ShapeSpec::Sphere { radius: 25.0 },
+                [50.0, 10.0, 25.0],
+                0.8,
+            ));
             s.turntable = Some(TurntableSpec {
                 views: 6,
                 center: [0.0, 0.0],
@@ -328,7 +344,11 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
             return Err(DatasetError::UnknownPreset {
                 name: other.into(),
                 kind: "any render".into(),
-                available: PRESETS.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", "),
+                available: PRESETS
+                    .iter()
+                    .map(|(n, _)| *n)
+                    .collect::<Vec<_>>()
+                    .join(", "),
             })
         }
     })

@@ -24,7 +24,12 @@ pub fn colormap(t: f64) -> [u8; 3] {
 
 /// False-colour image of a map (NaN black), scaled from its 1st to 99th
 /// percentile so a few outliers do not wash it out.
-pub fn write_false_colour(path: &Path, width: u32, height: u32, values: &[f32]) -> Result<(), DatasetError> {
+pub fn write_false_colour(
+    path: &Path,
+    width: u32,
+    height: u32,
+    values: &[f32],
+) -> Result<(), DatasetError> {
     let mut finite: Vec<f32> = values.iter().copied().filter(|v| v.is_finite()).collect();
     finite.sort_by(|a, b| a.total_cmp(b));
     let (lo, hi) = if finite.is_empty() {

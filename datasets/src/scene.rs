@@ -319,12 +319,24 @@ impl ObjectSpec {
 #[serde(tag = "kind", rename_all = "lowercase", deny_unknown_fields)]
 pub enum ShapeSpec {
     /// A rectangle in local z = 0.
-    Plane { size: [f64; 2] },
-    Sphere { radius: f64 },
+    Plane {
+        size: [f64; 2],
+    },
+    Sphere {
+        radius: f64,
+    },
     /// Around local z, centred on the origin.
-    Cylinder { radius: f64, height: f64 },
-    Box { size: [f64; 3] },
-    Torus { major: f64, minor: f64 },
+    Cylinder {
+        radius: f64,
+        height: f64,
+    },
+    Box {
+        size: [f64; 3],
+    },
+    Torus {
+        major: f64,
+        minor: f64,
+    },
     /// A PLY or OBJ file (relative paths are relative to the scene file).
     Mesh {
         file: PathBuf,
@@ -471,7 +483,12 @@ fn intrinsics(
     Ok(cam)
 }
 
-fn look_at(field: &str, eye: [f64; 3], target: [f64; 3], up: [f64; 3]) -> Result<Pose, DatasetError> {
+fn look_at(
+    field: &str,
+    eye: [f64; 3],
+    target: [f64; 3],
+    up: [f64; 3],
+) -> Result<Pose, DatasetError> {
     finite(&format!("{field}.eye"), &eye)?;
     finite(&format!("{field}.target"), &target)?;
     finite(&format!("{field}.up"), &up)?;
@@ -653,7 +670,13 @@ impl Scene {
         }
         let mut shapes = Vec::with_capacity(self.objects.len());
         for (i, o) in self.objects.iter().enumerate() {
-            let field = format!("object[{i}]{}", o.name.as_ref().map(|n| format!(" `{n}`")).unwrap_or_default());
+            let field = format!(
+                "object[{i}]{}",
+                o.name
+                    .as_ref()
+                    .map(|n| format!(" `{n}`"))
+                    .unwrap_or_default()
+            );
             finite(&format!("{field}.position"), &o.position)?;
             finite(&format!("{field}.rotation_deg"), &o.rotation_deg)?;
             in_range(&format!("{field}.albedo"), o.albedo, 0.0, 1.0)?;
@@ -697,7 +720,10 @@ impl Scene {
             if self.desk.is_some() && p.z <= l.radius {
                 return Err(DatasetError::invalid(
                     "lamp.position",
-                    format!("z = {} is not above the desk (z = 0) by more than the lamp radius", p.z),
+                    format!(
+                        "z = {} is not above the desk (z = 0) by more than the lamp radius",
+                        p.z
+                    ),
                 ));
             }
             for (field, pose, shape) in &shapes {
@@ -730,7 +756,10 @@ impl Scene {
             finite("stick.end", &s.end)?;
             let d = Vector3::from(s.direction);
             if !(d.norm() > 0.0 && d.norm().is_finite()) {
-                return Err(DatasetError::invalid("stick.direction", "must be a non-zero vector"));
+                return Err(DatasetError::invalid(
+                    "stick.direction",
+                    "must be a non-zero vector",
+                ));
             }
             let v = Vector3::from(s.end) - Vector3::from(s.start);
             if v.norm() == 0.0 || d.normalize().cross(&v.normalize()).norm() < 1e-6 {
@@ -749,10 +778,13 @@ impl Scene {
             }
             positive("board.square", b.square)?;
             if b.views == 0 {
-                return Err(DatasetError::invalid("board.views", "0 views: need at least 1"));
+                return Err(DatasetError::invalid(
+                    "board.views",
+                    "0 views: need at least 1",
+                ));
             }
             positive("board.distance[0]", b.distance[0])?;
-            if !(b.distance[1] >= b.distance[0]) {
+            if b.distance[1].partial_cmp(&b.distance[0]).is_none_or(|o| o.is_lt()) {
                 return Err(DatasetError::invalid(
                     "board.distance",
                     format!("{:?} must be [near, far] with near ≤ far", b.distance),
@@ -765,19 +797,28 @@ impl Scene {
             positive("pencil.height", p.height)?;
             positive("pencil.radius", p.radius)?;
             if p.shots == 0 {
-                return Err(DatasetError::invalid("pencil.shots", "0 shots: need at least 1"));
+                return Err(DatasetError::invalid(
+                    "pencil.shots",
+                    "0 shots: need at least 1",
+                ));
             }
             finite("pencil.area", &p.area)?;
             if !(p.area[2] > p.area[0] && p.area[3] > p.area[1]) {
                 return Err(DatasetError::invalid(
                     "pencil.area",
-                    format!("{:?} must be [xmin, ymin, xmax, ymax] with min < max", p.area),
+                    format!(
+                        "{:?} must be [xmin, ymin, xmax, ymax] with min < max",
+                        p.area
+                    ),
                 ));
             }
         }
         if let Some(t) = &self.turntable {
             if t.views == 0 {
-                return Err(DatasetError::invalid("turntable.views", "0 views: need at least 1"));
+                return Err(DatasetError::invalid(
+                    "turntable.views",
+                    "0 views: need at least 1",
+                ));
             }
             finite("turntable.center", &t.center)?;
             finite("turntable.step_deg", &[t.step_deg])?;

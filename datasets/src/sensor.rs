@@ -50,10 +50,7 @@ pub fn subpixel_offsets(n: u32, seed: u64, pixel: u64, out: &mut Vec<[f64; 2]>) 
             let k = (j * n + i) as u64;
             let jx = uniform(seed, 0xA11A5, pixel, 2 * k);
             let jy = uniform(seed, 0xA11A5, pixel, 2 * k + 1);
-            out.push([
-                -0.5 + (i as f64 + jx) * cell,
-                -0.5 + (j as f64 + jy) * cell,
-            ]);
+            out.push([-0.5 + (i as f64 + jx) * cell, -0.5 + (j as f64 + jy) * cell]);
         }
     }
 }
@@ -92,7 +89,12 @@ impl Sensor {
     /// gamma, quantisation.
     pub fn expose(&self, radiance: &mut [f32], frame: u64) -> Vec<u16> {
         if self.blur > 0.0 {
-            gaussian_blur(radiance, self.width as usize, self.height as usize, self.blur);
+            gaussian_blur(
+                radiance,
+                self.width as usize,
+                self.height as usize,
+                self.blur,
+            );
         }
         let max = if self.bit_depth == 16 { 65535.0 } else { 255.0 };
         let inv_gamma = 1.0 / self.gamma;
@@ -115,7 +117,11 @@ impl Sensor {
                     }
                     // Saturation: the full well clips at 1.
                     let v = v.clamp(0.0, 1.0);
-                    let encoded = if self.gamma == 1.0 { v } else { v.powf(inv_gamma) };
+                    let encoded = if self.gamma == 1.0 {
+                        v
+                    } else {
+                        v.powf(inv_gamma)
+                    };
                     *o = (encoded * max).round() as u16;
                 }
             });
@@ -237,7 +243,10 @@ mod tests {
         }
         let mean = s / n as f64;
         let var = s2 / n as f64 - mean * mean;
-        assert!(mean.abs() < 0.03 && (var - 1.0).abs() < 0.04, "{mean} {var}");
+        assert!(
+            mean.abs() < 0.03 && (var - 1.0).abs() < 0.04,
+            "{mean} {var}"
+        );
     }
 
     #[test]

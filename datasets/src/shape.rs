@@ -298,11 +298,7 @@ impl Shape for BoxShape {
         let t = [t0, t1].into_iter().find(|&t| t > t_min && t < t_max)?;
         let p = ray.at(t);
         // The face is the axis where the point sits closest to the boundary.
-        let rel = Vector3::new(
-            p.x / self.half.x,
-            p.y / self.half.y,
-            p.z / self.half.z,
-        );
+        let rel = Vector3::new(p.x / self.half.x, p.y / self.half.y, p.z / self.half.z);
         let axis = rel.iamax();
         let mut normal = Vector3::zeros();
         normal[axis] = rel[axis].signum();
@@ -424,11 +420,7 @@ impl Shape for TorusShape {
     }
 
     fn bounds(&self) -> Bounds {
-        let e = Vector3::new(
-            self.major + self.minor,
-            self.major + self.minor,
-            self.minor,
-        );
+        let e = Vector3::new(self.major + self.minor, self.major + self.minor, self.minor);
         Bounds {
             min: Point3::from(-e),
             max: Point3::from(e),

@@ -126,7 +126,10 @@ impl Truth {
         if n == 0 || self.channels().iter().any(|c| c.len() != n) {
             return Err(DatasetError::Truth {
                 path: path.to_path_buf(),
-                message: format!("channel lengths do not match {}x{}", self.width, self.height),
+                message: format!(
+                    "channel lengths do not match {}x{}",
+                    self.width, self.height
+                ),
             });
         }
         let mut list: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
@@ -244,7 +247,10 @@ mod tests {
         let back = Truth::read(dir.path()).unwrap();
         // NaN ≠ NaN: compare bit patterns.
         let bits = |t: &Truth| -> Vec<Vec<u32>> {
-            t.channels().iter().map(|c| c.iter().map(|v| v.to_bits()).collect()).collect()
+            t.channels()
+                .iter()
+                .map(|c| c.iter().map(|v| v.to_bits()).collect())
+                .collect()
         };
         assert_eq!(bits(&back), bits(&t));
         assert_eq!(back.point(4, 0), Some(Point3::new(1.5, -2.0, 300.25)));

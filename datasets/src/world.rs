@@ -25,7 +25,10 @@ pub fn build_shape(spec: &ShapeSpec) -> Result<Arc<dyn Shape>, DatasetError> {
     };
     Ok(match spec {
         ShapeSpec::Plane { size } => Arc::new(PlaneShape {
-            half: [pos("size[0]", size[0])? / 2.0, pos("size[1]", size[1])? / 2.0],
+            half: [
+                pos("size[0]", size[0])? / 2.0,
+                pos("size[1]", size[1])? / 2.0,
+            ],
         }),
         ShapeSpec::Sphere { radius } => Arc::new(SphereShape {
             radius: pos("radius", *radius)?,
@@ -64,17 +67,21 @@ pub fn build_shape(spec: &ShapeSpec) -> Result<Arc<dyn Shape>, DatasetError> {
                     ))
                 }
             };
-            Arc::new(tessellated(&model, *resolution).map_err(|m| DatasetError::invalid("name", m))?)
+            Arc::new(
+                tessellated(&model, *resolution).map_err(|m| DatasetError::invalid("name", m))?,
+            )
         }
         ShapeSpec::Model { file, resolution } => {
             let mf = genscan_fit::file::ModelFile::read(file).map_err(|e| DatasetError::Mesh {
                 path: file.clone(),
                 message: e.to_string(),
             })?;
-            Arc::new(tessellated(&mf.model, *resolution).map_err(|message| DatasetError::Mesh {
-                path: file.clone(),
-                message,
-            })?)
+            Arc::new(
+                tessellated(&mf.model, *resolution).map_err(|message| DatasetError::Mesh {
+                    path: file.clone(),
+                    message,
+                })?,
+            )
         }
     })
 }
@@ -82,11 +89,16 @@ pub fn build_shape(spec: &ShapeSpec) -> Result<Arc<dyn Shape>, DatasetError> {
 /// A generative model as a ray-castable mesh: its own tessellation.
 fn tessellated(model: &genscan_fit::GenerativeModel, res: [u32; 2]) -> Result<TriMesh, String> {
     if res[0] < 3 || res[1] < 3 || res[0] > 4096 || res[1] > 4096 {
-        return Err(format!("resolution {res:?} must be in 3..=4096 per direction"));
+        return Err(format!(
+            "resolution {res:?} must be in 3..=4096 per direction"
+        ));
     }
     let m = model.tessellate(res[0] as usize, res[1] as usize);
     TriMesh::new(
-        m.vertices.iter().map(|v| Point3::new(v[0], v[1], v[2])).collect(),
+        m.vertices
+            .iter()
+            .map(|v| Point3::new(v[0], v[1], v[2]))
+            .collect(),
         m.triangles,
     )
 }
@@ -126,7 +138,11 @@ impl Object {
             name: name.into(),
             kind: shape.kind().into(),
             centre: pose.apply(&b.center()),
-            radius: if unbounded { f64::INFINITY } else { b.radius() * 1.000001 + 1e-9 },
+            radius: if unbounded {
+                f64::INFINITY
+            } else {
+                b.radius() * 1.000001 + 1e-9
+            },
             inv: pose.inverse(),
             shape,
             pose,
@@ -216,7 +232,11 @@ impl LampLight {
     /// spread over the area and the same for every point, so renders are
     /// deterministic and penumbrae smooth.
     pub fn disc_pattern(&self) -> Vec<[f64; 2]> {
-        let n = if self.radius > 0.0 { self.samples.max(1) } else { 1 };
+        let n = if self.radius > 0.0 {
+            self.samples.max(1)
+        } else {
+            1
+        };
         if n == 1 {
             return vec![[0.0, 0.0]];
         }
@@ -239,7 +259,11 @@ impl LampLight {
             return;
         }
         let w = (self.position - x).normalize();
-        let a = if w.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+        let a = if w.x.abs() < 0.9 {
+            Vector3::x()
+        } else {
+            Vector3::y()
+        };
         let u = w.cross(&a).normalize() * self.radius;
         let v = w.cross(&u);
         out.extend(pattern.iter().map(|o| self.position + u * o[0] + v * o[1]));
@@ -325,14 +349,14 @@ impl World {
                 }),
                 None => infinite.clone(),
             };
-            w.desk = Some(w.add(Object::new(
-                "desk",
-                shape,
-                Pose::identity(),
-                d.albedo,
-                d.texture.clone(),
-            )
-            .with_params(serde_json::json!({"kind": "plane", "world": "z = 0", "size": d.size}))));
+            w.desk = Some(
+                w.add(
+                    Object::new("desk", shape, Pose::identity(), d.albedo, d.texture.clone())
+                        .with_params(
+                            serde_json::json!({"kind": "plane", "world": "z = 0", "size": d.size}),
+                        ),
+                ),
+            );
         }
         if let Some(wall) = &scene.wall {
             w.wall = Some(w.add(Object::new(
@@ -414,10 +438,7 @@ impl World {
     /// The camera ray (world frame) through a pixel position, or `None`
     /// where the distortion model does not invert.
     pub fn camera_ray(&self, u: f64, v: f64) -> Option<Ray> {
-        let d = self
-            .camera
-            .unproject(nalgebra::Point2::new(u, v))
-            .ok()?;
+        let d = self.camera.unproject(nalgebra::Point2::new(u, v)).ok()?;
         Some(Ray {
             origin: self.cam_center,
             dir: self.cam_pose.rotation.transpose() * d,
@@ -469,17 +490,31 @@ impl World {
             return None;
         }
         l.disc_samples(x, &l.pattern, scratch);
-        let all = if scratch.len() >= 32 { u32::MAX } else { (1u32 << scratch.len()) - 1 };
+        let all = if scratch.len() >= 32 {
+            u32::MAX
+        } else {
+            (1u32 << scratch.len()) - 1
+        };
         // Far from any shadow edge the centre and four rim points agree and
         // the whole disc is taken as seen or hidden; only in penumbrae are
         // all samples cast. (Misses only occluders smaller than the lamp's
         // disc that hide neither its centre nor its rim.)
         if scratch.len() > 5 {
             let w = (l.position - x).normalize();
-            let a = if w.x.abs() < 0.9 { Vector3::x() } else { Vector3::y() };
+            let a = if w.x.abs() < 0.9 {
+                Vector3::x()
+            } else {
+                Vector3::y()
+            };
             let u = w.cross(&a).normalize() * l.radius;
             let v = w.cross(&u);
-            let probes = [l.position, l.position + u, l.position - u, l.position + v, l.position - v];
+            let probes = [
+                l.position,
+                l.position + u,
+                l.position - u,
+                l.position + v,
+                l.position - v,
+            ];
             let seen: Vec<bool> = probes.iter().map(|p| !self.occluded(x, n, p)).collect();
             if seen.iter().all(|&s| s == seen[0]) {
                 let k = l.brightness * cos * (l.reference_distance / r).powi(2);
@@ -492,7 +527,10 @@ impl World {
                 mask |= 1 << k;
             }
         }
-        Some((l.brightness * cos * (l.reference_distance / r).powi(2), mask))
+        Some((
+            l.brightness * cos * (l.reference_distance / r).powi(2),
+            mask,
+        ))
     }
 
     /// A world plane in the camera frame.

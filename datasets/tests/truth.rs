@@ -16,7 +16,9 @@ fn load(path: &Path) -> Vec<f32> {
 #[test]
 fn plane_and_sphere_depth_equal_the_analytic_values() {
     let dir = tempfile::tempdir().unwrap();
-    let mut scene = presets::scene("sphere-on-desk").unwrap().with_size(160, 120);
+    let mut scene = presets::scene("sphere-on-desk")
+        .unwrap()
+        .with_size(160, 120);
     scene.graycode.rows = false;
     render_kind(Kind::Graycode, &scene, dir.path()).unwrap();
     let truth = Truth::read(dir.path()).unwrap();
@@ -28,7 +30,10 @@ fn plane_and_sphere_depth_equal_the_analytic_values() {
     let mut worst: f64 = 0.0;
     for v in 0..truth.height {
         for u in 0..truth.width {
-            let ray = calib.camera.unproject(Point2::new(u as f64, v as f64)).unwrap();
+            let ray = calib
+                .camera
+                .unproject(Point2::new(u as f64, v as f64))
+                .unwrap();
             let id = truth.object(u, v);
             let expected = match id {
                 1 => {
@@ -56,7 +61,9 @@ fn plane_and_sphere_depth_equal_the_analytic_values() {
 #[test]
 fn projector_truth_is_the_projection_and_the_images_show_it() {
     let dir = tempfile::tempdir().unwrap();
-    let mut scene = presets::scene("sphere-on-desk").unwrap().with_size(160, 120);
+    let mut scene = presets::scene("sphere-on-desk")
+        .unwrap()
+        .with_size(160, 120);
     scene.graycode.rows = false;
     render_kind(Kind::Graycode, &scene, dir.path()).unwrap();
     let truth = Truth::read(dir.path()).unwrap();
@@ -75,7 +82,10 @@ fn projector_truth_is_the_projection_and_the_images_show_it() {
         }
     }
     assert!(valid.len() > 8000, "{}", valid.len());
-    assert!(worst < 2e-3, "worst projector coordinate error {worst:e} px");
+    assert!(
+        worst < 2e-3,
+        "worst projector coordinate error {worst:e} px"
+    );
     // Every column bit: where the true column is clear of a stripe edge (the
     // pixel footprint spans ~2 projector columns here), the pattern frame is
     // brighter than its inverse exactly when the layout lights that column.
@@ -133,13 +143,18 @@ fn projector_truth_is_the_projection_and_the_images_show_it() {
         let _ = bit;
     }
     assert!(checked > 10000, "{checked}");
-    assert_eq!(wrong, 0, "{wrong} of {checked} bits disagree with the truth");
+    assert_eq!(
+        wrong, 0,
+        "{wrong} of {checked} bits disagree with the truth"
+    );
 }
 
 #[test]
 fn shadow_times_are_when_the_shadow_plane_passes_and_the_frames_show_it() {
     let dir = tempfile::tempdir().unwrap();
-    let mut scene = presets::scene("desk-lamp-shadow").unwrap().with_size(160, 120);
+    let mut scene = presets::scene("desk-lamp-shadow")
+        .unwrap()
+        .with_size(160, 120);
     scene.stick.as_mut().unwrap().frames = 60;
     render_kind(Kind::Shadow, &scene, dir.path()).unwrap();
     let truth = Truth::read(dir.path()).unwrap();
@@ -155,7 +170,9 @@ fn shadow_times_are_when_the_shadow_plane_passes_and_the_frames_show_it() {
     let mut pixels = Vec::new();
     for v in 0..h as u32 {
         for u in 0..w as u32 {
-            let Some([a, b]) = truth.shadow_times(u, v) else { continue };
+            let Some([a, b]) = truth.shadow_times(u, v) else {
+                continue;
+            };
             let x = to_world.apply(&truth.point(u, v).unwrap());
             let n: Vector3<f64> = (x - lamp).cross(&sweep.axis).normalize();
             let dist = |t: f64| n.dot(&(sweep.centre(t) - lamp));
@@ -202,18 +219,24 @@ fn shadow_times_are_when_the_shadow_plane_passes_and_the_frames_show_it() {
     assert!(errs.len() > 5000, "{}", errs.len());
     let median = errs[errs.len() / 2];
     let p95 = errs[errs.len() * 95 / 100];
-    assert!(median < 0.08 && p95 < 0.25, "median {median}, 95% {p95} frames");
+    assert!(
+        median < 0.08 && p95 < 0.25,
+        "median {median}, 95% {p95} frames"
+    );
 }
 
 #[test]
 fn checkerboard_corner_truth_is_the_projection_of_the_board_corners() {
     let dir = tempfile::tempdir().unwrap();
-    let mut scene = presets::scene("checkerboard-12-views").unwrap().with_size(320, 240);
+    let mut scene = presets::scene("checkerboard-12-views")
+        .unwrap()
+        .with_size(320, 240);
     scene.board.as_mut().unwrap().views = 3;
     render_kind(Kind::Checkerboard, &scene, dir.path()).unwrap();
     let calib = read_calibration(&dir.path().join("rig.calib.json")).unwrap();
     let truth: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("truth.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("truth.json")).unwrap())
+            .unwrap();
     let views = truth["views"].as_array().unwrap();
     assert_eq!(views.len(), 3);
     assert_eq!(calib.views.len(), 3);
@@ -242,7 +265,10 @@ fn checkerboard_corner_truth_is_the_projection_of_the_board_corners() {
                 };
                 let d = 3.0;
                 let (a, b, c2, e) = (probe(-d, -d), probe(d, -d), probe(d, d), probe(-d, d));
-                assert!((a - c2).abs() < 0.2 && (b - e).abs() < 0.2, "{a} {b} {c2} {e}");
+                assert!(
+                    (a - c2).abs() < 0.2 && (b - e).abs() < 0.2,
+                    "{a} {b} {c2} {e}"
+                );
                 assert!((a - b).abs() > 0.25, "corner contrast {a} vs {b}");
             }
         }
@@ -252,7 +278,9 @@ fn checkerboard_corner_truth_is_the_projection_of_the_board_corners() {
 #[test]
 fn procam_corner_truth_is_the_projection_into_camera_and_projector() {
     let dir = tempfile::tempdir().unwrap();
-    let mut scene = presets::scene("procam-board-5-views").unwrap().with_size(160, 120);
+    let mut scene = presets::scene("procam-board-5-views")
+        .unwrap()
+        .with_size(160, 120);
     scene.board.as_mut().unwrap().views = 2;
     scene.graycode.rows = false;
     let summary = render_kind(Kind::ProcamBoard, &scene, dir.path()).unwrap();
@@ -260,7 +288,8 @@ fn procam_corner_truth_is_the_projection_into_camera_and_projector() {
     let calib = read_calibration(&dir.path().join("rig.calib.json")).unwrap();
     let proj = calib.projector.unwrap();
     let truth: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("truth.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("truth.json")).unwrap())
+            .unwrap();
     for (view, cv) in truth["views"].as_array().unwrap().iter().zip(&calib.views) {
         let sub = dir.path().join(view["capture"].as_str().unwrap());
         assert!(sub.join("capture.toml").is_file() && sub.join("graycode_21.png").is_file());
@@ -268,7 +297,9 @@ fn procam_corner_truth_is_the_projection_into_camera_and_projector() {
         let t = Truth::read(&sub).unwrap();
         for (k, c) in pp.iter().enumerate() {
             let (i, j) = ((k % 9) as f64, (k / 9) as f64);
-            let x = cv.pose.apply(&Point3::new((i - 4.0) * 30.0, (j - 3.0) * 30.0, 0.0));
+            let x = cv
+                .pose
+                .apply(&Point3::new((i - 4.0) * 30.0, (j - 3.0) * 30.0, 0.0));
             let p = proj.intrinsics.project(&proj.pose.apply(&x)).unwrap();
             assert!((p.x - c[0].as_f64().unwrap()).abs() < 1e-9);
             assert!((p.y - c[1].as_f64().unwrap()).abs() < 1e-9);
@@ -290,13 +321,15 @@ fn turntable_poses_carry_the_object_between_views() {
     scene.turntable.as_mut().unwrap().views = 3;
     render_kind(Kind::Turntable, &scene, dir.path()).unwrap();
     let tt: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(dir.path().join("turntable.json")).unwrap()).unwrap();
+        serde_json::from_str(&std::fs::read_to_string(dir.path().join("turntable.json")).unwrap())
+            .unwrap();
     for view in tt["views"].as_array().unwrap() {
         let sub = dir.path().join(view["capture"].as_str().unwrap());
         let t = Truth::read(&sub).unwrap();
         let pose: genscan_calibration::Pose =
             serde_json::from_value(view["pose_cam_objects"][1].clone()).unwrap();
-        let to0: genscan_calibration::Pose = serde_json::from_value(view["pose_view0_view"].clone()).unwrap();
+        let to0: genscan_calibration::Pose =
+            serde_json::from_value(view["pose_view0_view"].clone()).unwrap();
         let first: genscan_calibration::Pose =
             serde_json::from_value(tt["first_view_object_poses"][1].clone()).unwrap();
         let (mut n, mut worst) = (0, 0.0f64);
@@ -322,7 +355,9 @@ fn turntable_poses_carry_the_object_between_views() {
 #[test]
 fn pencil_shots_show_the_shadow_between_base_and_tip() {
     let dir = tempfile::tempdir().unwrap();
-    let mut scene = presets::scene("pencil-8-shots").unwrap().with_size(320, 240);
+    let mut scene = presets::scene("pencil-8-shots")
+        .unwrap()
+        .with_size(320, 240);
     scene.pencil.as_mut().unwrap().shots = 3;
     render_kind(Kind::Pencil, &scene, dir.path()).unwrap();
     let text = std::fs::read_to_string(dir.path().join("pencil.toml")).unwrap();
@@ -348,11 +383,19 @@ fn pencil_shots_show_the_shadow_between_base_and_tip() {
             desk.intersect_point(&Point3::origin(), &r).unwrap()
         };
         let (b3, t3) = (on_desk(base), on_desk(tip));
-        let up = if desk.normal.dot(&(lamp - b3)) > 0.0 { desk.normal } else { -desk.normal };
+        let up = if desk.normal.dot(&(lamp - b3)) > 0.0 {
+            desk.normal
+        } else {
+            -desk.normal
+        };
         let top = b3 + up * 80.0;
         let dir = (t3 - lamp).normalize();
         let off = (top - lamp) - dir * (top - lamp).dot(&dir);
-        assert!(off.norm() < 1e-4, "pencil top {} mm off the lamp–tip line", off.norm());
+        assert!(
+            off.norm() < 1e-4,
+            "pencil top {} mm off the lamp–tip line",
+            off.norm()
+        );
         // Image: darker along the shadow than beside it.
         let at = |q: Point2<f64>| img[q.y.round() as usize * 320 + q.x.round() as usize];
         let d = tip - base;

@@ -108,8 +108,8 @@ pub struct Hierarchy {
     /// The root's canonical extent along its major axis.
     pub major_length: f64,
     /// Whether the initial guess also tries the data's middle and minor axes
-    /// as the model's major axis (for classes such as surfaces of revolution,
-    /// whose axis may be their shortest extent, e.g. a bowl).
+    /// as the model's major axis (for classes such as surfaces of revolution, whose axis may be their
+    /// shortest extent, e.g. a bowl).
     #[serde(default)]
     pub try_every_axis: bool,
     /// Sign flips of the canonical axes that leave the root unchanged; the

@@ -295,6 +295,29 @@ impl GenerativeModel {
         }
     }
 
+    /// Grid dimensions (nu, nv) with about `total` samples whose spacing is
+    /// about equal in u and v, from the mean lengths of the u and v lines.
+    /// Equal spacing lowers the sampling floor of D for a given sample count
+    /// (a long thin spoon sampled 64 × 64 has samples 4× closer across than
+    /// along).
+    pub fn balanced_grid(&self, total: usize) -> (usize, usize) {
+        let m = 16;
+        let line = |f: &dyn Fn(f64) -> [f64; 3]| -> f64 {
+            (0..m).map(|i| norm(sub(f((i + 1) as f64 / m as f64), f(i as f64 / m as f64)))).sum()
+        };
+        let (mut lu, mut lv) = (0.0, 0.0);
+        for k in 0..5 {
+            let t = (k as f64 + 0.5) / 5.0;
+            lu += line(&|u| self.eval(u, t));
+            lv += line(&|v| self.eval(t, v));
+        }
+        let total = total.max(16) as f64;
+        let ratio = if lu > 0.0 && lv > 0.0 { (lu / lv).clamp(1.0 / 16.0, 16.0) } else { 1.0 };
+        let nu = (total * ratio).sqrt().round().max(4.0);
+        let nv = (total / nu).round().max(4.0);
+        (nu as usize, nv as usize)
+    }
+
     /// World points on an nu × nv grid (u fastest).
     pub fn sample_grid(&self, nu: usize, nv: usize) -> Vec<[f64; 3]> {
         let us = grid_params(nu, self.hierarchy.closed_u);

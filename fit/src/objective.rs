@@ -316,7 +316,10 @@ pub(crate) struct Correspondence {
     sum: Vec<[f64; 3]>,
     sumsq: Vec<f64>,
     normal: Vec<[f64; 3]>,
-    residual: Residual,
+    /// Per sample: whether its data term is point-to-plane. Samples on an
+    /// open boundary stay point-to-point, or the surface could shrink away
+    /// from the data's rim without cost.
+    planar: Vec<bool>,
     /// The paper's Φ (eq. 8, point-to-point) at the time of the renewal.
     pub phi: f64,
     /// |Sd| + |Sm|.
@@ -355,15 +358,23 @@ pub(crate) fn correspond(
     let normal: Vec<[f64; 3]> = if residual == Residual::PointToPlane {
         sample_normals(m, grid)
     } else {
-        Vec::new()
+        vec![[0.0; 3]; ns]
     };
+    let planar: Vec<bool> = (0..ns)
+        .map(|i| {
+            let (iu, iv) = grid.uv(i);
+            let edge_u = !m.hierarchy.closed_u && (iu == 0 || iu + 1 == grid.us.len());
+            let edge_v = !m.hierarchy.closed_v && (iv == 0 || iv + 1 == grid.vs.len());
+            residual == Residual::PointToPlane && !edge_u && !edge_v && normal[i] != [0.0; 3]
+        })
+        .collect();
     let mut count = vec![0.0; ns];
     let mut sum = vec![[0.0; 3]; ns];
     let mut sumsq = vec![0.0; ns];
     for (y, &(i, _)) in cloud.points.iter().zip(&back) {
         let i = i as usize;
         count[i] += 1.0;
-        if residual == Residual::PointToPlane {
+        if planar[i] {
             let a = dot(normal[i], *y);
             sum[i][0] += a;
             sumsq[i] += a * a;
@@ -381,7 +392,7 @@ pub(crate) fn correspond(
         sum,
         sumsq,
         normal,
-        residual,
+        planar,
         phi,
         n_total: ns + cloud.points.len(),
     }
@@ -425,12 +436,11 @@ impl Correspondence {
         if c == 0.0 {
             return 0.0;
         }
-        match self.residual {
-            Residual::PointToPoint => c * dot(x, x) - 2.0 * dot(x, self.sum[i]) + self.sumsq[i],
-            Residual::PointToPlane => {
-                let a = dot(self.normal[i], x);
-                c * a * a - 2.0 * a * self.sum[i][0] + self.sumsq[i]
-            }
+        if self.planar[i] {
+            let a = dot(self.normal[i], x);
+            c * a * a - 2.0 * a * self.sum[i][0] + self.sumsq[i]
+        } else {
+            c * dot(x, x) - 2.0 * dot(x, self.sum[i]) + self.sumsq[i]
         }
     }
 
@@ -440,21 +450,18 @@ impl Correspondence {
         let y = cloud.points[self.model_nn[i] as usize];
         let mut b = [x[0] - y[0], x[1] - y[1], x[2] - y[2]];
         let c = self.count[i];
-        match self.residual {
-            Residual::PointToPoint => {
-                for k in 0..3 {
-                    b[k] += c * x[k] - self.sum[i][k];
-                }
-                (b, 1.0 + c, 0.0)
+        if self.planar[i] {
+            let n = self.normal[i];
+            let a = c * dot(n, x) - self.sum[i][0];
+            for k in 0..3 {
+                b[k] += n[k] * a;
             }
-            Residual::PointToPlane => {
-                let n = self.normal[i];
-                let a = c * dot(n, x) - self.sum[i][0];
-                for k in 0..3 {
-                    b[k] += n[k] * a;
-                }
-                (b, 1.0, c)
+            (b, 1.0, c)
+        } else {
+            for k in 0..3 {
+                b[k] += c * x[k] - self.sum[i][k];
             }
+            (b, 1.0 + c, 0.0)
         }
     }
 }

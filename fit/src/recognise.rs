@@ -27,6 +27,9 @@ pub struct FitOptions {
     pub samples: (usize, usize),
     /// Model samples for refinement and smoothing (the final accuracy).
     pub final_samples: (usize, usize),
+    /// Spend the same number of samples on a grid with equal spacing in u
+    /// and v (measured on the current model) instead of the fixed shape.
+    pub balanced_samples: bool,
     /// Interior control points a new child curve gets after its coarse pass.
     pub child_interior_points: usize,
     /// τ of eq. 19 at unit size.
@@ -53,8 +56,9 @@ impl Default for FitOptions {
             q: 0.01,
             optimizer: Optimizer::LevenbergMarquardt,
             samples: (64, 64),
-            final_samples: (64, 96),
-            child_interior_points: 4,
+            final_samples: (80, 80),
+            balanced_samples: true,
+            child_interior_points: 5,
             tau: 1e-3,
             max_refine_points: 8,
             max_parameters: 99,
@@ -229,6 +233,15 @@ impl Fitter {
         Ok(())
     }
 
+    /// Grid dimensions for `m` with the sample budget `n`.
+    fn dims(&self, m: &GenerativeModel, n: (usize, usize)) -> (usize, usize) {
+        if self.options.balanced_samples {
+            m.balanced_grid(n.0 * n.1)
+        } else {
+            n
+        }
+    }
+
     fn limits(&self, outer: usize) -> SolveLimits {
         SolveLimits {
             max_outer: outer,
@@ -272,7 +285,8 @@ impl Fitter {
         let coarse: Vec<(f64, GenerativeModel, SolveStats)> = candidates
             .into_par_iter()
             .map(|m| {
-                let mut p = Problem::new(&cloud, m, 24, 24);
+                let (nu, nv) = self.dims(&m, (24, 24));
+                let mut p = Problem::new(&cloud, m, nu, nv);
                 p.solve(o.optimizer, self.coarse_limits(6));
                 let (_, d) = p.phi_and_d();
                 (d, p.model, p.stats)
@@ -291,7 +305,8 @@ impl Fitter {
             .into_iter()
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .expect("at least one root candidate");
-        let mut p = Problem::new(&cloud, root, o.samples.0, o.samples.1);
+        let (nu, nv) = self.dims(&root, o.samples);
+        let mut p = Problem::new(&cloud, root, nu, nv);
         p.solve(o.optimizer, self.limits(o.max_renewals));
         let (_, d) = p.phi_and_d();
         root_stats += p.stats;
@@ -334,11 +349,13 @@ impl Fitter {
                 break;
             }
             let level = tree[cur_idx].level + 1;
+            // All children of a node share one grid, so their D compare fairly.
+            let dims = self.dims(&current, o.samples);
             let results: Vec<(GenerativeModel, f64, SolveStats, f64)> = kids
                 .par_iter()
                 .map(|&k| {
                     let tk = Instant::now();
-                    let (m, d, st) = self.fit_child(&cloud, &current, k);
+                    let (m, d, st) = self.fit_child(&cloud, &current, k, dims);
                     (m, d, st, tk.elapsed().as_secs_f64())
                 })
                 .collect();
@@ -384,7 +401,8 @@ impl Fitter {
 
         // Step 5: refine the curves, impose the constraints.
         let t2 = Instant::now();
-        let mut p = Problem::new(&cloud, current, o.final_samples.0, o.final_samples.1);
+        let (nu, nv) = self.dims(&current, o.final_samples);
+        let mut p = Problem::new(&cloud, current, nu, nv);
         p.residual = o.final_residual;
         let dbg = std::env::var_os("GENSCAN_FIT_DEBUG").is_some();
         if dbg {
@@ -472,7 +490,13 @@ impl Fitter {
 
     /// Step 3 for one child: the new curve starts as the parent's constant,
     /// a coarse pass, interior control points where |E_u| is large, a pass.
-    fn fit_child(&self, cloud: &Cloud, parent: &GenerativeModel, k: usize) -> (GenerativeModel, f64, SolveStats) {
+    fn fit_child(
+        &self,
+        cloud: &Cloud,
+        parent: &GenerativeModel,
+        k: usize,
+        dims: (usize, usize),
+    ) -> (GenerativeModel, f64, SolveStats) {
         let o = &self.options;
         let spec = &parent.hierarchy.slots[k];
         let mut m = parent.clone();
@@ -491,7 +515,7 @@ impl Fitter {
         };
         m.slots[k] = SlotValue::Curve(curve);
         m.validate().expect("child of a valid model");
-        let mut p = Problem::new(cloud, m, o.samples.0, o.samples.1);
+        let mut p = Problem::new(cloud, m, dims.0, dims.1);
         p.solve(o.optimizer, self.coarse_limits(o.max_renewals / 2));
         let (eu, _) = p.curve_errors();
         if let (Some(e), SlotValue::Curve(c)) = (&eu[k], &mut p.model.slots[k]) {
@@ -634,9 +658,12 @@ fn root_candidates(
         }
     }
     let mut out = Vec::new();
+    let mut orders: Vec<[usize; 3]> = Vec::new();
     for major in 0..if h.try_every_axis { 3 } else { 1 } {
-        let mut order = vec![major];
-        order.extend((0..3).filter(|&a| a != major));
+        let rest: Vec<usize> = (0..3).filter(|&a| a != major).collect();
+        orders.push([major, rest[0], rest[1]]);
+    }
+    for order in orders {
         for f in &flips {
             // Column principal_axes[k] of R is ±(data axis order[k]).
             let mut r = [[0.0; 3]; 3];

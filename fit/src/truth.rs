@@ -15,15 +15,15 @@ fn scale_q(mm_per_unit: f64) -> [f64; 4] {
     [mm_per_unit.sqrt(), 0.0, 0.0, 0.0]
 }
 
-/// A spoon about 150 mm long: a narrow handle, a bowl about 40 mm wide and
-/// 18 mm deep, the handle rising toward its end. Node: width, depth, bend.
+/// A spoon about 150 mm long: a narrow handle, a flat handle, a bowl about 50 mm wide
+/// and 16 mm deep, both ends lifting (10–15 mm) in a side view. Node: width, depth, bend.
 pub fn spoon() -> GenerativeModel {
     GenerativeModel::new(
         builtin::spoon(),
         vec![
-            open(&[0.0, 0.07, 0.075, 0.08, 0.11, 0.26, 0.3, 0.22, 0.0]),
-            open(&[0.0, 0.01, 0.012, 0.015, 0.05, 0.22, 0.28, 0.2, 0.0]),
-            open(&[0.4, 0.28, 0.16, 0.05, 0.0, -0.01, 0.0, 0.0, 0.0]),
+            open(&[0.0, 0.07, 0.075, 0.08, 0.11, 0.28, 0.33, 0.24, 0.0]),
+            open(&[0.0, 0.0, 0.0, 0.0, 0.04, 0.2, 0.25, 0.17, 0.0]),
+            open(&[0.14, 0.07, 0.02, 0.0, -0.02, -0.02, 0.02, 0.1, 0.2]),
         ],
         [0.0; 3],
         scale_q(75.0),

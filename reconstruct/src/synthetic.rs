@@ -225,3 +225,27 @@ pub fn gaussian(rng: &mut impl Rng) -> f64 {
     let u2: f64 = rng.random::<f64>();
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
+
+/// A seeded source of noise for synthetic data (ChaCha8: the same numbers on
+/// every platform).
+pub struct Noise {
+    rng: ChaCha8Rng,
+}
+
+impl Noise {
+    pub fn new(seed: u64) -> Self {
+        Self {
+            rng: ChaCha8Rng::seed_from_u64(seed),
+        }
+    }
+
+    /// A standard normal sample.
+    pub fn normal(&mut self) -> f64 {
+        gaussian(&mut self.rng)
+    }
+
+    /// A uniform sample in [0, 1).
+    pub fn uniform(&mut self) -> f64 {
+        self.rng.random::<f64>()
+    }
+}

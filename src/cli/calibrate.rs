@@ -23,6 +23,57 @@ pub enum CalibrateCommand {
     /// Camera, projector and their relative pose from Gray-code captures of
     /// a board (one capture folder per board pose).
     Procam(ProcamArgs),
+    /// The lamp position from pencil shots (Bouguet & Perona), added to a
+    /// calibration that has the camera and the desk plane.
+    Lamp(LampArgs),
+    /// A reference plane (desk, wall) from a board lying on it, or from four
+    /// fiducial corners of rectangles of known size, added to a calibration.
+    Plane(PlaneArgs),
+}
+
+#[derive(Args)]
+pub struct LampArgs {
+    /// The calibration with the camera and the desk plane.
+    #[arg(long)]
+    pub calib: PathBuf,
+    /// The pencil file (TOML: height and each shot's base and shadow-tip pixels).
+    #[arg(long)]
+    pub pencil: PathBuf,
+    /// Name of the plane the pencil stands on.
+    #[arg(long, default_value = "desk")]
+    pub plane: String,
+    /// Output calibration (a new file; the input is never overwritten).
+    #[arg(short, long)]
+    pub output: PathBuf,
+}
+
+#[derive(Args)]
+#[command(group = clap::ArgGroup::new("source").required(true).args(["board_image", "fiducials"]))]
+pub struct PlaneArgs {
+    /// The calibration with the camera.
+    #[arg(long)]
+    pub calib: PathBuf,
+    /// An image of a checkerboard lying on the plane.
+    #[arg(long, requires_all = ["board", "square", "name"])]
+    pub board_image: Option<PathBuf>,
+    /// Inner corners of that board, COLSxROWS.
+    #[arg(long, value_name = "COLSxROWS", value_parser = parse_size)]
+    pub board: Option<(u32, u32)>,
+    /// Its square size (in the calibration's unit).
+    #[arg(long)]
+    pub square: Option<f64>,
+    /// Board thickness: the plane is moved this far behind the printed face.
+    #[arg(long, default_value_t = 0.0)]
+    pub thickness: f64,
+    /// Name of the plane (e.g. desk, wall).
+    #[arg(long)]
+    pub name: Option<String>,
+    /// A fiducial file (TOML/JSON rectangles with size and four corner pixels).
+    #[arg(long)]
+    pub fiducials: Option<PathBuf>,
+    /// Output calibration (a new file; the input is never overwritten).
+    #[arg(short, long)]
+    pub output: PathBuf,
 }
 
 /// Board and solver options shared by the calibrations.
@@ -57,7 +108,8 @@ pub struct BoardArgs {
 
 impl BoardArgs {
     fn spec(&self) -> Result<BoardSpec, String> {
-        BoardSpec::new(self.board.0 as usize, self.board.1 as usize, self.square).map_err(|e| e.to_string())
+        BoardSpec::new(self.board.0 as usize, self.board.1 as usize, self.square)
+            .map_err(|e| e.to_string())
     }
 
     fn calibrator(&self) -> CameraCalibrator {
@@ -119,7 +171,168 @@ pub fn run(c: CalibrateCommand) -> CliResult {
     match c {
         CalibrateCommand::Camera(a) => camera(a),
         CalibrateCommand::Procam(a) => procam(a),
+        CalibrateCommand::Lamp(a) => lamp(a),
+        CalibrateCommand::Plane(a) => plane(a),
     }
+}
+
+fn refuse_overwrite(input: &Path, output: &Path) -> CliResult {
+    if same_path(input, output) {
+        return Err(format!(
+            "{}: refusing to overwrite the input calibration; choose another output",
+            output.display()
+        )
+        .into());
+    }
+    Ok(())
+}
+
+fn lamp(a: LampArgs) -> CliResult {
+    use genscan_calibration::lamp::{calibrate_lamp, read_pencil_file};
+    refuse_overwrite(&a.calib, &a.output)?;
+    let mut calib = genscan_calibration::read_calibration(&a.calib)?;
+    let pencil = read_pencil_file(&a.pencil)?;
+    if pencil.unit != calib.unit {
+        return Err(format!(
+            "{}: pencil height is in {}, but {} uses {}",
+            a.pencil.display(),
+            pencil.unit,
+            a.calib.display(),
+            calib.unit
+        )
+        .into());
+    }
+    let desk = *calib.plane(&a.plane).ok_or_else(|| {
+        let names: Vec<&str> = calib.planes.iter().map(|p| p.name.as_str()).collect();
+        format!(
+            "{}: no plane `{}` (has: {}); add one with `genscan calibrate plane`",
+            a.calib.display(),
+            a.plane,
+            if names.is_empty() {
+                "none".to_string()
+            } else {
+                names.join(", ")
+            }
+        )
+    })?;
+    let r = calibrate_lamp(&calib.camera, &desk, &pencil)
+        .map_err(|e| format!("{}: {e}", a.pencil.display()))?;
+    let u = &calib.unit;
+    let p = r.position;
+    println!(
+        "lamp from {} pencil shots ({} {u} pencil) on plane `{}`:",
+        pencil.shots.len(),
+        pencil.height,
+        a.plane
+    );
+    println!(
+        "  position ({:.2} ± {:.2}, {:.2} ± {:.2}, {:.2} ± {:.2}) {u} in the camera frame, {:.1} {u} from the camera, {:.1} {u} above the plane",
+        p.x,
+        r.std.x,
+        p.y,
+        r.std.y,
+        p.z,
+        r.std.z,
+        p.coords.norm(),
+        desk.signed_distance(&p).abs()
+    );
+    println!(
+        "  RMS distance of the lamp from the shadow lines {:.3} {u}",
+        r.rms_distance
+    );
+    for (i, d) in r.line_distances.iter().enumerate() {
+        let name = pencil.shots[i]
+            .image
+            .clone()
+            .unwrap_or_else(|| format!("shot {i}"));
+        println!("  {name:<20} line distance {d:.3} {u}");
+    }
+    calib.lamp = Some(genscan_calibration::Lamp {
+        position: p,
+        std: Some(r.std),
+    });
+    write_calibration(&a.output, &calib)?;
+    println!("wrote {}", a.output.display());
+    Ok(())
+}
+
+fn plane(a: PlaneArgs) -> CliResult {
+    refuse_overwrite(&a.calib, &a.output)?;
+    let mut calib = genscan_calibration::read_calibration(&a.calib)?;
+    let mut new_planes = Vec::new();
+    if let Some(img) = &a.board_image {
+        let (b, sq, name) = (
+            a.board.expect("clap"),
+            a.square.expect("clap"),
+            a.name.clone().expect("clap"),
+        );
+        let board = BoardSpec::new(b.0 as usize, b.1 as usize, sq)?;
+        let frame = genscan_acquire::frames::load_frame(img)?;
+        if (frame.width, frame.height) != (calib.camera.width, calib.camera.height) {
+            return Err(format!(
+                "{}: image is {}x{}, but the camera in {} is {}x{}",
+                img.display(),
+                frame.width,
+                frame.height,
+                a.calib.display(),
+                calib.camera.width,
+                calib.camera.height
+            )
+            .into());
+        }
+        let det =
+            CheckerboardDetector::default().detect(&frame, &board, &img.display().to_string())?;
+        let r = genscan_calibration::planes::plane_from_board(
+            &calib.camera,
+            &board,
+            &det.corners,
+            &name,
+            a.thickness,
+        )?;
+        println!(
+            "plane `{name}` from the board in {}: corner RMS {:.4} px, board {:.1} {} away",
+            img.display(),
+            r.rms,
+            r.pose.translation.norm(),
+            calib.unit
+        );
+        new_planes.push(r.plane);
+    }
+    if let Some(f) = &a.fiducials {
+        let set = genscan_calibration::fiducial::read_fiducials(f)?;
+        for rect in &set.rectangles {
+            let fit = rect
+                .solve(&calib.camera)
+                .map_err(|e| format!("{}: {e}", f.display()))?;
+            println!(
+                "plane `{}` from fiducials in {}: corner RMS {:.3} px",
+                fit.plane_name,
+                f.display(),
+                fit.rms
+            );
+            new_planes.push(fit.reference_plane());
+        }
+    }
+    for p in new_planes {
+        let n = p.plane.normal;
+        println!(
+            "  normal ({:.4}, {:.4}, {:.4}), {:.2} {} from the camera",
+            n.x,
+            n.y,
+            n.z,
+            p.plane.offset.abs(),
+            calib.unit
+        );
+        if let Some(old) = calib.planes.iter_mut().find(|q| q.name == p.name) {
+            println!("  (replaces the earlier plane `{}`)", p.name);
+            *old = p;
+        } else {
+            calib.planes.push(p);
+        }
+    }
+    write_calibration(&a.output, &calib)?;
+    println!("wrote {}", a.output.display());
+    Ok(())
 }
 
 fn procam(a: ProcamArgs) -> CliResult {
@@ -187,7 +400,10 @@ fn procam(a: ProcamArgs) -> CliResult {
                 }
                 cam_size = Some(size);
                 let n = v.projector_points.iter().filter(|p| p.is_some()).count();
-                eprintln!("{name}: {} corners, {n} with projector coordinates", v.camera_points.len());
+                eprintln!(
+                    "{name}: {} corners, {n} with projector coordinates",
+                    v.camera_points.len()
+                );
                 views.push(v);
                 used.push(dir.clone());
             }
@@ -230,7 +446,10 @@ fn procam(a: ProcamArgs) -> CliResult {
         "RMS reprojection error: camera {:.4} px, projector {:.4} px, both {:.4} px ({} iterations)",
         r.rms_camera, r.rms_projector, r.rms, r.iterations
     );
-    for (what, c, sd) in [("camera", &r.camera, &r.std_camera), ("projector", &r.projector, &r.std_projector)] {
+    for (what, c, sd) in [
+        ("camera", &r.camera, &r.std_camera),
+        ("projector", &r.projector, &r.std_projector),
+    ] {
         let _ = writeln!(
             s,
             "{what}: fx = {:.2} ± {:.2}, fy = {:.2} ± {:.2}, cx = {:.2} ± {:.2}, cy = {:.2} ± {:.2} px",
@@ -280,9 +499,17 @@ fn procam(a: ProcamArgs) -> CliResult {
                 centred: a.centred,
             };
             let (_, frames) = super::decode::open_graycode(&ca)?;
-            if let Some(white) = frames.files.get(&genscan_acquire::graycode::FrameRole::White) {
+            if let Some(white) = frames
+                .files
+                .get(&genscan_acquire::graycode::FrameRole::White)
+            {
                 let out = dir.join(format!("view_{i:02}.png"));
-                write_preview(white, &out, &v.camera_points, &reproject(&r.camera, &r.board_poses[i], &board))?;
+                write_preview(
+                    white,
+                    &out,
+                    &v.camera_points,
+                    &reproject(&r.camera, &r.board_poses[i], &board),
+                )?;
             }
         }
         println!("previews in {}", dir.display());
@@ -298,7 +525,11 @@ fn camera(a: CameraArgs) -> CliResult {
     let board = a.board.spec()?;
     for p in &a.images {
         if same_path(p, &a.output) {
-            return Err(format!("{}: the output would overwrite an input image", a.output.display()).into());
+            return Err(format!(
+                "{}: the output would overwrite an input image",
+                a.output.display()
+            )
+            .into());
         }
     }
     let det = detect_views(&a.images, &board, &a.board.detector())?;
@@ -318,13 +549,24 @@ fn camera(a: CameraArgs) -> CliResult {
     let r = a.board.calibrator().calibrate(&det.views, det.size)?;
     print!(
         "{}",
-        summary(&r, &a.board, det.size, a.images.len(), &det.skipped.iter().map(|s| s.0.clone()).collect::<Vec<_>>())
+        summary(
+            &r,
+            &a.board,
+            det.size,
+            a.images.len(),
+            &det.skipped.iter().map(|s| s.0.clone()).collect::<Vec<_>>()
+        )
     );
     if let Some(dir) = &a.board.preview_dir {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         for (i, p) in det.paths.iter().enumerate() {
             let out = dir.join(format!("view_{i:02}.png"));
-            write_preview(p, &out, &det.views[i].image_points, &reproject(&r.camera, &r.poses[i], &board))?;
+            write_preview(
+                p,
+                &out,
+                &det.views[i].image_points,
+                &reproject(&r.camera, &r.poses[i], &board),
+            )?;
         }
         println!("previews in {}", dir.display());
     }
@@ -352,7 +594,13 @@ pub fn reproject(cam: &Camera, pose: &Pose, board: &BoardSpec) -> Vec<Point2<f64
 }
 
 /// The calibration in words.
-pub fn summary(r: &CameraCalibration, b: &BoardArgs, size: (u32, u32), n_images: usize, skipped: &[PathBuf]) -> String {
+pub fn summary(
+    r: &CameraCalibration,
+    b: &BoardArgs,
+    size: (u32, u32),
+    n_images: usize,
+    skipped: &[PathBuf],
+) -> String {
     let mut s = String::new();
     let c = &r.camera;
     let u = &b.unit;
@@ -369,8 +617,16 @@ pub fn summary(r: &CameraCalibration, b: &BoardArgs, size: (u32, u32), n_images:
     );
     let _ = writeln!(s, "RMS reprojection error {:.4} px", r.rms);
     let sd = &r.std;
-    let _ = writeln!(s, "  fx = {:.3} ± {:.3} px    fy = {:.3} ± {:.3} px", c.fx, sd.fx, c.fy, sd.fy);
-    let _ = writeln!(s, "  cx = {:.3} ± {:.3} px    cy = {:.3} ± {:.3} px", c.cx, sd.cx, c.cy, sd.cy);
+    let _ = writeln!(
+        s,
+        "  fx = {:.3} ± {:.3} px    fy = {:.3} ± {:.3} px",
+        c.fx, sd.fx, c.fy, sd.fy
+    );
+    let _ = writeln!(
+        s,
+        "  cx = {:.3} ± {:.3} px    cy = {:.3} ± {:.3} px",
+        c.cx, sd.cx, c.cy, sd.cy
+    );
     let d = c.distortion.as_array();
     let names = ["k1", "k2", "p1", "p2", "k3"];
     let parts: Vec<String> = (0..5)
@@ -387,7 +643,11 @@ pub fn summary(r: &CameraCalibration, b: &BoardArgs, size: (u32, u32), n_images:
     let _ = writeln!(s, "  field of view {h:.2}° × {v:.2}°");
     let _ = writeln!(s, "per view:");
     for (i, name) in r.names.iter().enumerate() {
-        let flag = if r.outliers.contains(&i) { "  <- outlier" } else { "" };
+        let flag = if r.outliers.contains(&i) {
+            "  <- outlier"
+        } else {
+            ""
+        };
         let _ = writeln!(
             s,
             "  {:<28} RMS {:.4} px, board {:.0} {u} away{flag}",
@@ -411,7 +671,12 @@ pub fn summary(r: &CameraCalibration, b: &BoardArgs, size: (u32, u32), n_images:
 
 /// Draws detected corners as green crosses and reprojected ones as red
 /// squares on the image, written as PNG.
-pub fn write_preview(src: &Path, out: &Path, detected: &[Point2<f64>], projected: &[Point2<f64>]) -> CliResult {
+pub fn write_preview(
+    src: &Path,
+    out: &Path,
+    detected: &[Point2<f64>],
+    projected: &[Point2<f64>],
+) -> CliResult {
     let img = image::open(src).map_err(|e| format!("{}: {e}", src.display()))?;
     let mut rgb: RgbImage = img.to_rgb8();
     let (w, h) = (rgb.width() as i64, rgb.height() as i64);
@@ -437,8 +702,11 @@ pub fn write_preview(src: &Path, out: &Path, detected: &[Point2<f64>], projected
         }
     }
     let mut bytes = Vec::new();
-    rgb.write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
-        .map_err(|e| format!("{}: {e}", out.display()))?;
+    rgb.write_to(
+        &mut std::io::Cursor::new(&mut bytes),
+        image::ImageFormat::Png,
+    )
+    .map_err(|e| format!("{}: {e}", out.display()))?;
     super::util::write_atomic(out, &bytes).map_err(|e| format!("{}: {e}", out.display()))?;
     Ok(())
 }

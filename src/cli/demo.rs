@@ -1,6 +1,6 @@
 //! `genscan demo [--out DIR]`: the whole job on built-in data. Renders two
 //! synthetic scenes — the fit crate's truth spoon on a desk under Gray-code
-//! structured light, and its truth bowl on a desk under a desk lamp's
+//! structured light, and its truth banana on a desk under a desk lamp's
 //! shadow sweep — runs the scan pipeline on each, prints the recognition
 //! trees and the accuracy against the known truth, and says where the
 //! reports are.
@@ -43,8 +43,8 @@ pub struct DemoArgs {
     /// Camera image size of the renders.
     #[arg(long, value_parser = super::util::parse_size, default_value = "320x240")]
     pub size: (u32, u32),
-    /// Only this case: `spoon` (structured light) or `bowl` (shadow sweep).
-    #[arg(long, value_parser = ["spoon", "bowl"])]
+    /// Only this case: `spoon` (structured light) or `banana` (shadow sweep).
+    #[arg(long, value_parser = ["spoon", "banana"])]
     pub case: Option<String>,
     /// Only render the captures (and truth model files) and print the
     /// `genscan scan` command for each, to run the pipeline yourself.
@@ -117,40 +117,28 @@ pub fn spoon_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
     })
 }
 
-/// The bowl (a surface of revolution in the banana hierarchy) on a desk,
-/// scanned by the shadow of a stick under a desk lamp.
-pub fn bowl_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
+/// The banana (Snyder's rotating generalized cylinder) lying on a desk,
+/// scanned by the shadow of a stick under a desk lamp: the camera sees its
+/// upper side only, as in a real single-view scan.
+pub fn banana_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
     let mut s = presets::scene("desk-lamp-shadow")?;
     s.objects.clear();
     s.camera.eye = [0.0, -300.0, 330.0];
     s.camera.target = [0.0, 0.0, 0.0];
-    // The lamp high and a little to the left so it lights most of the
-    // bowl's inside that the camera sees, the stick (along y) moved so its
-    // shadow sweeps the desk from x = −200 to 200 mm; the shadow planes
-    // keep clear of the camera centre.
-    let lamp = [-350.0, -100.0, 800.0];
-    if let Some(l) = &mut s.lamp {
-        l.position = lamp;
-        l.reference_distance = 880.0;
-    }
-    if let Some(st) = &mut s.stick {
-        let (sz, k) = (500.0, (800.0 - 500.0) / 800.0);
-        st.direction = [0.0, 1.0, 0.0];
-        st.start = [lamp[0] + (-200.0 - lamp[0]) * k, lamp[1], sz];
-        st.end = [lamp[0] + (200.0 - lamp[0]) * k, lamp[1], sz];
-    }
     let mut s = s.with_size(size.0, size.1);
-    // The truth bowl opens toward −z; turn it mouth up.
-    let world = on_desk(&genscan_fit::truth::bowl(), Vector3::new(180.0, 0.0, 0.0), 0.0, 10.0, 0.5);
-    s.objects.push(mesh_object("bowl", &world, dir, 0.8)?);
+    // Canonical axis (z) along the desk's x, the bend (canonical x) in the
+    // desk plane, canonical y up: a 120° turn about (1, 1, 1).
+    let a = 120.0 / 3f64.sqrt();
+    let world = on_desk(&genscan_fit::truth::banana(), Vector3::new(a, a, a), 0.0, 10.0, 0.5);
+    s.objects.push(mesh_object("banana", &world, dir, 0.8)?);
     let truth = transform_model(&world, &s.camera.pose()?);
     Ok(DemoCase {
-        name: "bowl-shadow-sweep",
+        name: "banana-shadow-sweep",
         kind: Kind::Shadow,
         scene: s,
         truth,
         hierarchy: "banana",
-        truth_node: vec!["scale".into()],
+        truth_node: vec!["rotation".into(), "scale".into(), "cross_section".into()],
     })
 }
 
@@ -182,7 +170,7 @@ pub fn run_case(case: &DemoCase, dir: &Path, log: bool) -> Result<pipeline::Scan
         decoder: super::scan::default_decoder(),
         shadow: Default::default(),
         segmenter: Segmenter::default(),
-        max_fit_points: 6000,
+        max_fit_points: 3000,
         fit: FitOptions::default(),
         truth: Some(case.truth.clone()),
         title: format!("genscan demo: {}", case.name),
@@ -207,7 +195,7 @@ pub fn run(a: DemoArgs) -> CliResult {
     let mut results = Vec::new();
     let cases: [(&str, &str, CaseFn); 2] = [
         ("spoon", "spoon-structured-light", spoon_case),
-        ("bowl", "bowl-shadow-sweep", bowl_case),
+        ("banana", "banana-shadow-sweep", banana_case),
     ];
     for (short, name, make) in cases {
         if a.case.as_deref().is_some_and(|c| c != short) {

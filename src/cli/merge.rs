@@ -29,13 +29,19 @@ pub struct MergeArgs {
     #[arg(long, value_name = "FILE", conflicts_with = "turntable")]
     pub conf: Option<PathBuf>,
     /// Turntable axis (x, y, z, -y, or a,b,c) in the first view's frame.
-    #[arg(long, value_name = "AXIS", requires = "angles")]
+    #[arg(
+        long,
+        value_name = "AXIS",
+        allow_hyphen_values = true,
+        requires = "angles"
+    )]
     pub turntable: Option<String>,
     /// Turntable angle of each input in degrees (comma-separated, one per input).
     #[arg(
         long,
         value_name = "LIST",
         value_delimiter = ',',
+        allow_hyphen_values = true,
         requires = "turntable"
     )]
     pub angles: Vec<f64>,
@@ -43,11 +49,11 @@ pub struct MergeArgs {
     #[arg(
         long,
         value_name = "X,Y,Z",
-        value_delimiter = ',',
-        num_args = 3,
+        value_parser = parse_point,
+        allow_hyphen_values = true,
         requires = "turntable"
     )]
-    pub center: Option<Vec<f64>>,
+    pub center: Option<Point3<f64>>,
     /// Refine the poses by point-to-plane ICP (all views together; the first stays fixed).
     #[arg(long)]
     pub icp: bool,
@@ -66,6 +72,16 @@ pub struct MergeArgs {
     /// Output PLY file.
     #[arg(short, long)]
     pub output: PathBuf,
+}
+
+fn parse_point(s: &str) -> Result<Point3<f64>, String> {
+    let v: Result<Vec<f64>, _> = s.split(',').map(|t| t.trim().parse::<f64>()).collect();
+    match v {
+        Ok(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => {
+            Ok(Point3::new(v[0], v[1], v[2]))
+        }
+        _ => Err(format!("expected three numbers x,y,z, found `{s}`")),
+    }
 }
 
 fn same_file(a: &Path, b: &Path) -> bool {
@@ -121,8 +137,7 @@ pub fn run(args: MergeArgs) -> CliResult {
             )
             .into());
         }
-        let c = args.center.as_deref().unwrap_or(&[0.0, 0.0, 0.0]);
-        let centre = Point3::new(c[0], c[1], c[2]);
+        let centre = args.center.unwrap_or_else(Point3::origin);
         (
             args.inputs.clone(),
             turntable_poses(axis, centre, &args.angles)?,

@@ -55,7 +55,7 @@ pub struct ScanArgs {
     #[arg(long, value_name = "SIZE")]
     pub voxel: Option<f64>,
     /// At most this many object points are given to the fitter.
-    #[arg(long, default_value_t = 6000)]
+    #[arg(long, default_value_t = 3000)]
     pub max_fit_points: usize,
     /// Shadow: fiducial file giving reference planes (overrides the manifest's).
     #[arg(long)]

@@ -127,7 +127,9 @@ pub(crate) fn regions_of(m: &ShadowManifest) -> Vec<ShadowRegion> {
 fn check_not_input(out: &Path, sc: &ShadowCapture) -> Result<(), BoxError> {
     let canon = |p: &Path| std::fs::canonicalize(p).ok();
     if let Some(o) = canon(out) {
-        if sc.files.iter().any(|f| canon(f).as_ref() == Some(&o)) || canon(&sc.capture.manifest_path) == Some(o) {
+        if sc.files.iter().any(|f| canon(f).as_ref() == Some(&o))
+            || canon(&sc.capture.manifest_path) == Some(o)
+        {
             return Err(format!("{}: refusing to overwrite an input file", out.display()).into());
         }
     }
@@ -217,9 +219,12 @@ pub(crate) fn calibration_with_fiducials(
     fiducials: Option<&Path>,
 ) -> Result<(Calibration, Vec<FiducialFit>), BoxError> {
     let mut calib = genscan_calibration::read_calibration(calib_path)?;
-    let fid_path = fiducials
-        .map(Path::to_path_buf)
-        .or_else(|| sc.manifest.fiducials.as_ref().map(|f| sc.capture.dir.join(f)));
+    let fid_path = fiducials.map(Path::to_path_buf).or_else(|| {
+        sc.manifest
+            .fiducials
+            .as_ref()
+            .map(|f| sc.capture.dir.join(f))
+    });
     let mut fits = Vec::new();
     if let Some(fp) = fid_path {
         let set = read_fiducials(&fp)?;
@@ -407,7 +412,10 @@ fn report(scan: &ShadowScan, calib: &Calibration, regions: &[ShadowRegion]) {
     }
     if let Some(l) = &calib.lamp {
         let p = l.position;
-        println!("calibrated lamp: ({:.1}, {:.1}, {:.1}) {}", p.x, p.y, p.z, calib.unit);
+        println!(
+            "calibrated lamp: ({:.1}, {:.1}, {:.1}) {}",
+            p.x, p.y, p.z, calib.unit
+        );
     }
     // Flatness of the reconstructed reference regions: a check on the whole
     // chain (planes, times, calibration).
@@ -459,7 +467,11 @@ pub fn fit_plane(pts: &[nalgebra::Point3<f64>]) -> Option<genscan_calibration::P
     }
     let e = m.symmetric_eigen();
     let i = (0..3).min_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]))?;
-    genscan_calibration::Plane::from_point_normal(&nalgebra::Point3::from(c), &e.eigenvectors.column(i).into_owned()).ok()
+    genscan_calibration::Plane::from_point_normal(
+        &nalgebra::Point3::from(c),
+        &e.eigenvectors.column(i).into_owned(),
+    )
+    .ok()
 }
 
 /// A false-colour ramp (blue → cyan → green → yellow → red).
@@ -479,7 +491,8 @@ fn save_rgb(path: &Path, w: u32, h: u32, data: Vec<u8>) -> Result<(), BoxError> 
     let mut bytes = std::io::Cursor::new(Vec::new());
     img.write_to(&mut bytes, image::ImageFormat::Png)
         .map_err(|e| format!("{}: {e}", path.display()))?;
-    super::util::write_atomic(path, bytes.get_ref()).map_err(|e| format!("{}: {e}", path.display()))?;
+    super::util::write_atomic(path, bytes.get_ref())
+        .map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(())
 }
 
@@ -489,7 +502,13 @@ fn write_time_png(path: &Path, t: &ShadowTimes) -> Result<(), BoxError> {
     let data = t
         .t_enter
         .iter()
-        .flat_map(|&v| if v.is_finite() { ramp(v / span) } else { [0, 0, 0] })
+        .flat_map(|&v| {
+            if v.is_finite() {
+                ramp(v / span)
+            } else {
+                [0, 0, 0]
+            }
+        })
         .collect();
     save_rgb(path, t.width, t.height, data)
 }
@@ -514,10 +533,17 @@ fn write_contrast_png(path: &Path, t: &ShadowTimes, thr: f32) -> Result<(), BoxE
 /// (from neighbouring points), tinted by depth; black where there is no data.
 pub fn write_preview_png(path: &Path, r: &RangeImage) -> Result<(), BoxError> {
     let (w, h) = (r.width, r.height);
-    let zs: Vec<f64> = r.points.iter().filter(|p| p[2].is_finite()).map(|p| p[2] as f64).collect();
+    let zs: Vec<f64> = r
+        .points
+        .iter()
+        .filter(|p| p[2].is_finite())
+        .map(|p| p[2] as f64)
+        .collect();
     let (zmin, zmax) = zs
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| (a.min(z), b.max(z)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| {
+            (a.min(z), b.max(z))
+        });
     let light = nalgebra::Vector3::new(-0.3, -0.5, -1.0).normalize();
     let mut data = vec![0u8; (w * h * 3) as usize];
     for y in 0..h {
@@ -551,7 +577,11 @@ pub fn write_preview_png(path: &Path, r: &RangeImage) -> Result<(), BoxError> {
             } else {
                 0.5
             };
-            let depth = if zmax > zmin { ((p.z - zmin) / (zmax - zmin)) as f32 } else { 0.5 };
+            let depth = if zmax > zmin {
+                ((p.z - zmin) / (zmax - zmin)) as f32
+            } else {
+                0.5
+            };
             let c = ramp(0.15 + 0.7 * depth);
             let i = ((y * w + x) * 3) as usize;
             for k in 0..3 {

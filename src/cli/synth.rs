@@ -72,7 +72,10 @@ fn check_out(dir: &Path) -> Result<(), String> {
         return Ok(());
     }
     if !dir.is_dir() {
-        return Err(format!("--out {}: exists and is not a folder", dir.display()));
+        return Err(format!(
+            "--out {}: exists and is not a folder",
+            dir.display()
+        ));
     }
     let mut entries = std::fs::read_dir(dir)
         .map_err(|e| format!("--out {}: {e}", dir.display()))?

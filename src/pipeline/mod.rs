@@ -85,8 +85,6 @@ pub struct ScanOutcome {
     pub model: ModelFile,
     /// Symmetric RMS of truth vs model as % of the truth's major axis.
     pub error_percent: Option<f64>,
-    pub stages: Vec<(String, f64)>,
-    pub segmentation: String,
 }
 
 /// One capture decoded and triangulated.
@@ -376,11 +374,34 @@ fn poses_for(cfg: &ScanConfig, ranges: &[PathBuf]) -> Result<Vec<Pose>, BoxError
     }
 }
 
+/// The object's points at an even density for the fitter: the paper's Φ
+/// (eq. 4) weighs every data point alike, so a perspective scan's denser
+/// near side would otherwise pull the fit. A voxel grid (one averaged point
+/// per cell) whose size grows until at most `max` points remain; clouds
+/// already small enough are kept as they are.
+fn even_sample(object: &PointCloud, max: usize) -> Result<(PointCloud, Option<f64>), BoxError> {
+    use genscan_reconstruct::filters::VoxelGrid;
+    let max = max.max(100);
+    if object.len() <= max {
+        return Ok((object.clone(), None));
+    }
+    let spacing = genscan_reconstruct::spatial::median_spacing(&object.points, 1)?;
+    let mut size = spacing * (object.len() as f64 / max as f64).sqrt();
+    for _ in 0..8 {
+        let c = VoxelGrid::new(size).downsample(object)?;
+        if c.len() <= max {
+            return Ok((c, Some(size)));
+        }
+        size *= (c.len() as f64 / max as f64).sqrt().max(1.05);
+    }
+    Ok((VoxelGrid::new(size).downsample(object)?, Some(size)))
+}
+
 /// Distance from each point to the model surface: the nearest of 256 × 256
 /// samples, refined by the tangent plane there (so the sample spacing does
 /// not show up as error), falling back to the Euclidean distance beyond the
 /// surface's edge.
-pub fn distances_to_model(model: &GenerativeModel, pts: &[Point3<f64>]) -> Vec<f64> {
+fn distances_to_model(model: &GenerativeModel, pts: &[Point3<f64>]) -> Vec<f64> {
     use kiddo::{ImmutableKdTree, SquaredEuclidean};
     use rayon::prelude::*;
     let n = 256;
@@ -513,8 +534,8 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
 
     // Fit.
     let t0 = st.begin(&format!("fit hierarchy {}", cfg.hierarchy.name), true);
-    let stride = object.len().div_ceil(cfg.max_fit_points.max(10));
-    let pts: Vec<[f64; 3]> = object.points.iter().step_by(stride).map(|p| [p.x, p.y, p.z]).collect();
+    let (fit_cloud, voxel) = even_sample(&object, cfg.max_fit_points)?;
+    let pts: Vec<[f64; 3]> = fit_cloud.points.iter().map(|p| [p.x, p.y, p.z]).collect();
     let fit: FitResult = Fitter::new(cfg.fit.clone())
         .fit(&pts, &cfg.hierarchy)
         .map_err(|e| format!("fit: {e}"))?;
@@ -527,8 +548,9 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
         "fit",
         t0,
         format!(
-            "{} points; node {node}; D = {:.4} {unit}; {} parameters",
+            "{} points ({}); node {node}; D = {:.4} {unit}; {} parameters",
             pts.len(),
+            voxel.map_or("all object points".to_string(), |v| format!("voxel grid {v:.2} {unit}")),
             fit.stats.d,
             fit.stats.parameters
         ),
@@ -550,8 +572,6 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
         out,
         model: mf,
         error_percent: error,
-        stages: st.list.iter().map(|(n, s, _)| (n.clone(), *s)).collect(),
-        segmentation: seg_line,
     })
 }
 
@@ -654,8 +674,21 @@ fn build_report(
         ),
         Figure::new("colour scale", crate::report::plot::colour_bar(0.0, hi, unit, 480, 70)?, String::new()),
     ];
+    let mut distance = distance;
+    if let Some(t) = &cfg.truth {
+        let dt = distances_to_model(t, &object.points);
+        let cols: Vec<[f64; 3]> = dt.iter().map(|&d| render::colormap(d / hi)).collect();
+        distance.push(Figure::new(
+            "object points by distance to the truth",
+            render::render_points(&object.points, onorm, &cols, &view3(480, 360))?,
+            format!(
+                "synthetic data: measurement and segmentation error before fitting, same colour scale (RMS {:.3} {unit})",
+                (dt.iter().map(|d| d * d).sum::<f64>() / dt.len().max(1) as f64).sqrt()
+            ),
+        ));
+    }
     let distance_summary = format!(
-        "{} object points: RMS {:.3} {unit}, median {:.3} {unit}, 98th percentile {:.3} {unit} (the colour scale's top), max {:.3} {unit} (distance to the nearest of 200×200 model samples)",
+        "{} object points: RMS {:.3} {unit}, median {:.3} {unit}, 98th percentile {:.3} {unit} (the colour scale's top), max {:.3} {unit} (distance to the model surface: nearest of 256 × 256 samples, refined along its normal)",
         dist.len(),
         rms,
         percentile(&dist, 0.5),
@@ -706,7 +739,7 @@ fn build_report(
                 cfg.segmenter.cluster_spacing_factor
             ),
         ),
-        ("fit points".into(), format!("at most {} (every {}-th object point)", cfg.max_fit_points, object.len().div_ceil(cfg.max_fit_points.max(10)))),
+        ("fit points".into(), format!("at most {} (voxel-grid averaged to an even density when there are more)", cfg.max_fit_points)),
         (
             "fitter".into(),
             format!(

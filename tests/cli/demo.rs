@@ -10,7 +10,7 @@ fn demo_runs_and_writes_both_reports() {
     let out = d.path().join("genscan-demo");
     let o = out.to_str().unwrap();
     let stdout = ok(&["demo", "--out", o]);
-    for case in ["spoon-structured-light", "bowl-shadow-sweep"] {
+    for case in ["spoon-structured-light", "banana-shadow-sweep"] {
         let report = out.join(case).join("scan/report.html");
         assert!(report.is_file(), "{} missing; stdout:\n{stdout}", report.display());
         assert!(stdout.contains(&report.display().to_string()), "the demo says where the report is:\n{stdout}");
@@ -19,7 +19,7 @@ fn demo_runs_and_writes_both_reports() {
     assert!(stdout.contains("recognition tree") && stdout.contains("accuracy vs truth"), "{stdout}");
     // A second run replaces the earlier demo.
     ok(&["demo", "--out", o, "--case", "spoon"]);
-    assert!(!out.join("bowl-shadow-sweep").exists());
+    assert!(!out.join("banana-shadow-sweep").exists());
     // A folder holding something else is refused.
     let other = d.path().join("mine");
     std::fs::create_dir(&other).unwrap();

@@ -158,9 +158,11 @@ fn small_scene(preset: &str, w: u32, h: u32, noisy: bool) -> Scene {
 }
 
 /// Pixels the projector lights and the camera sees, away from the edges of
-/// the lit area (a pixel straddling the edge is only partly lit): the pixel
-/// and its 8 neighbours have true projector coordinates and, when `object`
-/// is given, show that object.
+/// the lit area and from depth edges (a pixel straddling either is only
+/// partly lit, or sees two surfaces at once, and its truth at the pixel
+/// centre is not what the pixel measures): the pixel and its 8 neighbours
+/// have true projector coordinates and depths within 1 % of each other and,
+/// when `object` is given, show that object.
 fn interior(t: &Truth, object: Option<u32>) -> Vec<bool> {
     let (w, h) = (t.width as i64, t.height as i64);
     let lit = |x: i64, y: i64| {
@@ -171,10 +173,16 @@ fn interior(t: &Truth, object: Option<u32>) -> Vec<bool> {
             && t.projector(x as u32, y as u32).is_some()
             && object.is_none_or(|o| t.object(x as u32, y as u32) == o)
     };
+    let depth = |x: i64, y: i64| t.depth[(y * w + x) as usize] as f64;
     (0..w * h)
         .map(|i| {
             let (x, y) = (i % w, i / w);
-            (-1..=1).all(|dy| (-1..=1).all(|dx| lit(x + dx, y + dy)))
+            (-1..=1).all(|dy| {
+                (-1..=1).all(|dx| {
+                    lit(x + dx, y + dy)
+                        && (depth(x + dx, y + dy) - depth(x, y)).abs() < 0.01 * depth(x, y)
+                })
+            })
         })
         .collect()
 }

@@ -2,6 +2,7 @@
 //! ripgrep does); each area has its own module, helpers live in `util`.
 
 mod calib;
+mod calibrate;
 mod demo;
 mod graycode;
 mod merge;

@@ -146,8 +146,12 @@ fn merge_turntable_with_icp_recovers_the_views() {
     let merged = read_ply(&out).unwrap();
     assert!(merged.len() > 10_000 && merged.normals.len() == merged.len());
     let refined = read_poses(&poses_out).unwrap();
+    // View 0 is the anchor: it keeps its (1° off) start, so compare poses
+    // relative to it.
+    let p0 = refined[0].pose.inverse();
     for (k, v) in refined.iter().enumerate() {
-        let err = v.pose.compose(&truth[k].inverse()).angle().to_degrees();
+        let relative = p0.compose(&v.pose);
+        let err = relative.compose(&truth[k].inverse()).angle().to_degrees();
         assert!(err < 0.1, "view {k}: {err}° from the truth after ICP");
     }
     // The same poses file drives a second merge (without ICP).
@@ -237,4 +241,128 @@ fn merge_bunny_with_stanford_conf() {
     ]);
     let m = read_ply(&out).unwrap();
     assert!(m.len() > 30_000 && m.len() < 80_512, "{} points", m.len());
+}
+
+/// The datasets crate's `turntable-6` scene (a box and a sphere on a desk,
+/// six views 60° apart): its per-pixel truth points (camera frame) with
+/// 0.05 mm Gaussian range noise, object pixels only (the desk does not turn).
+/// Poses perturbed by 2° and 5 mm; multi-view ICP must recover each within
+/// 0.1° and 0.1 mm, and the fused cloud must be no farther from the truth
+/// than one view.
+#[test]
+fn datasets_turntable_six_views_recovered_by_multi_view_icp() {
+    use genscan_datasets::render::compute_truth;
+    use genscan_datasets::{presets, World};
+    use genscan_reconstruct::icp::MultiViewIcp;
+    use genscan_reconstruct::merge::{Merger, View};
+    use genscan_reconstruct::normals::pca_normal;
+    use genscan_reconstruct::normals::GridNormals;
+    use genscan_reconstruct::spatial::PointIndex;
+    use genscan_reconstruct::synthetic::Noise;
+    use nalgebra::{Rotation3, Unit};
+
+    let scene = presets::scene("turntable-6").unwrap();
+    let t = scene.turntable.clone().unwrap();
+    let centre = Vector3::new(t.center[0], t.center[1], 0.0);
+    let cam_pose = scene.camera.pose().unwrap();
+    let mut rng = Noise::new(6);
+    let (mut views, mut truth, mut exact) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..t.views as usize {
+        // The turntable turn, as datasets' render_turntable applies it.
+        let rz =
+            Rotation3::from_axis_angle(&Vector3::z_axis(), (t.step_deg * i as f64).to_radians());
+        let mut s = scene.clone();
+        for o in &mut s.objects {
+            let r0 = Rotation3::new(Vector3::from(o.rotation_deg).map(f64::to_radians));
+            o.rotation_deg = ((rz * r0).scaled_axis().map(f64::to_degrees)).into();
+            o.position = (centre + rz * (Vector3::from(o.position) - centre)).into();
+        }
+        let world = World::new(&s).unwrap();
+        let tr = compute_truth(&world, None);
+        let mut range = RangeImage::empty(tr.width, tr.height);
+        let mut clean = Vec::new();
+        for k in 0..range.len() {
+            if tr.object_id[k] < 1.0 || !tr.z[k].is_finite() {
+                continue;
+            }
+            let p = Vector3::new(tr.x[k] as f64, tr.y[k] as f64, tr.z[k] as f64);
+            clean.push(Point3::from(p));
+            let q = p * (1.0 + 0.05 * rng.normal() / p.norm());
+            range.points[k] = [q.x as f32, q.y as f32, q.z as f32];
+            range.confidence[k] = 1.0;
+        }
+        let table = Pose::new(*rz.matrix(), centre - rz * centre);
+        truth.push(
+            cam_pose
+                .compose(&table.inverse())
+                .compose(&cam_pose.inverse()),
+        );
+        views.push(View {
+            name: format!("view_{i:02}"),
+            path: format!("view_{i:02}").into(),
+            cloud: GridNormals::default().cloud(&range).unwrap(),
+        });
+        exact.push(clean);
+    }
+    let centroid = |c: &[Point3<f64>]| {
+        Point3::from(c.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / c.len() as f64)
+    };
+    let mut start = truth.clone();
+    for k in 1..views.len() {
+        let c = truth[k].apply(&centroid(&views[k].cloud.points));
+        let mut unit = || {
+            Unit::new_normalize(Vector3::new(
+                rng.uniform() - 0.5,
+                rng.uniform() - 0.5,
+                rng.uniform() - 0.5,
+            ))
+        };
+        let r = *Rotation3::from_axis_angle(&unit(), 2f64.to_radians()).matrix();
+        let d = Pose::new(r, c.coords - r * c.coords + unit().into_inner() * 5.0);
+        start[k] = d.compose(&truth[k]);
+    }
+    let merged = Merger {
+        icp: Some(MultiViewIcp::default()),
+        anchor: 0,
+        voxel: Some(1.0),
+    }
+    .merge(&views, &start)
+    .unwrap();
+    for k in 1..views.len() {
+        let e = merged.poses[k].compose(&truth[k].inverse());
+        let c = centroid(&views[k].cloud.points);
+        let at_c = (merged.poses[k].apply(&c) - truth[k].apply(&c)).norm();
+        let trans = (merged.poses[k].translation - truth[k].translation).norm();
+        eprintln!(
+            "turntable-6 view {k}: {:.4}°, centroid {at_c:.4} mm, translation {trans:.4} mm ({} points)",
+            e.angle().to_degrees(),
+            views[k].cloud.len()
+        );
+        assert!(
+            e.angle().to_degrees() < 0.1,
+            "view {k}: {}°",
+            e.angle().to_degrees()
+        );
+        assert!(at_c < 0.1, "view {k}: centroid {at_c} mm");
+    }
+    // Distance to the truth: the noise-free points of all views in view 0's frame.
+    let mut all = Vec::new();
+    for (k, c) in exact.iter().enumerate() {
+        all.extend(c.iter().map(|p| truth[k].apply(p)));
+    }
+    let index = PointIndex::new(&all, "truth").unwrap();
+    // Distance to the plane through the 8 nearest truth points (the truth
+    // is sampled: the nearest sample alone would add the sampling gap).
+    let to_truth = |p: &Point3<f64>| {
+        let nn = index.nearest_n(p, 8);
+        let n = pca_normal(nn.iter().map(|&(j, _)| &all[j])).unwrap();
+        n.dot(&(p - all[nn[0].0]))
+    };
+    let rms = |pts: &[Point3<f64>]| {
+        (pts.iter().map(|p| to_truth(p).powi(2)).sum::<f64>() / pts.len() as f64).sqrt()
+    };
+    let single = rms(&views[0].cloud.points);
+    let fused = rms(&merged.cloud.points);
+    eprintln!("turntable-6: RMS to truth, one view {single:.4} mm, merged {fused:.4} mm");
+    assert!(fused <= single, "merged {fused} vs one view {single}");
 }

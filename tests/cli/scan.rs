@@ -148,11 +148,11 @@ fn structured_light_spoon_is_recovered_within_one_percent() {
 }
 
 #[test]
-fn shadow_sweep_bowl_is_recovered_within_one_percent() {
-    let (model, err, out) = scan_case("bowl-shadow-sweep", "banana");
+fn shadow_sweep_banana_is_recovered_within_one_percent() {
+    let (model, err, out) = scan_case("banana-shadow-sweep", "banana");
     assert_eq!(model.hierarchy, "banana");
-    assert_eq!(model.node, ["scale"], "chosen node; stdout:\n{out}");
-    assert!(err <= 1.0, "bowl error {err:.3} % of the major axis; stdout:\n{out}");
+    assert_eq!(model.node, ["rotation", "scale", "cross_section"], "chosen node; stdout:\n{out}");
+    assert!(err <= 1.0, "banana error {err:.3} % of the major axis; stdout:\n{out}");
 }
 
 #[test]

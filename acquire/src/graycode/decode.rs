@@ -507,10 +507,11 @@ impl GrayCodeDecoder {
         }
         let column = maps.remove(0);
         let row = if layout.rows { Some(maps.remove(0)) } else { None };
+        // Sub-pixel refinement may reject pixels its neighbours contradict.
         let confidence: Vec<f32> = (0..n_pixels)
             .into_par_iter()
             .map(|i| {
-                if codes[0][i] < 0 {
+                if !column[i].is_finite() {
                     0.0
                 } else {
                     (contrast[i].clamp(0.0, 1.0) * 0.5f32.powi(uncertain[i] as i32)).max(1e-6)
@@ -519,7 +520,7 @@ impl GrayCodeDecoder {
             .collect();
         let decoded = (0..n_pixels)
             .into_par_iter()
-            .filter(|&i| codes.iter().all(|c| c[i] >= 0))
+            .filter(|&i| column[i].is_finite() && row.as_ref().is_none_or(|r| r[i].is_finite()))
             .count();
         Ok(CodeMaps {
             width,

@@ -39,10 +39,25 @@ pub struct SubpixelRefinement {
     /// dropped before the second.
     pub max_residual: f32,
     /// How far outside its own code interval [c − ½, c + ½] a refined value
-    /// may fall (projector pixels) before the integer code is kept instead.
+    /// may fall (projector pixels). Where the fit around a pixel disagrees
+    /// with its own code by more, the pixel is rejected: it is a mixed pixel
+    /// at a depth edge or holds a wrong bit (such spikes survive every later
+    /// stage, so dropping them is better than keeping them).
     pub tolerance: f32,
     /// Fewest anchors for a fit.
     pub min_anchors: u32,
+    /// Largest RMS residual of the final fit (projector pixels): a window
+    /// whose anchors do not lie on one smooth surface straddles a depth
+    /// edge, and its pixel is rejected.
+    pub max_rms: f32,
+    /// The steepest code change expected on one surface, in projector
+    /// pixels per camera pixel. Anchors whose value is farther from the
+    /// pixel's own code than this allows (plus one) belong to another
+    /// surface across a depth edge and are left out of its fit.
+    pub max_gradient: f32,
+    /// Fit a quadratic surface (unbiased on curved surfaces) where the
+    /// anchors allow; `false` always fits a plane (less noise on flat ones).
+    pub quadratic: bool,
 }
 
 impl Default for SubpixelRefinement {
@@ -52,8 +67,11 @@ impl Default for SubpixelRefinement {
             radius: 2,
             max_radius: 8,
             max_residual: 0.5,
-            tolerance: 0.5,
+            tolerance: 0.25,
             min_anchors: 4,
+            max_rms: 0.2,
+            quadratic: true,
+            max_gradient: 2.0,
         }
     }
 }
@@ -85,6 +103,12 @@ impl SubpixelRefinement {
             if !v.is_finite() || v <= 0.0 {
                 return bad(format!("sub-pixel {n} = {v} must be positive"));
             }
+        }
+        if !self.max_gradient.is_finite() || self.max_gradient <= 0.0 {
+            return bad(format!(
+                "sub-pixel max gradient {} must be positive",
+                self.max_gradient
+            ));
         }
         if self.min_anchors < 3 {
             return bad("a plane fit needs at least 3 anchors".into());
@@ -137,15 +161,17 @@ impl SubpixelRefinement {
             })
             .collect();
 
+        let g = self.max_gradient;
         let out: Vec<(f32, bool)> = (0..w * h)
             .into_par_iter()
-            .map(|i| {
+            .map_init(
+                || Vec::<(f32, f32, f32)>::with_capacity(256),
+                |pts, i| {
                 let c = codes[i];
                 if c < 0 {
                     return (f32::NAN, false);
                 }
                 let (x, y) = ((i % w) as i64, (i / w) as i64);
-                let mut pts: Vec<(f32, f32, f32)> = Vec::with_capacity(64);
                 let mut r = self.radius as i64;
                 loop {
                     pts.clear();
@@ -153,16 +179,23 @@ impl SubpixelRefinement {
                         for xx in (x - r).max(0)..=(x + r).min(w as i64 - 1) {
                             let a = anchors[yy as usize * w + xx as usize];
                             let (dx, dy) = ((xx - x) as f32, (yy - y) as f32);
+                            let reach = 1.0 + g * (dx.abs() + dy.abs() + 1.0);
                             if let Some((t, u)) = a.h {
-                                pts.push((dx + t, dy, u));
+                                if (u - c as f32).abs() <= reach {
+                                    pts.push((dx + t, dy, u));
+                                }
                             }
                             if let Some((t, u)) = a.v {
-                                pts.push((dx, dy + t, u));
+                                if (u - c as f32).abs() <= reach {
+                                    pts.push((dx, dy + t, u));
+                                }
                             }
                         }
                     }
-                    if let Some(v) = self.fit(&mut pts, c as f32) {
-                        return (v, true);
+                    match self.fit(pts, c as f32) {
+                        Fit::Value(v) => return (v, true),
+                        Fit::Inconsistent => return (f32::NAN, false),
+                        Fit::None => {}
                     }
                     if r >= self.max_radius as i64 {
                         return (c as f32, false);
@@ -181,18 +214,38 @@ impl SubpixelRefinement {
     /// is biased by about u''·σ²/2 at the centre (σ² the anchors' spread),
     /// several hundredths of a projector pixel on a small sphere; the
     /// quadratic removes that. Too few or badly spread anchors give a plane.
-    fn fit(&self, pts: &mut Vec<(f32, f32, f32)>, code: f32) -> Option<f32> {
+    fn fit(&self, pts: &mut Vec<(f32, f32, f32)>, code: f32) -> Fit {
         let min = self.min_anchors as usize;
-        let mut sol = surface_fit(pts, min)?;
+        let q = self.quadratic;
+        let Some(mut sol) = surface_fit(pts, min, q) else {
+            return Fit::None;
+        };
         let before = pts.len();
         pts.retain(|p| (eval(&sol, p) - p.2 as f64).abs() <= self.max_residual as f64);
         if pts.len() < before {
-            sol = surface_fit(pts, min)?;
+            match surface_fit(pts, min, q) {
+                Some(s) => sol = s,
+                None => return Fit::None,
+            }
         }
         let v = sol[0] as f32;
-        let lim = 0.5 + self.tolerance;
-        ((v - code).abs() <= lim).then_some(v)
+        let ss: f64 = pts.iter().map(|p| (eval(&sol, p) - p.2 as f64).powi(2)).sum();
+        let rms = (ss / pts.len() as f64).sqrt();
+        if (v - code).abs() <= 0.5 + self.tolerance && rms <= self.max_rms as f64 {
+            Fit::Value(v)
+        } else {
+            Fit::Inconsistent
+        }
     }
+}
+
+/// The outcome of one pixel's fit.
+enum Fit {
+    Value(f32),
+    /// A good fit that contradicts the pixel's own code.
+    Inconsistent,
+    /// Too few or badly placed anchors.
+    None,
 }
 
 /// Fewest anchors for the quadratic (6 unknowns, with redundancy).
@@ -208,7 +261,7 @@ fn eval(c: &Coeffs, p: &(f32, f32, f32)) -> f64 {
 /// Quadratic when possible, else a plane (with zero quadratic terms); None
 /// when there are too few points, a single projector value (all on one
 /// iso-line: the gradient is undetermined) or the plane is ill-conditioned.
-fn surface_fit(pts: &[(f32, f32, f32)], min: usize) -> Option<Coeffs> {
+fn surface_fit(pts: &[(f32, f32, f32)], min: usize, quadratic: bool) -> Option<Coeffs> {
     if pts.len() < min {
         return None;
     }
@@ -220,7 +273,7 @@ fn surface_fit(pts: &[(f32, f32, f32)], min: usize) -> Option<Coeffs> {
     if umax - umin < 0.5 {
         return None;
     }
-    if pts.len() >= QUADRATIC_MIN && umax - umin >= 1.5 {
+    if quadratic && pts.len() >= QUADRATIC_MIN && umax - umin >= 1.5 {
         if let Some(c) = quadratic_fit(pts) {
             return Some(c);
         }
@@ -230,14 +283,45 @@ fn surface_fit(pts: &[(f32, f32, f32)], min: usize) -> Option<Coeffs> {
 }
 
 fn quadratic_fit(pts: &[(f32, f32, f32)]) -> Option<Coeffs> {
-    let mut m = nalgebra::SMatrix::<f64, 6, 6>::zeros();
+    // The normal matrix from the 15 moments Σ xⁱyʲ (i + j ≤ 4), cheaper
+    // than 36-entry outer products per anchor.
+    let mut mo = [0f64; 15];
     let mut b = Coeffs::zeros();
     for &(x, y, u) in pts {
-        let (x, y) = (x as f64, y as f64);
-        let row = Coeffs::from([1.0, x, y, x * x, x * y, y * y]);
-        m += row * row.transpose();
-        b += row * u as f64;
+        let (x, y, u) = (x as f64, y as f64, u as f64);
+        let (x2, y2, xy) = (x * x, y * y, x * y);
+        let m = [
+            1.0,
+            x,
+            y,
+            x2,
+            xy,
+            y2,
+            x2 * x,
+            x2 * y,
+            x * y2,
+            y2 * y,
+            x2 * x2,
+            x2 * xy,
+            x2 * y2,
+            xy * y2,
+            y2 * y2,
+        ];
+        for (a, v) in mo.iter_mut().zip(m) {
+            *a += v;
+        }
+        b += Coeffs::from([u, u * x, u * y, u * x2, u * xy, u * y2]);
     }
+    // Index of the moment of each monomial product (1, x, y, x², xy, y²)².
+    const IDX: [[usize; 6]; 6] = [
+        [0, 1, 2, 3, 4, 5],
+        [1, 3, 4, 6, 7, 8],
+        [2, 4, 5, 7, 8, 9],
+        [3, 6, 7, 10, 11, 12],
+        [4, 7, 8, 11, 12, 13],
+        [5, 8, 9, 12, 13, 14],
+    ];
+    let m = nalgebra::SMatrix::<f64, 6, 6>::from_fn(|r, c| mo[IDX[r][c]]);
     let chol = m.cholesky()?;
     let diag = chol.l_dirty().diagonal();
     if diag.iter().any(|&d| d < 0.05 * (pts.len() as f64).sqrt()) {

@@ -335,3 +335,59 @@ fn decoding_is_deterministic_across_thread_counts() {
     assert_eq!(format!("{:?}", a.row), format!("{:?}", b.row));
 }
 
+
+#[test]
+#[ignore]
+fn tmp_eval_datasets() {
+    use exr::prelude::*;
+    for cap in ["/tmp/gc/plane1", "/tmp/gc/sph1"] {
+        let img = read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .from_file(format!("{cap}/truth.exr"))
+            .unwrap();
+        let get = |n: &str| -> Vec<f32> {
+            img.layer_data.channel_data.list.iter().find(|c| c.name.to_string() == n).unwrap().sample_data.values_as_f32().collect()
+        };
+        let (tc, tr, id) = (get("proj_col"), get("proj_row"), get("object_id"));
+        let c = Capture::open(Path::new(cap)).unwrap();
+        let (l, src) = c.graycode_frames().unwrap();
+        for (name, sp) in [
+            ("lin r2", SubpixelRefinement { quadratic: false, ..Default::default() }),
+            ("quad r2", SubpixelRefinement { quadratic: true, ..Default::default() }),
+            ("quad r3", SubpixelRefinement { quadratic: true, radius: 3, ..Default::default() }),
+            ("lin r3", SubpixelRefinement { quadratic: false, radius: 3, ..Default::default() }),
+        ] {
+            let d = GrayCodeDecoder { subpixel: Some(sp), ..Default::default() };
+            let t0 = std::time::Instant::now();
+            let m = d.decode(&l, &src).unwrap();
+            let el = t0.elapsed().as_secs_f64();
+            let (w, h) = (m.width as i64, m.height as i64);
+            let mut stats = [(0usize, 0.0f64, 0.0f64); 3];
+            for y in 1..h - 1 {
+                for x in 1..w - 1 {
+                    let i = (y * w + x) as usize;
+                    let ok = (-1..=1).all(|dy| (-1..=1).all(|dx| {
+                        let j = ((y + dy) * w + x + dx) as usize;
+                        tc[j].is_finite() && id[j] == id[i]
+                    }));
+                    if !ok { continue; }
+                    let (Some(cc), Some(cr)) = (m.column_at(x as u32, y as u32), m.row_at(x as u32, y as u32)) else { continue };
+                    let (ec, er) = ((cc - tc[i]) as f64, (cr - tr[i]) as f64);
+                    if ec.abs() > 1.0 || er.abs() > 1.0 { continue; }
+                    let k = id[i] as usize;
+                    stats[k].0 += 1; stats[k].1 += ec * ec; stats[k].2 += ec;
+                }
+            }
+            for k in 1..3 {
+                let (n, s2, s1) = stats[k];
+                if n > 0 {
+                    eprintln!("{cap} {name} obj {k}: n {n} col rms {:.4} mean {:.4} ({el:.2} s)", (s2 / n as f64).sqrt(), s1 / n as f64);
+                }
+            }
+        }
+    }
+}

@@ -4,7 +4,9 @@ use std::path::PathBuf;
 
 use rayon::prelude::*;
 
-use super::edges::{best_crossing, locate, EdgeFinder, EdgeLine, Polarity, RegionEdges, RegionSpec, ScanOrder};
+use super::edges::{
+    best_crossing, locate, EdgeFinder, EdgeLine, Polarity, RegionEdges, RegionSpec, ScanOrder,
+};
 use super::times::ShadowTimes;
 use crate::{load_frame, AcquireError, Frame};
 
@@ -149,7 +151,10 @@ impl ShadowDecoder {
             }),
         };
         let load_chunk = |start: usize| -> Result<Vec<Frame>, AcquireError> {
-            (start..(start + chunk).min(n)).into_par_iter().map(&load).collect()
+            (start..(start + chunk).min(n))
+                .into_par_iter()
+                .map(&load)
+                .collect()
         };
 
         // Pass 1: Imin and Imax per pixel.
@@ -193,14 +198,16 @@ impl ShadowDecoder {
         let mut state: Vec<PixelState> = imin
             .iter()
             .zip(&imax)
-            .map(|(&lo, &hi)| PixelState {
-                prev: f32::NAN,
-                t_enter: f32::NAN,
-                drop_enter: 0.0,
-                t_leave: f32::NAN,
-                rise_leave: 0.0,
-            }
-            .with_valid(hi - lo >= thr))
+            .map(|(&lo, &hi)| {
+                PixelState {
+                    prev: f32::NAN,
+                    t_enter: f32::NAN,
+                    drop_enter: 0.0,
+                    t_leave: f32::NAN,
+                    rise_leave: 0.0,
+                }
+                .with_valid(hi - lo >= thr)
+            })
             .collect();
         let mut cands: Vec<Vec<Candidates>> = vec![Vec::with_capacity(n); regions.len()];
         let h = height as usize;
@@ -210,17 +217,21 @@ impl ShadowDecoder {
             for (j, f) in frames.into_iter().enumerate() {
                 let k = start + j;
                 check(k, &f, &mut size)?;
-                let sp = self.spatial_times.then_some(()).and(prev_frame.as_ref()).map(|pf| Spatial {
-                    prev: &pf.data,
-                    cur: &f.data,
-                    imin: &imin,
-                    imax: &imax,
-                    w,
-                    h,
-                    thr,
-                    radius: self.spatial_search.max(1),
-                    half_window: self.edges.half_window,
-                });
+                let sp = self
+                    .spatial_times
+                    .then_some(())
+                    .and(prev_frame.as_ref())
+                    .map(|pf| Spatial {
+                        prev: &pf.data,
+                        cur: &f.data,
+                        imin: &imin,
+                        imax: &imax,
+                        w,
+                        h,
+                        thr,
+                        radius: self.spatial_search.max(1),
+                        half_window: self.edges.half_window,
+                    });
                 state
                     .par_chunks_mut(w)
                     .zip(f.data.par_chunks(w))
@@ -589,7 +600,12 @@ mod tests {
             },
         };
         let out = ShadowDecoder::default()
-            .decode(n, |k| Ok(band_frame(w, h, k, speed, slope, 8.0)), &[region], &ident)
+            .decode(
+                n,
+                |k| Ok(band_frame(w, h, k, speed, slope, 8.0)),
+                &[region],
+                &ident,
+            )
             .unwrap();
         let r = &out.regions[0];
         assert_eq!((r.scan, r.direction), (ScanOrder::Rows, 1));
@@ -671,12 +687,22 @@ mod tests {
             },
         };
         let e = d
-            .decode(2, |k| Ok(band_frame(20, 10, k, 1.0, 0.0, 4.0)), &[region(5)], &ident)
+            .decode(
+                2,
+                |k| Ok(band_frame(20, 10, k, 1.0, 0.0, 4.0)),
+                &[region(5)],
+                &ident,
+            )
             .unwrap_err()
             .to_string();
         assert!(e.contains("2 frames") && e.contains("3"), "{e}");
         let e = d
-            .decode(10, |k| Ok(band_frame(20, 10, k, 1.0, 0.0, 4.0)), &[region(25)], &ident)
+            .decode(
+                10,
+                |k| Ok(band_frame(20, 10, k, 1.0, 0.0, 4.0)),
+                &[region(25)],
+                &ident,
+            )
             .unwrap_err()
             .to_string();
         assert!(e.contains("desk-far") && e.contains("outside"), "{e}");
@@ -691,7 +717,12 @@ mod tests {
             },
         };
         let e = d
-            .decode(10, |k| Ok(band_frame(20, 10, k, 1.0, 0.0, 4.0)), &[far], &ident)
+            .decode(
+                10,
+                |k| Ok(band_frame(20, 10, k, 1.0, 0.0, 4.0)),
+                &[far],
+                &ident,
+            )
             .unwrap_err()
             .to_string();
         assert!(e.contains("desk-far") && e.contains("frame"), "{e}");

@@ -172,9 +172,9 @@ pub(crate) fn locate(q: &[f32], i: usize, half_window: usize) -> f64 {
     }
     let m = (r - l + 1) as f64;
     let (mut sx, mut sy, mut sxx, mut sxy) = (0.0, 0.0, 0.0, 0.0);
-    for j in l..=r {
+    for (j, &qj) in q.iter().enumerate().take(r + 1).skip(l) {
         let x = j as f64 - i as f64;
-        let y = q[j] as f64;
+        let y = qj as f64;
         sx += x;
         sy += y;
         sxx += x * x;
@@ -254,9 +254,13 @@ impl EdgeFinder {
         let dist = |nrm: [f64; 2], off: f64, p: &[f64; 2]| nrm[0] * p[0] + nrm[1] * p[1] - off;
         // RANSAC: the two-point hypothesis with the most inliers (ties: the
         // smaller sum of squared inlier distances).
-        let mut rng = SplitMix(seed ^ 0x5EED_0F_5AD0);
+        let mut rng = SplitMix(seed ^ 0x05EE_D0F5_AD00);
         let mut best: Option<(usize, f64, [f64; 2], f64)> = None;
-        let iters = if n <= 24 { n * (n - 1) / 2 } else { self.iterations };
+        let iters = if n <= 24 {
+            n * (n - 1) / 2
+        } else {
+            self.iterations
+        };
         let mut pairs = (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j)));
         for _ in 0..iters {
             let (i, j) = if n <= 24 {
@@ -317,7 +321,8 @@ impl EdgeFinder {
             } else {
                 1.0
             };
-            let moved = ((n2[0] * s - nrm[0]).abs() + (n2[1] * s - nrm[1]).abs()) + (o2 * s - off).abs();
+            let moved =
+                ((n2[0] * s - nrm[0]).abs() + (n2[1] * s - nrm[1]).abs()) + (o2 * s - off).abs();
             nrm = [n2[0] * s, n2[1] * s];
             off = o2 * s;
             if moved < 1e-10 {
@@ -404,7 +409,10 @@ mod tests {
         let pts: Vec<[f64; 2]> = (0..40)
             .map(|i| {
                 let a = i as f64 * 2.399;
-                [20.0 * a.cos() * (i as f64).sqrt(), 20.0 * a.sin() * (i as f64).sqrt()]
+                [
+                    20.0 * a.cos() * (i as f64).sqrt(),
+                    20.0 * a.sin() * (i as f64).sqrt(),
+                ]
             })
             .collect();
         assert!(f.fit_line(&pts, 0).is_none());

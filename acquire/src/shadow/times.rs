@@ -73,8 +73,15 @@ fn bad(path: &Path, message: impl Into<String>) -> AcquireError {
 /// Writes shadow times as OpenEXR, atomically.
 pub fn write_times_exr(path: &Path, t: &ShadowTimes) -> Result<(), AcquireError> {
     let n = t.width as usize * t.height as usize;
-    if n == 0 || [&t.imin, &t.imax, &t.t_enter, &t.t_leave].iter().any(|c| c.len() != n) {
-        return Err(bad(path, "shadow times are empty or their channels do not match the size"));
+    if n == 0
+        || [&t.imin, &t.imax, &t.t_enter, &t.t_leave]
+            .iter()
+            .any(|c| c.len() != n)
+    {
+        return Err(bad(
+            path,
+            "shadow times are empty or their channels do not match the size",
+        ));
     }
     let contrast: Vec<f32> = (0..n).map(|i| t.contrast(i)).collect();
     let mut list: SmallVec<[AnyChannel<FlatSamples>; 4]> = SmallVec::new();
@@ -92,9 +99,10 @@ pub fn write_times_exr(path: &Path, t: &ShadowTimes) -> Result<(), AcquireError>
         Text::from("format"),
         AttributeValue::Text(Text::from(TIMES_EXR_FORMAT)),
     );
-    attrs
-        .other
-        .insert(Text::from("times_version"), AttributeValue::I32(TIMES_EXR_VERSION));
+    attrs.other.insert(
+        Text::from("times_version"),
+        AttributeValue::I32(TIMES_EXR_VERSION),
+    );
     attrs
         .other
         .insert(Text::from("frames"), AttributeValue::I32(t.frames as i32));
@@ -157,7 +165,9 @@ pub fn read_times_exr(path: &Path) -> Result<ShadowTimes, AcquireError> {
             Some(AttributeValue::I32(v)) if *v >= 0 => Ok(*v as usize),
             other => Err(bad(
                 path,
-                format!("header attribute {name}: expected a non-negative integer, found {other:?}"),
+                format!(
+                    "header attribute {name}: expected a non-negative integer, found {other:?}"
+                ),
             )),
         }
     };
@@ -211,7 +221,9 @@ mod tests {
         }
         assert_eq!(r.imax, t.imax);
         assert_eq!(r.counts(), (4, 4, 5));
-        let e = read_times_exr(&dir.path().join("none.exr")).unwrap_err().to_string();
+        let e = read_times_exr(&dir.path().join("none.exr"))
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("none.exr"), "{e}");
     }
 }

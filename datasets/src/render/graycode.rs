@@ -140,7 +140,10 @@ pub fn frame_profiles(
             ),
         },
     };
-    (PatternProfile::new(&a, p.blur), PatternProfile::new(&b, p.blur))
+    (
+        PatternProfile::new(&a, p.blur),
+        PatternProfile::new(&b, p.blur),
+    )
 }
 
 /// What the cache keeps per ray: projector coordinates (NaN when the

@@ -198,40 +198,37 @@ where
     for f in 0..sweep.frames as usize {
         let (lo, hi) = (f as f64 - half, f as f64 + half);
         let mut radiance = vec![0f32; n_pix];
-        radiance
-            .par_chunks_mut(w)
-            .enumerate()
-            .for_each(|(y, row)| {
-                let mut pts = Vec::new();
-                for (x, o) in row.iter_mut().enumerate() {
-                    let i = y * w + x;
-                    let (lit, a, b) = window[i];
-                    if (b as f64) < lo || (a as f64) > hi {
-                        *o = lit;
+        radiance.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+            let mut pts = Vec::new();
+            for (x, o) in row.iter_mut().enumerate() {
+                let i = y * w + x;
+                let (lit, a, b) = window[i];
+                if (b as f64) < lo || (a as f64) > hi {
+                    *o = lit;
+                    continue;
+                }
+                let mut acc = 0.0f64;
+                for smp in &samples[i * s..(i + 1) * s] {
+                    acc += smp.fixed as f64;
+                    if smp.mask == 0 {
                         continue;
                     }
-                    let mut acc = 0.0f64;
-                    for smp in &samples[i * s..(i + 1) * s] {
-                        acc += smp.fixed as f64;
-                        if smp.mask == 0 {
+                    let xp = Point3::new(smp.x[0] as f64, smp.x[1] as f64, smp.x[2] as f64);
+                    lamp.disc_samples(&xp, &lamp.pattern, &mut pts);
+                    for (k, l) in pts.iter().enumerate() {
+                        if smp.mask & (1 << k) == 0 {
                             continue;
                         }
-                        let xp = Point3::new(smp.x[0] as f64, smp.x[1] as f64, smp.x[2] as f64);
-                        lamp.disc_samples(&xp, &lamp.pattern, &mut pts);
-                        for (k, l) in pts.iter().enumerate() {
-                            if smp.mask & (1 << k) == 0 {
-                                continue;
-                            }
-                            let frac = match sweep.interval(&xp, l) {
-                                Some((a, b, _)) => lit_fraction(a, b, lo, hi),
-                                None => 1.0,
-                            };
-                            acc += smp.lamp as f64 * frac;
-                        }
+                        let frac = match sweep.interval(&xp, l) {
+                            Some((a, b, _)) => lit_fraction(a, b, lo, hi),
+                            None => 1.0,
+                        };
+                        acc += smp.lamp as f64 * frac;
                     }
-                    *o = (acc / s as f64) as f32;
                 }
-            });
+                *o = (acc / s as f64) as f32;
+            }
+        });
         let values = sensor.expose(&mut radiance, f as u64);
         sink(f, values)?;
     }
@@ -267,6 +264,8 @@ mod tests {
         let (a, b, c) = sweep.interval(&x, &l).unwrap();
         assert!((c - 50.0).abs() < 1e-9 && (a - 49.0).abs() < 1e-9 && (b - 51.0).abs() < 1e-9);
         // Lamp on the other side of the point from the stick: never.
-        assert!(sweep.interval(&Point3::new(0.0, 0.0, 150.0), &Point3::new(0.0, 0.0, 140.0)).is_none());
+        assert!(sweep
+            .interval(&Point3::new(0.0, 0.0, 150.0), &Point3::new(0.0, 0.0, 140.0))
+            .is_none());
     }
 }

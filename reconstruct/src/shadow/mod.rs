@@ -31,4 +31,6 @@ pub use planes::{
     estimate_lamp, lerp_plane, plane_at, ray_of_undistorted, undistorted_pixel, LampEstimate,
     LampUse, RegionPlane, ShadowPlaneBuilder, ShadowPlanes,
 };
-pub use triangulate::{ClipBox, ShadowRegion, ShadowScan, ShadowScanner, ShadowStats, ShadowTriangulator};
+pub use triangulate::{
+    ClipBox, ShadowRegion, ShadowScan, ShadowScanner, ShadowStats, ShadowTriangulator,
+};

@@ -12,9 +12,7 @@ use crate::ReconstructError;
 /// Shadow lines on planes are straight in these coordinates; the decoder
 /// fits its edge lines in them (thresholds stay in pixels).
 pub fn undistorted_pixel(camera: &Camera, px: [f64; 2]) -> Option<[f64; 2]> {
-    let n = camera
-        .undistort(nalgebra::Point2::new(px[0], px[1]))
-        .ok()?;
+    let n = camera.undistort(nalgebra::Point2::new(px[0], px[1])).ok()?;
     Some([
         camera.fx * n.x + camera.skew * n.y + camera.cx,
         camera.fy * n.y + camera.cy,
@@ -63,16 +61,14 @@ pub struct ShadowPlanes {
 }
 
 /// Weighted 3-D points of one edge line, back-projected on its plane.
-fn line_points(
-    camera: &Camera,
-    line: &EdgeLine,
-    plane: &Plane,
-) -> Option<[(Point3<f64>, f64); 2]> {
+fn line_points(camera: &Camera, line: &EdgeLine, plane: &Plane) -> Option<[(Point3<f64>, f64); 2]> {
     let w = line.inliers as f64 / 2.0;
     let o = Point3::origin();
     let mut out = [(o, w); 2];
     for (slot, e) in out.iter_mut().zip(line.ends) {
-        let p = plane.intersect_point(&o, &ray_of_undistorted(camera, e)).ok()?;
+        let p = plane
+            .intersect_point(&o, &ray_of_undistorted(camera, e))
+            .ok()?;
         if p.z <= 0.0 {
             return None;
         }
@@ -236,7 +232,9 @@ impl ShadowPlaneBuilder {
         }
         if let Some(l) = lamp {
             if !l.iter().all(|v| v.is_finite()) {
-                return Err(ReconstructError::Invalid(format!("lamp position {l:?} is not finite")));
+                return Err(ReconstructError::Invalid(format!(
+                    "lamp position {l:?} is not finite"
+                )));
             }
             for r in regions {
                 let d = r.plane.signed_distance(&l).abs();
@@ -258,7 +256,11 @@ impl ShadowPlaneBuilder {
             let mut pts = Vec::new();
             let mut names: Vec<&str> = Vec::new();
             for r in regions {
-                let l = if enter { &r.edges.enter } else { &r.edges.leave };
+                let l = if enter {
+                    &r.edges.enter
+                } else {
+                    &r.edges.leave
+                };
                 if let Some(line) = l.get(k).copied().flatten() {
                     if let Some(p) = line_points(camera, &line, &r.plane) {
                         pts.extend(p);
@@ -348,7 +350,10 @@ impl ShadowPlaneBuilder {
             }
             let gap = b - a - 1;
             if gap > self.max_gap_frames {
-                let names: Vec<String> = regions.iter().map(|r| format!("`{}`", r.edges.name)).collect();
+                let names: Vec<String> = regions
+                    .iter()
+                    .map(|r| format!("`{}`", r.edges.name))
+                    .collect();
                 return Err(ReconstructError::Invalid(format!(
                     "frames {}–{}: no {} shadow edge found in reference region {} ({gap} frames in a row inside the sweep; at most {} are bridged)",
                     a + 1,
@@ -358,9 +363,12 @@ impl ShadowPlaneBuilder {
                     self.max_gap_frames
                 )));
             }
-            let (pa, pb) = (v[a].unwrap_or_else(|| unreachable!()), v[b].unwrap_or_else(|| unreachable!()));
-            for k in a + 1..b {
-                v[k] = Some(lerp_plane(&pa, &pb, (k - a) as f64 / (b - a) as f64));
+            let (pa, pb) = (
+                v[a].unwrap_or_else(|| unreachable!()),
+                v[b].unwrap_or_else(|| unreachable!()),
+            );
+            for (k, slot) in v.iter_mut().enumerate().take(b).skip(a + 1) {
+                *slot = Some(lerp_plane(&pa, &pb, (k - a) as f64 / (b - a) as f64));
                 filled += 1;
             }
         }
@@ -402,7 +410,7 @@ pub fn lerp_plane(a: &Plane, b: &Plane, f: f64) -> Plane {
 /// The plane at a sub-frame time, interpolated between the two frames
 /// around it; `None` outside the frames or next to a frame without one.
 pub fn plane_at(planes: &[Option<Plane>], t: f64) -> Option<Plane> {
-    if !(t >= 0.0) || t > (planes.len() - 1) as f64 {
+    if t.is_nan() || t < 0.0 || t > (planes.len() - 1) as f64 {
         return None;
     }
     let k = (t.floor() as usize).min(planes.len().saturating_sub(2));

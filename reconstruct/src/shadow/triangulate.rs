@@ -143,7 +143,8 @@ impl ShadowTriangulator {
                 times.width, times.height, camera.width, camera.height
             )));
         }
-        if !(self.max_enter_leave_distance > 0.0) {
+        let d = self.max_enter_leave_distance;
+        if d.is_nan() || d <= 0.0 {
             return Err(ReconstructError::Invalid(format!(
                 "entering/leaving tolerance {} must be positive",
                 self.max_enter_leave_distance
