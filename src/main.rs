@@ -50,6 +50,13 @@ enum Command {
     Scan(cli::scan::ScanArgs),
     /// Render two synthetic scans (spoon: structured light; banana: shadow sweep) and scan them.
     Demo(cli::demo::DemoArgs),
+    /// Fit a generative model (recognition, refinement, smoothing) to clouds or range images.
+    Fit(cli::fit::FitArgs),
+    /// List the model hierarchies, one line each.
+    Hierarchies(cli::fit::HierarchiesArgs),
+    /// Inspect model files.
+    #[command(subcommand)]
+    Model(cli::fit::ModelCommand),
     /// Render a model file, PLY mesh/cloud or range image to a PNG.
     Show(cli::show::ShowArgs),
     // (new subcommands go here, one line each, in pipeline order)
@@ -71,6 +78,9 @@ fn main() {
         Command::Scan(a) => cli::scan::run(a),
         Command::Demo(a) => cli::demo::run(a),
         Command::Show(a) => cli::show::run(a),
+        Command::Fit(a) => cli::fit::run_fit(a),
+        Command::Hierarchies(a) => cli::fit::run_hierarchies(a),
+        Command::Model(c) => cli::fit::run_model(c),
         // (and their dispatch here)
     };
     if let Err(e) = result {

@@ -13,7 +13,10 @@ fn bench(c: &mut Criterion) {
     // A gently perspective view of the projector's field.
     let warp = |x: f64, y: f64| {
         let w = 1.0 + 0.0001 * x;
-        ((0.95 * x + 0.03 * y + 20.0) / w, (0.02 * x + 0.76 * y + 10.0) / w)
+        (
+            (0.95 * x + 0.03 * y + 20.0) / w,
+            (0.02 * x + 0.76 * y + 10.0) / w,
+        )
     };
     let frames = MemoryFrames::render(&layout, 1280, 1024, 2, warp);
     let dir = tempfile::tempdir().unwrap();
@@ -22,7 +25,10 @@ fn bench(c: &mut Criterion) {
         let f = &frames.frames[&role];
         let px: Vec<u8> = f.data.iter().map(|v| (v * 255.0).round() as u8).collect();
         let p = dir.path().join(format!("graycode_{k:02}.png"));
-        image::GrayImage::from_raw(f.width, f.height, px).unwrap().save(&p).unwrap();
+        image::GrayImage::from_raw(f.width, f.height, px)
+            .unwrap()
+            .save(&p)
+            .unwrap();
         files.push(p);
     }
     let on_disk = FileFrames::in_order(&layout, files).unwrap();
@@ -31,7 +37,9 @@ fn bench(c: &mut Criterion) {
     g.sample_size(10);
     g.throughput(Throughput::Elements(n));
     let dec = GrayCodeDecoder::default();
-    g.bench_function("in memory", |b| b.iter(|| black_box(dec.decode(&layout, &frames).unwrap())));
+    g.bench_function("in memory", |b| {
+        b.iter(|| black_box(dec.decode(&layout, &frames).unwrap()))
+    });
     g.bench_function("from PNG files", |b| {
         b.iter(|| black_box(dec.decode(&layout, &on_disk).unwrap()))
     });

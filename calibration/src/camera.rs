@@ -313,9 +313,11 @@ mod tests {
         // unproject then project returns the pixel to within 1e-9 px.
         #[test]
         fn project_unproject_round_trip(
-            k1 in -0.3f64..0.3, k2 in -0.1f64..0.1, k3 in -0.05f64..0.05,
+            // (At f = 700 px the corner of a 640×480 image stays inside the
+            // monotonic region of the radial map for every draw here.)
+            k1 in -0.3f64..0.3, k2 in -0.05f64..0.1, k3 in -0.02f64..0.05,
             p1 in -0.002f64..0.002, p2 in -0.002f64..0.002,
-            f in 600.0f64..1500.0, aspect in 0.95f64..1.05, skew in -0.5f64..0.5,
+            f in 700.0f64..1500.0, aspect in 0.95f64..1.05, skew in -0.5f64..0.5,
             u in 0.0f64..639.0, v in 0.0f64..479.0,
         ) {
             let mut cam = Camera::new(640, 480, f, f * aspect, 321.7, 238.2)

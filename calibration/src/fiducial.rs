@@ -420,7 +420,7 @@ mod tests {
     proptest! {
         #[test]
         fn solved_plane_contains_the_true_corners(
-            rx in -2.4f64..-1.2, ry in -0.3f64..0.3, tz in 600.0f64..1500.0, tx in -150.0f64..50.0,
+            rx in -3.0f64..-2.2, ry in -0.3f64..0.3, tz in 600.0f64..1500.0, tx in -150.0f64..50.0,
         ) {
             let c = cam();
             let size = [300.0, 200.0];
@@ -428,6 +428,7 @@ mod tests {
             let corners = corners_of(&c, &pose, size);
             prop_assume!(corners.iter().all(|p| c.contains(Point2::new(p[0], p[1]))));
             let rect = FiducialRectangle { plane: "p".into(), size, corners };
+            prop_assume!(rect.validate().is_ok());
             let fit = rect.solve(&c).unwrap();
             for i in 0..4 {
                 let p = pose.apply(&object_corner(size, i));

@@ -21,6 +21,39 @@
 //! let back = cam.project(&Point3::from(ray * 500.0 / ray.z)).unwrap();
 //! assert!((back - px).norm() < 1e-9);
 //! ```
+//!
+//! Files: [`read_calibration`] / [`write_calibration`] read and write the
+//! genscan `*.calib.json` and OpenCV FileStorage `.yml`/`.xml` by extension
+//! ([`file`]). Procedures: [`checkerboard`] (board corners), [`camera_calib`]
+//! (Zhang + Levenberg–Marquardt), [`procam`] (projector by local
+//! homographies, joint refinement), [`lamp`] (pencil shots), [`planes`] and
+//! [`fiducial`] (reference planes).
+//!
+//! ```
+//! use genscan_calibration::camera_calib::{BoardSpec, CameraCalibrator, ViewObservation};
+//! use genscan_calibration::{Camera, Pose};
+//! use nalgebra::Vector3;
+//!
+//! // Views of a 9×6 board through a known camera...
+//! let truth = Camera::new(640, 480, 800.0, 800.0, 320.0, 240.0);
+//! let board = BoardSpec::new(9, 6, 25.0).unwrap();
+//! let views: Vec<ViewObservation> = (0..4)
+//!     .map(|i| {
+//!         let a = i as f64 * 1.6;
+//!         let pose = Pose::from_axis_angle(
+//!             Vector3::new(0.4 * a.cos(), 0.4 * a.sin(), 0.1),
+//!             Vector3::new(-100.0, -60.0, 450.0),
+//!         );
+//!         let obj = board.object_points();
+//!         let img = obj.iter().map(|p| truth.project(&pose.apply(p)).unwrap()).collect();
+//!         ViewObservation { name: format!("v{i}"), object_points: obj, image_points: img }
+//!     })
+//!     .collect();
+//! // ...give the camera back.
+//! let cal = CameraCalibrator { fix_k3: true, ..Default::default() };
+//! let r = cal.calibrate(&views, (640, 480)).unwrap();
+//! assert!((r.camera.fx - 800.0).abs() < 1e-3 && r.rms < 1e-6);
+//! ```
 #![forbid(unsafe_code)]
 
 mod camera;
@@ -41,7 +74,9 @@ pub mod zhang;
 
 pub use camera::{Camera, Distortion};
 pub use error::CalibError;
-pub use file::{read_calibration, read_calibration_with, write_calibration, FileKind, ImportOptions};
+pub use file::{
+    read_calibration, read_calibration_with, write_calibration, FileKind, ImportOptions,
+};
 pub use plane::Plane;
 pub use pose::Pose;
 pub use rig::{Calibration, CalibrationView, Lamp, Projector, ReferencePlane};

@@ -490,16 +490,23 @@ fn board_poses(
         ];
         let outline_in = [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
             .iter()
-            .all(|(sx, sy)| inside(cam, &pose.apply(&Point3::new(sx * half[0], sy * half[1], 0.0)), 1.0));
-        let all_in = outline_in && corners.iter().all(|c| {
-            let p = pose.apply(&Point3::new(c[0], c[1], 0.0));
-            inside(cam, &p, b.margin_px)
-                && (!need_projector
-                    || world.projector.as_ref().is_some_and(|pr| {
-                        let pw = world.cam_pose.inverse().apply(&p);
-                        inside(&pr.model, &pr.pose.apply(&pw), b.margin_px)
-                    }))
-        });
+            .all(|(sx, sy)| {
+                inside(
+                    cam,
+                    &pose.apply(&Point3::new(sx * half[0], sy * half[1], 0.0)),
+                    1.0,
+                )
+            });
+        let all_in = outline_in
+            && corners.iter().all(|c| {
+                let p = pose.apply(&Point3::new(c[0], c[1], 0.0));
+                inside(cam, &p, b.margin_px)
+                    && (!need_projector
+                        || world.projector.as_ref().is_some_and(|pr| {
+                            let pw = world.cam_pose.inverse().apply(&p);
+                            inside(&pr.model, &pr.pose.apply(&pw), b.margin_px)
+                        }))
+            });
         if all_in {
             poses.push(pose);
         }

@@ -784,7 +784,10 @@ impl Scene {
                 ));
             }
             positive("board.distance[0]", b.distance[0])?;
-            if b.distance[1].partial_cmp(&b.distance[0]).is_none_or(|o| o.is_lt()) {
+            if b.distance[1]
+                .partial_cmp(&b.distance[0])
+                .is_none_or(|o| o.is_lt())
+            {
                 return Err(DatasetError::invalid(
                     "board.distance",
                     format!("{:?} must be [near, far] with near ≤ far", b.distance),

@@ -759,3 +759,88 @@ pub(crate) fn curve_errors(
         })
         .collect()
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::metrics::sample_random;
+
+    /// ∂Φ/∂p (eq. 6–9 with the chain of eq. 11–17) against central
+    /// differences of Φ with the correspondences frozen, for every kind of
+    /// parameter: global, control point (scalar and planar), t and q.
+    fn check(mut truth: GenerativeModel, residual: Residual) {
+        // At unit size, as the fitter works (the aggregated frozen Φ loses
+        // digits to cancellation at millimetre coordinates).
+        let s2: f64 = truth.quaternion.iter().map(|x| x * x).sum();
+        truth.quaternion = truth.quaternion.map(|x| x / s2.sqrt());
+        let data = sample_random(&truth, 1500, 3);
+        let cloud = Cloud::new(data).unwrap();
+        // A model a little off the data so residuals are not tiny.
+        let mut m = truth.clone();
+        m.translation[0] += 0.02;
+        m.quaternion[1] += 0.05;
+        for s in m.slots.iter_mut() {
+            if let SlotValue::Curve(c) = s {
+                for (i, x) in c.control.iter_mut().enumerate() {
+                    *x *= 1.0 + 0.03 * ((i as f64) * 1.3).sin();
+                }
+            }
+        }
+        // A free global too: make the first curve slot of a spoon global.
+        let layout = Layout::new(&m);
+        let grid = Grid::new(&m, 14, 18);
+        let s = evaluate(&m, &grid, false);
+        let corr = correspond(&m, &grid, &cloud, &s.x, residual);
+        let pen = Penalties::default();
+        let (lin, _) = linearize(&m, &layout, &grid, &cloud, &corr, &pen, false);
+        let p0 = layout.get(&m);
+        let gmax = lin.jtr.iter().fold(0.0f64, |a, g| a.max(2.0 * g.abs()));
+        for i in 0..layout.n {
+            let h = 1e-5 * p0[i].abs().max(1e-1);
+            let f = |d: f64| {
+                let mut p = p0.clone();
+                p[i] += d;
+                let mut mm = m.clone();
+                layout.set(&mut mm, &p);
+                objective(&mm, &layout, &grid, &cloud, &corr, &pen)
+            };
+            let fd = (f(h) - f(-h)) / (2.0 * h);
+            let an = 2.0 * lin.jtr[i];
+            let rel = (fd - an).abs() / an.abs().max(1e-6 * gmax);
+            assert!(rel <= 1e-6, "parameter {i}: analytic {an} vs central {fd} (rel {rel:e})");
+        }
+    }
+
+    #[test]
+    fn gradient_matches_central_differences_banana() {
+        check(crate::truth::banana(), Residual::PointToPoint);
+        check(crate::truth::banana(), Residual::PointToPlane);
+    }
+
+    #[test]
+    fn gradient_matches_central_differences_with_globals() {
+        let mut m = crate::truth::spoon();
+        // Depth as a free global, width and bend as curves.
+        m.slots[1] = SlotValue::Global(0.12);
+        m.validate().unwrap();
+        check(m, Residual::PointToPoint);
+    }
+
+    #[test]
+    fn gauss_newton_matrix_matches_outer_products() {
+        let m = crate::truth::banana();
+        let cloud = Cloud::new(sample_random(&m, 800, 5)).unwrap();
+        let layout = Layout::new(&m);
+        let grid = Grid::new(&m, 10, 12);
+        let s = evaluate(&m, &grid, false);
+        let corr = correspond(&m, &grid, &cloud, &s.x, Residual::PointToPoint);
+        let (lin, _) = linearize(&m, &layout, &grid, &cloud, &corr, &Penalties::default(), true);
+        let n = layout.n;
+        for i in 0..n {
+            assert!((lin.jtj[i * n + i] - lin.diag[i]).abs() <= 1e-9 * lin.diag[i].abs().max(1.0));
+            for j in 0..n {
+                assert_eq!(lin.jtj[i * n + j], lin.jtj[j * n + i]);
+            }
+        }
+    }
+}

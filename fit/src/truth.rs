@@ -15,15 +15,15 @@ fn scale_q(mm_per_unit: f64) -> [f64; 4] {
     [mm_per_unit.sqrt(), 0.0, 0.0, 0.0]
 }
 
-/// A spoon about 150 mm long: a narrow handle, a flat handle, a bowl about 50 mm wide
-/// and 16 mm deep, both ends lifting (10–15 mm) in a side view. Node: width, depth, bend.
+/// A serving spoon about 150 mm long: a flat handle rising about 27 mm
+/// toward its end, a bowl about 55 mm wide and 20 mm deep. Node: width, depth, bend.
 pub fn spoon() -> GenerativeModel {
     GenerativeModel::new(
         builtin::spoon(),
         vec![
-            open(&[0.0, 0.07, 0.075, 0.08, 0.11, 0.28, 0.33, 0.24, 0.0]),
-            open(&[0.0, 0.0, 0.0, 0.0, 0.04, 0.2, 0.25, 0.17, 0.0]),
-            open(&[0.14, 0.07, 0.02, 0.0, -0.02, -0.02, 0.02, 0.1, 0.2]),
+            open(&[0.0, 0.08, 0.085, 0.09, 0.13, 0.32, 0.37, 0.27, 0.0]),
+            open(&[0.0, 0.0, 0.0, 0.0, 0.04, 0.22, 0.27, 0.19, 0.0]),
+            open(&[0.36, 0.24, 0.12, 0.03, 0.0, -0.01, 0.0, 0.0, 0.0]),
         ],
         [0.0; 3],
         scale_q(75.0),

@@ -22,7 +22,10 @@ fn rig() -> Calibration {
     let mut c = Calibration::new(cam);
     c.projector = Some(Projector {
         intrinsics: proj,
-        pose: Pose::from_axis_angle(Vector3::new(0.0, -0.2, 0.0), Vector3::new(-150.0, 0.0, 20.0)),
+        pose: Pose::from_axis_angle(
+            Vector3::new(0.0, -0.2, 0.0),
+            Vector3::new(-150.0, 0.0, 20.0),
+        ),
     });
     c
 }
@@ -33,7 +36,9 @@ fn map(c: &Calibration) -> impl Fn(f64, f64) -> (f64, f64) + Sync + '_ {
         let r = c.camera.undistort(Point2::new(x, y)).unwrap();
         let s = 800.0 / (1.0 - 0.2 * r.x);
         let p = c.projector.unwrap();
-        let q = p.intrinsics.project(&p.pose.apply(&Point3::new(r.x * s, r.y * s, s)));
+        let q = p
+            .intrinsics
+            .project(&p.pose.apply(&Point3::new(r.x * s, r.y * s, s)));
         q.map(|q| (q.x, q.y)).unwrap_or((-1e3, -1e3))
     }
 }

@@ -10,6 +10,21 @@
 //! level ends when the update is below both tolerances; the gate shrinks by
 //! `gate_shrink` per level and the source is voxel-subsampled more coarsely
 //! at the coarse levels.
+//!
+//! ```
+//! use genscan_calibration::Pose;
+//! use genscan_reconstruct::icp::Icp;
+//! use genscan_reconstruct::normals::GridNormals;
+//! use genscan_reconstruct::synthetic::Scene;
+//! use nalgebra::Vector3;
+//!
+//! let (range, _) = Scene::default().view(120, 90, 0.0, 0.0, 1);
+//! let cloud = GridNormals::default().cloud(&range).unwrap();
+//! // Start 1° and 2 mm off; ICP brings the cloud back onto itself.
+//! let start = Pose::from_axis_angle(Vector3::new(0.0, 1f64.to_radians(), 0.0), Vector3::new(2.0, 0.0, 0.0));
+//! let r = Icp::default().register(&cloud, &cloud, &start).unwrap();
+//! assert!(r.converged && r.pose.angle().to_degrees() < 0.01 && r.pose.translation.norm() < 0.1);
+//! ```
 
 use genscan_calibration::Pose;
 use nalgebra::{Matrix3, Matrix6, Point3, Rotation3, Vector3, Vector6};

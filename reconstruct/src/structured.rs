@@ -116,7 +116,9 @@ impl ProcamTriangulator {
             )));
         }
         if !self.min_confidence.is_finite() {
-            return Err(ReconstructError::Invalid("min confidence must be finite".into()));
+            return Err(ReconstructError::Invalid(
+                "min confidence must be finite".into(),
+            ));
         }
         if let Some((a, b)) = self.depth_range {
             if !(a.is_finite() && b.is_finite() && a < b) {
@@ -147,8 +149,7 @@ impl ProcamTriangulator {
         }
         let proj = calib.projector.ok_or_else(|| {
             ReconstructError::Invalid(
-                "the calibration has no projector: projector–camera triangulation needs one"
-                    .into(),
+                "the calibration has no projector: projector–camera triangulation needs one".into(),
             )
         })?;
         let n = codes.width as usize * codes.height as usize;
@@ -384,7 +385,10 @@ mod tests {
         let mut c = Calibration::new(cam);
         c.projector = Some(Projector {
             intrinsics: pi,
-            pose: Pose::from_axis_angle(Vector3::new(0.02, -0.15, 0.01), Vector3::new(-100.0, 5.0, 10.0)),
+            pose: Pose::from_axis_angle(
+                Vector3::new(0.02, -0.15, 0.01),
+                Vector3::new(-100.0, 5.0, 10.0),
+            ),
         });
         c
     }
@@ -399,7 +403,10 @@ mod tests {
         let mut row = vec![f32::NAN; n];
         let mut truth = vec![None; n];
         for i in 0..n {
-            let px = Point2::new((i % cam.width as usize) as f64, (i / cam.width as usize) as f64);
+            let px = Point2::new(
+                (i % cam.width as usize) as f64,
+                (i / cam.width as usize) as f64,
+            );
             let r = cam.undistort(px).unwrap();
             // z = 500 + 0.3 x  on the ray (r.x s, r.y s, s)
             let s = 500.0 / (1.0 - 0.3 * r.x);
@@ -415,7 +422,10 @@ mod tests {
             CodeMaps {
                 width: cam.width,
                 height: cam.height,
-                confidence: col.iter().map(|c| if c.is_finite() { 1.0 } else { 0.0 }).collect(),
+                confidence: col
+                    .iter()
+                    .map(|c| if c.is_finite() { 1.0 } else { 0.0 })
+                    .collect(),
                 column: col,
                 row: with_rows.then_some(row),
                 contrast: vec![1.0; n],
@@ -432,7 +442,9 @@ mod tests {
             for rows in [true, false] {
                 let c = rig(distorted);
                 let (codes, truth) = codes_for_plane(&c, rows);
-                let (r, st) = ProcamTriangulator::default().triangulate(&c, &codes).unwrap();
+                let (r, st) = ProcamTriangulator::default()
+                    .triangulate(&c, &codes)
+                    .unwrap();
                 assert!(st.points > 1000, "{st:?}");
                 let mut worst: f64 = 0.0;
                 for (i, t) in truth.iter().enumerate() {
@@ -443,7 +455,10 @@ mod tests {
                     }
                 }
                 // f32 storage of ~500 mm coordinates and f32 codes.
-                assert!(worst < 0.05, "distorted {distorted} rows {rows}: worst {worst}");
+                assert!(
+                    worst < 0.05,
+                    "distorted {distorted} rows {rows}: worst {worst}"
+                );
                 assert!(r.luminance.is_some());
             }
         }
@@ -479,7 +494,9 @@ mod tests {
         assert!(e.contains("65x48") && e.contains("64x48"), "{e}");
         let mut none = c.clone();
         none.projector = None;
-        assert!(ProcamTriangulator::default().triangulate(&none, &codes).is_err());
+        assert!(ProcamTriangulator::default()
+            .triangulate(&none, &codes)
+            .is_err());
     }
 
     proptest! {

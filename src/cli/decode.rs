@@ -153,7 +153,11 @@ pub fn check_not_input(out: &Path, frames: &FileFrames) -> Result<(), BoxError> 
     let canon = |p: &Path| std::fs::canonicalize(p).ok();
     if let Some(o) = canon(out) {
         if frames.files.values().any(|f| canon(f).as_ref() == Some(&o)) {
-            return Err(format!("{}: is an input frame; refusing to overwrite it", out.display()).into());
+            return Err(format!(
+                "{}: is an input frame; refusing to overwrite it",
+                out.display()
+            )
+            .into());
         }
     }
     Ok(())
@@ -227,7 +231,10 @@ pub fn write_false_colour(
     });
     let mut bytes = Vec::new();
     image::DynamicImage::ImageRgb8(img)
-        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Png,
+        )
         .map_err(|e| format!("{}: {e}", path.display()))?;
     super::util::write_atomic(path, &bytes).map_err(|e| format!("{}: {e}", path.display()))?;
     Ok(())

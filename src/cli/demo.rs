@@ -66,7 +66,13 @@ pub struct DemoCase {
 
 /// The model rotated by `axis_angle_deg` about its own origin and placed so
 /// it rests on the desk (lowest point `lift` above z = 0) at (x, y).
-fn on_desk(m: &GenerativeModel, axis_angle_deg: Vector3<f64>, x: f64, y: f64, lift: f64) -> GenerativeModel {
+fn on_desk(
+    m: &GenerativeModel,
+    axis_angle_deg: Vector3<f64>,
+    x: f64,
+    y: f64,
+    lift: f64,
+) -> GenerativeModel {
     let r = Pose::from_axis_angle(axis_angle_deg.map(f64::to_radians), Vector3::zeros());
     let turned = transform_model(m, &r);
     let pts = turned.sample_grid(120, 120);
@@ -76,11 +82,22 @@ fn on_desk(m: &GenerativeModel, axis_angle_deg: Vector3<f64>, x: f64, y: f64, li
         c[0] += p[0] / pts.len() as f64;
         c[1] += p[1] / pts.len() as f64;
     }
-    transform_model(&turned, &Pose::new(nalgebra::Matrix3::identity(), Vector3::new(x - c[0], y - c[1], lift - lo)))
+    transform_model(
+        &turned,
+        &Pose::new(
+            nalgebra::Matrix3::identity(),
+            Vector3::new(x - c[0], y - c[1], lift - lo),
+        ),
+    )
 }
 
 /// Writes the model's tessellation as a PLY mesh and returns a scene object.
-fn mesh_object(name: &str, m: &GenerativeModel, dir: &Path, albedo: f64) -> Result<ObjectSpec, BoxError> {
+fn mesh_object(
+    name: &str,
+    m: &GenerativeModel,
+    dir: &Path,
+    albedo: f64,
+) -> Result<ObjectSpec, BoxError> {
     let file = dir.join(format!("{name}.ply"));
     m.tessellate(160, 160).write(&file)?;
     Ok(ObjectSpec {
@@ -102,8 +119,17 @@ pub fn spoon_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
     s.camera.target = [0.0, 0.0, 0.0];
     let s = s.with_size(size.0, size.1);
     // Bowl up (the truth's arcs bulge toward +z), turned on the desk.
-    let world = on_desk(&genscan_fit::truth::spoon(), Vector3::new(180.0, 0.0, 0.0), 0.0, 0.0, 0.5);
-    let world = transform_model(&world, &Pose::from_axis_angle(Vector3::new(0.0, 0.0, 25f64.to_radians()), Vector3::zeros()));
+    let world = on_desk(
+        &genscan_fit::truth::spoon(),
+        Vector3::new(180.0, 0.0, 0.0),
+        0.0,
+        0.0,
+        0.5,
+    );
+    let world = transform_model(
+        &world,
+        &Pose::from_axis_angle(Vector3::new(0.0, 0.0, 25f64.to_radians()), Vector3::zeros()),
+    );
     let mut s = s;
     s.objects.push(mesh_object("spoon", &world, dir, 0.8)?);
     let truth = transform_model(&world, &s.camera.pose()?);
@@ -129,7 +155,13 @@ pub fn banana_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
     // Canonical axis (z) along the desk's x, the bend (canonical x) in the
     // desk plane, canonical y up: a 120° turn about (1, 1, 1).
     let a = 120.0 / 3f64.sqrt();
-    let world = on_desk(&genscan_fit::truth::banana(), Vector3::new(a, a, a), 0.0, 10.0, 0.5);
+    let world = on_desk(
+        &genscan_fit::truth::banana(),
+        Vector3::new(a, a, a),
+        0.0,
+        10.0,
+        0.5,
+    );
     s.objects.push(mesh_object("banana", &world, dir, 0.8)?);
     let truth = transform_model(&world, &s.camera.pose()?);
     Ok(DemoCase {
@@ -157,7 +189,8 @@ pub fn run_case(case: &DemoCase, dir: &Path, log: bool) -> Result<pipeline::Scan
             case.scene.camera.size[1]
         );
     }
-    ModelFile::from_model(case.truth.clone(), Some("mm".into())).write(&dir.join("truth.model.json"))?;
+    ModelFile::from_model(case.truth.clone(), Some("mm".into()))
+        .write(&dir.join("truth.model.json"))?;
     let cfg = ScanConfig {
         captures: vec![capture.clone()],
         calib: capture.join(genscan_datasets::capture::RIG_CALIB),
@@ -169,6 +202,7 @@ pub fn run_case(case: &DemoCase, dir: &Path, log: bool) -> Result<pipeline::Scan
         voxel: None,
         decoder: super::scan::default_decoder(),
         shadow: Default::default(),
+        discontinuity: Some(Default::default()),
         segmenter: Segmenter::default(),
         max_fit_points: 3000,
         fit: FitOptions::default(),
@@ -207,7 +241,8 @@ pub fn run(a: DemoArgs) -> CliResult {
         if a.render_only {
             let capture = dir.join("capture");
             render_kind(case.kind, &case.scene, &capture)?;
-            ModelFile::from_model(case.truth.clone(), Some("mm".into())).write(&dir.join("truth.model.json"))?;
+            ModelFile::from_model(case.truth.clone(), Some("mm".into()))
+                .write(&dir.join("truth.model.json"))?;
             let final_dir = a.out.join(name);
             println!(
                 "{name}: genscan scan {c} --calib {c}/{} --hierarchy {} --truth {} -o {}",
@@ -222,7 +257,11 @@ pub fn run(a: DemoArgs) -> CliResult {
         println!("== {} ({} hierarchy) ==", case.name, case.hierarchy);
         let o = run_case(&case, &dir, true)?;
         print!("{}", tree_text(&o.model));
-        let node = if o.model.node.is_empty() { "root".to_string() } else { o.model.node.join(" + ") };
+        let node = if o.model.node.is_empty() {
+            "root".to_string()
+        } else {
+            o.model.node.join(" + ")
+        };
         println!(
             "chosen node: {node} (truth: {}); accuracy vs truth: {:.3} % of the major axis",
             case.truth_node.join(" + "),
@@ -231,7 +270,10 @@ pub fn run(a: DemoArgs) -> CliResult {
         results.push((case, o));
     }
     if a.render_only {
-        super::util::write_atomic(&root.join(MARKER), b"{\"format\": \"genscan-demo\", \"version\": 1, \"render_only\": true}\n")?;
+        super::util::write_atomic(
+            &root.join(MARKER),
+            b"{\"format\": \"genscan-demo\", \"version\": 1, \"render_only\": true}\n",
+        )?;
         staging.commit()?;
         return Ok(());
     }
@@ -247,7 +289,10 @@ pub fn run(a: DemoArgs) -> CliResult {
             "report": format!("{}/scan/report.html", c.name),
         })).collect::<Vec<_>>(),
     });
-    super::util::write_atomic(&root.join(MARKER), serde_json::to_string_pretty(&marker)?.as_bytes())?;
+    super::util::write_atomic(
+        &root.join(MARKER),
+        serde_json::to_string_pretty(&marker)?.as_bytes(),
+    )?;
     let out = staging.commit()?;
     println!("== done in {:.1} s ==", t0.elapsed().as_secs_f64());
     for (c, o) in &results {

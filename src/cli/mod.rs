@@ -8,6 +8,7 @@ pub mod calibrate;
 pub mod convert;
 pub mod decode;
 pub mod demo;
+pub mod fit;
 pub mod merge;
 pub mod mesh;
 pub mod patterns;

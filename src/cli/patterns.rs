@@ -8,7 +8,9 @@ use clap::Args;
 use genscan_acquire::capture::write_manifest;
 use genscan_acquire::graycode::pattern_image;
 use genscan_acquire::manifest::{MANIFEST_FORMAT, MANIFEST_VERSION};
-use genscan_acquire::{Axis, CaptureKind, CaptureManifest, GrayCodeLayout, GrayCodeManifest, LayoutOrder};
+use genscan_acquire::{
+    Axis, CaptureKind, CaptureManifest, GrayCodeLayout, GrayCodeManifest, LayoutOrder,
+};
 
 use super::util::write_atomic;
 use super::CliResult;
@@ -59,7 +61,10 @@ pub fn run(a: PatternsArgs) -> CliResult {
         let path = a.out.join(&name);
         let mut bytes = Vec::new();
         image::DynamicImage::ImageLuma8(pattern_image(&layout, *role))
-            .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+            .write_to(
+                &mut std::io::Cursor::new(&mut bytes),
+                image::ImageFormat::Png,
+            )
             .map_err(|e| format!("{}: {e}", path.display()))?;
         write_atomic(&path, &bytes).map_err(|e| format!("{}: {e}", path.display()))?;
         files.push(PathBuf::from(name));
@@ -92,7 +97,11 @@ pub fn run(a: PatternsArgs) -> CliResult {
         } else {
             String::new()
         },
-        if layout.white_black { ", white, black" } else { "" },
+        if layout.white_black {
+            ", white, black"
+        } else {
+            ""
+        },
         mpath.display(),
         a.out.display()
     );

@@ -43,11 +43,16 @@ pub struct ScanArgs {
     #[arg(long, value_name = "AXIS", requires = "angles")]
     pub turntable: Option<String>,
     /// Turntable angle of each capture in degrees (comma-separated).
-    #[arg(long, value_name = "LIST", value_delimiter = ',', requires = "turntable")]
+    #[arg(
+        long,
+        value_name = "LIST",
+        value_delimiter = ',',
+        requires = "turntable"
+    )]
     pub angles: Vec<f64>,
     /// A point on the turntable axis (x,y,z in the first view's frame).
-    #[arg(long, value_name = "X,Y,Z", value_delimiter = ',', num_args = 3, requires = "turntable")]
-    pub center: Option<Vec<f64>>,
+    #[arg(long, value_name = "X,Y,Z", value_parser = parse_point, requires = "turntable", allow_hyphen_values = true)]
+    pub center: Option<Point3<f64>>,
     /// Refine several views' poses by multi-view point-to-plane ICP.
     #[arg(long)]
     pub icp: bool,
@@ -68,12 +73,26 @@ pub struct ScanArgs {
     pub decoder: DecoderArgs,
 }
 
+/// Parses `x,y,z`.
+fn parse_point(s: &str) -> Result<Point3<f64>, String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|t| t.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("expected three numbers x,y,z, found `{s}`"))?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Point3::new(x, y, z)),
+        _ => Err(format!("expected three finite numbers x,y,z, found `{s}`")),
+    }
+}
+
 /// A built-in hierarchy by name, or one read from a JSON file.
 pub fn load_hierarchy(spec: &str) -> Result<Hierarchy, String> {
     let p = Path::new(spec);
     if p.is_file() {
         let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-        let h: Hierarchy = serde_json::from_str(&text).map_err(|e| format!("{}: not a hierarchy file: {e}", p.display()))?;
+        let h: Hierarchy = serde_json::from_str(&text)
+            .map_err(|e| format!("{}: not a hierarchy file: {e}", p.display()))?;
         h.compile().map_err(|e| format!("{}: {e}", p.display()))?;
         return Ok(h);
     }
@@ -95,10 +114,9 @@ pub fn run(a: ScanArgs) -> CliResult {
     let placement = if let Some(p) = &a.poses {
         Placement::File(p.clone())
     } else if let Some(axis) = &a.turntable {
-        let c = a.center.as_deref().unwrap_or(&[0.0, 0.0, 0.0]);
         Placement::Turntable {
             axis: genscan_reconstruct::poses::parse_axis(axis)?,
-            centre: Point3::new(c[0], c[1], c[2]),
+            centre: a.center.unwrap_or_else(Point3::origin),
             angles: a.angles.clone(),
         }
     } else {
@@ -117,7 +135,10 @@ pub fn run(a: ScanArgs) -> CliResult {
         "genscan scan: {} ({})",
         a.captures
             .iter()
-            .map(|c| c.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default())
+            .map(|c| c
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_default())
             .collect::<Vec<_>>()
             .join(", "),
         hierarchy.name
@@ -136,6 +157,7 @@ pub fn run(a: ScanArgs) -> CliResult {
             fiducials: a.fiducials,
             ..Default::default()
         },
+        discontinuity: Some(Default::default()),
         segmenter: Segmenter::default(),
         max_fit_points: a.max_fit_points,
         fit: FitOptions::default(),
@@ -144,7 +166,11 @@ pub fn run(a: ScanArgs) -> CliResult {
         log: true,
     };
     let o = pipeline::scan(&cfg)?;
-    let node = if o.model.node.is_empty() { "root".to_string() } else { o.model.node.join(" + ") };
+    let node = if o.model.node.is_empty() {
+        "root".to_string()
+    } else {
+        o.model.node.join(" + ")
+    };
     println!("model: hierarchy {}, node {node}", o.model.hierarchy);
     if let Some(e) = o.error_percent {
         println!("accuracy vs truth: {e:.3} % of the major axis");

@@ -346,7 +346,7 @@ fn finish_outputs(
     genscan_reconstruct::io::write_range_exr(output, &scan.range)?;
     println!("wrote {}", output.display());
     if let Some(p) = ply {
-        check_not_input(p, &sc)?;
+        check_not_input(p, sc)?;
         genscan_reconstruct::io::write_ply(
             p,
             &scan.range.to_cloud(),
@@ -355,7 +355,7 @@ fn finish_outputs(
         println!("wrote {}", p.display());
     }
     if let Some(p) = &opts.preview {
-        check_not_input(p, &sc)?;
+        check_not_input(p, sc)?;
         write_preview_png(p, &scan.range)?;
         println!("wrote {}", p.display());
     }

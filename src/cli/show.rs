@@ -4,10 +4,10 @@
 
 use std::path::PathBuf;
 
-use clap::Args;
-use genscan_fit::file::ModelFile;
 use super::CliResult;
 use crate::report::render::{self, View};
+use clap::Args;
+use genscan_fit::file::ModelFile;
 
 #[derive(Args, Debug)]
 pub struct ShowArgs {
@@ -36,7 +36,8 @@ fn ext(p: &std::path::Path) -> String {
 }
 
 pub fn run(a: ShowArgs) -> CliResult {
-    if !(a.azimuth.is_finite() && a.elevation.is_finite() && (-90.0..=90.0).contains(&a.elevation)) {
+    if !(a.azimuth.is_finite() && a.elevation.is_finite() && (-90.0..=90.0).contains(&a.elevation))
+    {
         return Err(format!(
             "--azimuth {} --elevation {}: expected finite angles in degrees, elevation within −90…90",
             a.azimuth, a.elevation
@@ -83,8 +84,10 @@ pub fn run(a: ShowArgs) -> CliResult {
                 return Err(format!("{}: the range image holds no points", a.file.display()).into());
             }
             if a.azimuth == 0.0 && a.elevation == 0.0 {
-                // The camera's own view: every pixel as it was measured.
-                render::render_range(&r, None)
+                // The camera's own view: every pixel as it was measured,
+                // scaled to the requested size.
+                let img = render::render_range(&r, None);
+                image::imageops::resize(&img, w, h, image::imageops::FilterType::Triangle)
             } else {
                 let c = genscan_reconstruct::normals::GridNormals::default()
                     .cloud(&r)
@@ -102,7 +105,8 @@ pub fn run(a: ShowArgs) -> CliResult {
             .into())
         }
     };
-    super::util::write_atomic(&a.output, &render::png_bytes(&img)).map_err(|e| format!("{}: {e}", a.output.display()))?;
+    super::util::write_atomic(&a.output, &render::png_bytes(&img))
+        .map_err(|e| format!("{}: {e}", a.output.display()))?;
     println!("rendered {what} → {}", a.output.display());
     Ok(())
 }

@@ -65,6 +65,8 @@ pub struct ScanConfig {
     pub voxel: Option<f64>,
     pub decoder: DecoderArgs,
     pub shadow: ShadowTriangulateArgs,
+    /// Drops pixels at depth jumps before merging (None: keep them).
+    pub discontinuity: Option<genscan_reconstruct::filters::DiscontinuityFilter>,
     pub segmenter: Segmenter,
     /// Cap on the points handed to the fitter (an even subsample).
     pub max_fit_points: usize,
@@ -107,7 +109,10 @@ impl Stages {
     fn begin(&mut self, what: &str, long: bool) -> Instant {
         if long && self.log && std::io::stderr().is_terminal() {
             let pb = ProgressBar::new_spinner();
-            pb.set_style(ProgressStyle::with_template("{spinner} {msg} {elapsed}").unwrap_or(ProgressStyle::default_spinner()));
+            pb.set_style(
+                ProgressStyle::with_template("{spinner} {msg} {elapsed}")
+                    .unwrap_or(ProgressStyle::default_spinner()),
+            );
             pb.set_message(what.to_string());
             pb.enable_steady_tick(Duration::from_millis(120));
             self.spinner = Some(pb);
@@ -135,8 +140,12 @@ fn folder_name(p: &Path) -> String {
 
 /// A small picture of an image file (for the report's input row).
 fn thumbnail(path: &Path, width: u32) -> Result<RgbImage, BoxError> {
-    let img = image::open(path).map_err(|e| format!("{}: {e}", path.display()))?.to_rgb8();
-    let h = (img.height() as f64 * width as f64 / img.width().max(1) as f64).round().max(1.0) as u32;
+    let img = image::open(path)
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .to_rgb8();
+    let h = (img.height() as f64 * width as f64 / img.width().max(1) as f64)
+        .round()
+        .max(1.0) as u32;
     Ok(image::imageops::thumbnail(&img, width, h))
 }
 
@@ -157,7 +166,12 @@ fn image_size(first: &Path) -> Result<(u32, u32), BoxError> {
     Ok(image::image_dimensions(first).map_err(|e| format!("{}: {e}", first.display()))?)
 }
 
-fn check_size(calib_path: &Path, calib: &Calibration, capture: &Path, size: (u32, u32)) -> Result<(), BoxError> {
+fn check_size(
+    calib_path: &Path,
+    calib: &Calibration,
+    capture: &Path,
+    size: (u32, u32),
+) -> Result<(), BoxError> {
     if (calib.camera.width, calib.camera.height) != size {
         return Err(format!(
             "{}: the calibration's camera is {}x{} but the images of {} are {}x{}: this calibration does not belong to these images",
@@ -184,7 +198,11 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
         centred: false,
     };
     let (layout, frames): (GrayCodeLayout, _) = crate::cli::decode::open_graycode(&input)?;
-    let first = frames.files.values().min().ok_or_else(|| format!("{}: the capture holds no frames", dir.display()))?;
+    let first = frames
+        .files
+        .values()
+        .min()
+        .ok_or_else(|| format!("{}: the capture holds no frames", dir.display()))?;
     let size = image_size(first)?;
     let calib = read_calibration_with(
         &cfg.calib,
@@ -228,11 +246,32 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
     let mut thumbs = Vec::new();
     let mut want = vec![
         ("white frame".to_string(), FrameRole::White),
-        ("column bit 0 (MSB)".into(), FrameRole::Pattern { axis: Axis::Column, bit: 0, inverse: false }),
-        ("column bit 3".into(), FrameRole::Pattern { axis: Axis::Column, bit: 3, inverse: false }),
+        (
+            "column bit 0 (MSB)".into(),
+            FrameRole::Pattern {
+                axis: Axis::Column,
+                bit: 0,
+                inverse: false,
+            },
+        ),
+        (
+            "column bit 3".into(),
+            FrameRole::Pattern {
+                axis: Axis::Column,
+                bit: 3,
+                inverse: false,
+            },
+        ),
     ];
     if layout.rows {
-        want.push(("row bit 2".into(), FrameRole::Pattern { axis: Axis::Row, bit: 2, inverse: false }));
+        want.push((
+            "row bit 2".into(),
+            FrameRole::Pattern {
+                axis: Axis::Row,
+                bit: 2,
+                inverse: false,
+            },
+        ));
     }
     for (label, role) in want {
         if let Some(p) = frames.files.get(&role) {
@@ -243,7 +282,10 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
     let mut maps = vec![Figure::new(
         "decoded projector column",
         false_colour(w, h, &codes.column, 0.0, layout.projector_width as f64),
-        format!("0 (blue) … {} (red); dark: not decoded", layout.projector_width),
+        format!(
+            "0 (blue) … {} (red); dark: not decoded",
+            layout.projector_width
+        ),
     )];
     if let Some(r) = &codes.row {
         maps.push(Figure::new(
@@ -252,8 +294,16 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
             format!("0 (blue) … {} (red)", layout.projector_height),
         ));
     }
-    let conf: Vec<f32> = codes.confidence.iter().map(|&c| if c > 0.0 { c } else { f32::NAN }).collect();
-    maps.push(Figure::new("confidence", false_colour(w, h, &conf, 0.0, 1.0), "0 … 1 (contrast, halved per uncertain bit)".into()));
+    let conf: Vec<f32> = codes
+        .confidence
+        .iter()
+        .map(|&c| if c > 0.0 { c } else { f32::NAN })
+        .collect();
+    maps.push(Figure::new(
+        "confidence",
+        false_colour(w, h, &conf, 0.0, 1.0),
+        "0 … 1 (contrast, halved per uncertain bit)".into(),
+    ));
     Ok(CaptureOutcome {
         name: folder_name(dir),
         section: CaptureSection {
@@ -262,7 +312,11 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
             summary,
             frames: thumbs,
             maps,
-            range: Figure::new("range image", render::render_range(&range, None), "shaded, tinted by depth (near: blue)".into()),
+            range: Figure::new(
+                "range image",
+                render::render_range(&range, None),
+                "shaded, tinted by depth (near: blue)".into(),
+            ),
         },
         range,
         calib,
@@ -270,11 +324,17 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
 }
 
 fn shadow_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxError> {
-    use crate::cli::shadow::{calibration_with_fiducials, configure_scanner, open_shadow, regions_of};
+    use crate::cli::shadow::{
+        calibration_with_fiducials, configure_scanner, open_shadow, regions_of,
+    };
     let sc = open_shadow(dir)?;
-    let first = sc.files.first().ok_or_else(|| format!("{}: the sweep holds no frames", dir.display()))?;
+    let first = sc
+        .files
+        .first()
+        .ok_or_else(|| format!("{}: the sweep holds no frames", dir.display()))?;
     let size = image_size(first)?;
-    let (calib, fits) = calibration_with_fiducials(&cfg.calib, &sc, cfg.shadow.fiducials.as_deref())?;
+    let (calib, fits) =
+        calibration_with_fiducials(&cfg.calib, &sc, cfg.shadow.fiducials.as_deref())?;
     check_size(&cfg.calib, &calib, dir, size)?;
     let scanner = configure_scanner(&sc, &fits, &cfg.shadow)?;
     let regions = regions_of(&sc.manifest);
@@ -307,7 +367,11 @@ fn shadow_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxErr
     let k = sc.files.len();
     for f in [0.15, 0.5, 0.85] {
         let i = ((k - 1) as f64 * f).round() as usize;
-        thumbs.push(Figure::new(format!("frame {i}"), thumbnail(&sc.files[i], 200)?, folder_name(&sc.files[i])));
+        thumbs.push(Figure::new(
+            format!("frame {i}"),
+            thumbnail(&sc.files[i], 200)?,
+            folder_name(&sc.files[i]),
+        ));
     }
     let (w, h) = (t.width, t.height);
     let contrast: Vec<f32> = (0..t.t_enter.len()).map(|i| t.contrast(i)).collect();
@@ -315,9 +379,16 @@ fn shadow_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxErr
         Figure::new(
             "shadow time (entering)",
             false_colour(w, h, &t.t_enter, 0.0, (t.frames.max(2) - 1) as f64),
-            format!("frame 0 (blue) … {} (red); dark: never shadowed", t.frames.saturating_sub(1)),
+            format!(
+                "frame 0 (blue) … {} (red); dark: never shadowed",
+                t.frames.saturating_sub(1)
+            ),
         ),
-        Figure::new("contrast Imax − Imin", false_colour(w, h, &contrast, 0.0, 1.0), "0 … 1".into()),
+        Figure::new(
+            "contrast Imax − Imin",
+            false_colour(w, h, &contrast, 0.0, 1.0),
+            "0 … 1".into(),
+        ),
     ];
     Ok(CaptureOutcome {
         name: folder_name(dir),
@@ -327,7 +398,11 @@ fn shadow_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxErr
             summary,
             frames: thumbs,
             maps,
-            range: Figure::new("range image", render::render_range(&scan.range, None), "shaded, tinted by depth (near: blue)".into()),
+            range: Figure::new(
+                "range image",
+                render::render_range(&scan.range, None),
+                "shaded, tinted by depth (near: blue)".into(),
+            ),
         },
         range: scan.range,
         calib,
@@ -358,16 +433,27 @@ fn poses_for(cfg: &ScanConfig, ranges: &[PathBuf]) -> Result<Vec<Pose>, BoxError
             }
             Ok(vec![Pose::identity(); n])
         }
-        Placement::Turntable { axis, centre, angles } => {
+        Placement::Turntable {
+            axis,
+            centre,
+            angles,
+        } => {
             if angles.len() != n {
-                return Err(format!("--angles lists {} angles for {n} captures", angles.len()).into());
+                return Err(
+                    format!("--angles lists {} angles for {n} captures", angles.len()).into(),
+                );
             }
             Ok(turntable_poses(*axis, *centre, angles)?)
         }
         Placement::File(f) => {
             let listed = read_poses(f)?;
             if listed.len() != n {
-                return Err(format!("{}: lists {} poses for {n} captures (one per capture, in order)", f.display(), listed.len()).into());
+                return Err(format!(
+                    "{}: lists {} poses for {n} captures (one per capture, in order)",
+                    f.display(),
+                    listed.len()
+                )
+                .into());
             }
             Ok(listed.into_iter().map(|v| v.pose).collect())
         }
@@ -407,14 +493,24 @@ fn distances_to_model(model: &GenerativeModel, pts: &[Point3<f64>]) -> Vec<f64> 
     let n = 256;
     let us = genscan_fit::model::grid_params(n, model.hierarchy.closed_u);
     let vs = genscan_fit::model::grid_params(n, false);
-    let uv: Vec<(f64, f64)> = vs.iter().flat_map(|&v| us.iter().map(move |&u| (u, v))).collect();
+    let uv: Vec<(f64, f64)> = vs
+        .iter()
+        .flat_map(|&v| us.iter().map(move |&u| (u, v)))
+        .collect();
     let samples: Vec<[f64; 3]> = uv.iter().map(|&(u, v)| model.eval(u, v)).collect();
-    let normals: Vec<Vector3<f64>> = uv.iter().map(|&(u, v)| Vector3::from(model.normal(u, v))).collect();
+    let normals: Vec<Vector3<f64>> = uv
+        .iter()
+        .map(|&(u, v)| Vector3::from(model.normal(u, v)))
+        .collect();
     // Typical spacing between neighbouring samples along either parameter.
     let mut gaps: Vec<f64> = (0..samples.len() - 1)
         .step_by(97)
         .map(|i| (Vector3::from(samples[i + 1]) - Vector3::from(samples[i])).norm())
-        .chain((0..samples.len() - n).step_by(89).map(|i| (Vector3::from(samples[i + n]) - Vector3::from(samples[i])).norm()))
+        .chain(
+            (0..samples.len() - n)
+                .step_by(89)
+                .map(|i| (Vector3::from(samples[i + n]) - Vector3::from(samples[i])).norm()),
+        )
         .collect();
     gaps.sort_by(f64::total_cmp);
     let h = gaps.get(gaps.len() * 3 / 4).copied().unwrap_or(0.0);
@@ -423,11 +519,15 @@ fn distances_to_model(model: &GenerativeModel, pts: &[Point3<f64>]) -> Vec<f64> 
     };
     pts.par_iter()
         .map(|p| {
-            let r = tree.query(&[p.x, p.y, p.z]).nearest_one::<SquaredEuclidean<f64>>().execute();
+            let r = tree
+                .query(&[p.x, p.y, p.z])
+                .nearest_one::<SquaredEuclidean<f64>>()
+                .execute();
             let i = r.item as usize;
             let d = p.coords - Vector3::from(samples[i]);
             let nrm = normals[i];
-            if !(nrm.norm() > 0.5) {
+            if nrm.norm() < 0.5 {
+                // Degenerate normal (a pole of the surface).
                 return r.distance.sqrt();
             }
             let along = nrm.dot(&d);
@@ -454,7 +554,9 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
     if cfg.captures.is_empty() {
         return Err("give at least one capture folder".into());
     }
-    cfg.hierarchy.compile().map_err(|e| format!("hierarchy `{}`: {e}", cfg.hierarchy.name))?;
+    cfg.hierarchy
+        .compile()
+        .map_err(|e| format!("hierarchy `{}`: {e}", cfg.hierarchy.name))?;
     if !cfg.calib.is_file() {
         return Err(format!("{}: no such calibration file", cfg.calib.display()).into());
     }
@@ -474,12 +576,30 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
     let mut range_files = Vec::new();
     for (i, c) in cfg.captures.iter().enumerate() {
         let t0 = st.begin(&format!("decode + triangulate {}", folder_name(c)), true);
-        let o = process_capture(c, cfg)?;
+        let mut o = process_capture(c, cfg)?;
+        // Mixed pixels at silhouettes lie between object and background.
+        let removed = cfg.discontinuity.map_or(0, |f| f.apply(&mut o.range));
         let file = dir.join(format!("range-{i:02}.exr"));
         write_range_exr(&file, &o.range)?;
         range_files.push(file);
-        let detail = format!("{}: {} points", o.name, o.range.valid_count());
-        st.end(&format!("capture {} ({})", i, if o.section.kind.starts_with("Gray") { "gray code" } else { "shadow" }), t0, detail);
+        let detail = format!(
+            "{}: {} points ({removed} removed at depth discontinuities)",
+            o.name,
+            o.range.valid_count()
+        );
+        st.end(
+            &format!(
+                "capture {} ({})",
+                i,
+                if o.section.kind.starts_with("Gray") {
+                    "gray code"
+                } else {
+                    "shadow"
+                }
+            ),
+            t0,
+            detail,
+        );
         outcomes.push(o);
     }
     let calib = outcomes[0].calib.clone();
@@ -498,12 +618,28 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
         voxel: cfg.voxel,
     };
     let merged = merger.merge(&views, &poses)?;
-    write_ply(dir.join("cloud.ply"), &merged.cloud, PlyFormat::BinaryLittleEndian)?;
+    write_ply(
+        dir.join("cloud.ply"),
+        &merged.cloud,
+        PlyFormat::BinaryLittleEndian,
+    )?;
     let icp_note = match &merged.icp {
-        Some(r) => format!(", ICP {} rounds{}", r.rounds, if r.converged { "" } else { " (not converged)" }),
+        Some(r) => format!(
+            ", ICP {} rounds{}",
+            r.rounds,
+            if r.converged { "" } else { " (not converged)" }
+        ),
         None => String::new(),
     };
-    st.end("merge", t0, format!("{} view(s) → {} points{icp_note}", views.len(), merged.cloud.len()));
+    st.end(
+        "merge",
+        t0,
+        format!(
+            "{} view(s) → {} points{icp_note}",
+            views.len(),
+            merged.cloud.len()
+        ),
+    );
 
     // Segment.
     let t0 = st.begin("segment", false);
@@ -518,16 +654,22 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
         )
         .into());
     }
-    write_ply(dir.join("object.ply"), &object, PlyFormat::BinaryLittleEndian)?;
+    write_ply(
+        dir.join("object.ply"),
+        &object,
+        PlyFormat::BinaryLittleEndian,
+    )?;
     let mut seg_line = seg.summary(&unit);
     if let Some(t) = &cfg.truth {
         // Synthetic data: how far the kept points are from the true surface
         // (measures triangulation and segmentation before any fitting).
         let d = distances_to_model(t, &object.points);
         let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
+        let far = d.iter().filter(|&&x| x > 2.0 * percentile(&d, 0.99).max(1e-9)).count();
         seg_line += &format!(
-            "; object points vs truth: RMS {rms:.3} {unit}, 99th percentile {:.3} {unit}",
-            percentile(&d, 0.99)
+            "; object points vs truth: RMS {rms:.3} {unit}, 99th percentile {:.3} {unit}, max {:.3} {unit} ({far} points beyond twice the 99th percentile)",
+            percentile(&d, 0.99),
+            percentile(&d, 1.0)
         );
     }
     st.end("segment", t0, seg_line.clone());
@@ -543,25 +685,46 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
     mf.write(&dir.join("model.json"))?;
     let mesh = fit.model.tessellate(64, 64);
     mesh.write(&dir.join("model.ply"))?;
-    let node = if mf.node.is_empty() { "root".to_string() } else { mf.node.join(" + ") };
+    let node = if mf.node.is_empty() {
+        "root".to_string()
+    } else {
+        mf.node.join(" + ")
+    };
     st.end(
         "fit",
         t0,
         format!(
             "{} points ({}); node {node}; D = {:.4} {unit}; {} parameters",
             pts.len(),
-            voxel.map_or("all object points".to_string(), |v| format!("voxel grid {v:.2} {unit}")),
+            voxel.map_or("all object points".to_string(), |v| format!(
+                "voxel grid {v:.2} {unit}"
+            )),
             fit.stats.d,
             fit.stats.parameters
         ),
     );
 
     // Accuracy against the truth, when known.
-    let error = cfg.truth.as_ref().map(|t| genscan_fit::metrics::error_percent(t, &fit.model));
+    let error = cfg
+        .truth
+        .as_ref()
+        .map(|t| genscan_fit::metrics::error_percent(t, &fit.model));
 
     // Report.
     let t0 = st.begin("report", true);
-    let rep = build_report(cfg, &outcomes, &merged.cloud, &seg, &object, &fit, error, &st.list, total.elapsed().as_secs_f64(), &unit, pts.len())?;
+    let rep = build_report(
+        cfg,
+        &outcomes,
+        &merged.cloud,
+        &seg,
+        &object,
+        &fit,
+        error,
+        &st.list,
+        total.elapsed().as_secs_f64(),
+        &unit,
+        pts.len(),
+    )?;
     let html = report::to_html(&rep);
     crate::cli::util::write_atomic(&dir.join("report.html"), html.as_bytes())?;
     st.end("report", t0, "report.html".into());
@@ -599,7 +762,10 @@ fn build_report(
     let cloud_fig = Figure::new(
         "merged cloud",
         render::render_points_framed(&cloud.points, normals, &shade_cols, &view3(480, 360), frame)?,
-        format!("{} points, around the object, seen from 35° azimuth, 25° elevation", cloud.len()),
+        format!(
+            "{} points, around the object, seen from 35° azimuth, 25° elevation",
+            cloud.len()
+        ),
     );
     let seg_cols: Vec<[f64; 3]> = seg
         .label
@@ -625,16 +791,28 @@ fn build_report(
         .enumerate()
         .map(|(i, n)| TreeNode {
             parent: n.parent,
-            label: if n.curves.is_empty() { "root".into() } else { n.curves.join(" + ") },
+            label: if n.curves.is_empty() {
+                "root".into()
+            } else {
+                n.curves.join(" + ")
+            },
             d: n.d,
             cost: n.cost,
             parameters: n.parameters,
             seconds: n.seconds,
             chosen: n.chosen,
-            thumbnail: fit
-                .node_models
-                .get(i)
-                .and_then(|m| render::render_model(m, &thumb_view, if n.chosen { MODEL_COLOUR } else { [0.8, 0.8, 0.8] }).ok()),
+            thumbnail: fit.node_models.get(i).and_then(|m| {
+                render::render_model(
+                    m,
+                    &thumb_view,
+                    if n.chosen {
+                        MODEL_COLOUR
+                    } else {
+                        [0.8, 0.8, 0.8]
+                    },
+                )
+                .ok()
+            }),
         })
         .collect();
     let mut model_figs = vec![
@@ -645,7 +823,11 @@ fn build_report(
         ),
         Figure::new(
             "recovered model, camera's view",
-            render::render_model(&fit.model, &View::camera_frame(0.0, 0.0, 420, 315), MODEL_COLOUR)?,
+            render::render_model(
+                &fit.model,
+                &View::camera_frame(0.0, 0.0, 420, 315),
+                MODEL_COLOUR,
+            )?,
             "as the (first) camera saw it".into(),
         ),
     ];
@@ -665,14 +847,24 @@ fn build_report(
     let hi = percentile(&dist, 0.98).max(1e-9);
     let cols: Vec<[f64; 3]> = dist.iter().map(|&d| render::colormap(d / hi)).collect();
     let onorm = (object.normals.len() == object.len()).then_some(object.normals.as_slice());
-    let rms = (dist.iter().filter(|d| d.is_finite()).map(|d| d * d).sum::<f64>() / dist.len().max(1) as f64).sqrt();
+    let rms = (dist
+        .iter()
+        .filter(|d| d.is_finite())
+        .map(|d| d * d)
+        .sum::<f64>()
+        / dist.len().max(1) as f64)
+        .sqrt();
     let distance = vec![
         Figure::new(
             "object points by distance to the model",
             render::render_points(&object.points, onorm, &cols, &view3(480, 360))?,
             String::new(),
         ),
-        Figure::new("colour scale", crate::report::plot::colour_bar(0.0, hi, unit, 480, 70)?, String::new()),
+        Figure::new(
+            "colour scale",
+            crate::report::plot::colour_bar(0.0, hi, unit, 480, 70)?,
+            String::new(),
+        ),
     ];
     let mut distance = distance;
     if let Some(t) = &cfg.truth {
@@ -695,15 +887,50 @@ fn build_report(
         hi,
         percentile(&dist, 1.0)
     );
-    let node = if fit.model.curve_names().is_empty() { "root".to_string() } else { fit.model.curve_names().join(" + ") };
+    let node = if fit.model.curve_names().is_empty() {
+        "root".to_string()
+    } else {
+        fit.model.curve_names().join(" + ")
+    };
     let mut summary = vec![
-        ("hierarchy".into(), format!("{} — {}", cfg.hierarchy.name, cfg.hierarchy.description)),
+        (
+            "hierarchy".into(),
+            format!("{} — {}", cfg.hierarchy.name, cfg.hierarchy.description),
+        ),
         ("chosen node".into(), node),
-        ("fit D".into(), format!("{:.4} {unit} ({:.5} at unit size), C = {:.5}", fit.stats.d, fit.stats.d_unit, fit.stats.cost)),
+        (
+            "fit D".into(),
+            format!(
+                "{:.4} {unit} ({:.5} at unit size), C = {:.5}",
+                fit.stats.d, fit.stats.d_unit, fit.stats.cost
+            ),
+        ),
         ("parameters".into(), fit.stats.parameters.to_string()),
-        ("points".into(), format!("{} in the merged cloud, {} on the object, {} given to the fitter", cloud.len(), object.len(), fit_points)),
+        (
+            "points".into(),
+            format!(
+                "{} in the merged cloud, {} on the object, {} given to the fitter",
+                cloud.len(),
+                object.len(),
+                fit_points
+            ),
+        ),
         ("total time".into(), format!("{seconds:.1} s")),
     ];
+    if let Some(t) = &cfg.truth {
+        let tn = t.curve_names();
+        summary.insert(
+            2,
+            (
+                "true node".into(),
+                if tn.is_empty() {
+                    "root".into()
+                } else {
+                    tn.join(" + ")
+                },
+            ),
+        );
+    }
     if let Some(e) = error {
         summary.insert(
             2,
@@ -719,6 +946,12 @@ fn build_report(
         ("calibration".into(), cfg.calib.display().to_string()),
         ("placement".into(), format!("{:?}", cfg.placement)),
         ("ICP".into(), cfg.icp.to_string()),
+        (
+            "discontinuity filter".into(),
+            cfg.discontinuity.map_or("off".into(), |f| {
+                format!("a 4-neighbour farther than {} × the range marks a jump; {} pixel(s) around it dropped", f.max_jump_ratio, f.grow)
+            }),
+        ),
         ("voxel".into(), cfg.voxel.map_or("none".into(), |v| format!("{v} {unit}"))),
         (
             "Gray-code decoder".into(),
@@ -748,7 +981,14 @@ fn build_report(
             ),
         ),
     ];
-    parameters.push(("fit stages".into(), fit.stages.iter().map(|s| format!("{} {:.2} s (D {:.5})", s.stage, s.seconds, s.d)).collect::<Vec<_>>().join("; ")));
+    parameters.push((
+        "fit stages".into(),
+        fit.stages
+            .iter()
+            .map(|s| format!("{} {:.2} s (D {:.5})", s.stage, s.seconds, s.d))
+            .collect::<Vec<_>>()
+            .join("; "),
+    ));
     let files = vec![
         ("model.json".into(), "the generative model (genscan-model v1): curves, extrinsics, fit statistics, recognition tree".into()),
         ("model.ply".into(), "the model tessellated (64 × 64)".into()),
@@ -757,7 +997,10 @@ fn build_report(
     ];
     let mut files: Vec<(String, String)> = files;
     for (i, o) in outcomes.iter().enumerate() {
-        files.push((format!("range-{i:02}.exr"), format!("range image of {}", o.name)));
+        files.push((
+            format!("range-{i:02}.exr"),
+            format!("range image of {}", o.name),
+        ));
     }
     Ok(ScanReport {
         title: cfg.title.clone(),

@@ -68,7 +68,12 @@ impl Staging {
         let tmp = tempfile::Builder::new()
             .prefix(".genscan-partial-")
             .tempdir_in(parent)
-            .map_err(|e| format!("{}: cannot create a temporary folder: {e}", parent.display()))?;
+            .map_err(|e| {
+                format!(
+                    "{}: cannot create a temporary folder: {e}",
+                    parent.display()
+                )
+            })?;
         Ok(Staging {
             target: target.to_path_buf(),
             tmp,
@@ -124,7 +129,10 @@ mod tests {
         let s = Staging::new(&out, true, &[]).unwrap();
         std::fs::write(s.path().join("model.json"), "new").unwrap();
         s.commit().unwrap();
-        assert_eq!(std::fs::read_to_string(out.join("model.json")).unwrap(), "new");
+        assert_eq!(
+            std::fs::read_to_string(out.join("model.json")).unwrap(),
+            "new"
+        );
         // Nothing but the result is left in the parent.
         assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 1);
     }

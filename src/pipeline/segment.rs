@@ -88,7 +88,9 @@ impl Segmentation {
             .iter()
             .map(|p| {
                 let m = match &p.matches {
-                    Some((name, a, d)) => format!(", {a:.2}° and {d:.2} {unit} from the calibration's `{name}`"),
+                    Some((name, a, d)) => {
+                        format!(", {a:.2}° and {d:.2} {unit} from the calibration's `{name}`")
+                    }
                     None => String::new(),
                 };
                 format!(
@@ -176,10 +178,16 @@ fn median_spacing(points: &[[f64; 3]], tree: &ImmutableKdTree<f64, 3>) -> f64 {
 impl Segmenter {
     /// Segments `points` (camera frame; the camera is at the origin).
     /// `reference` planes from the calibration are only compared with.
-    pub fn segment(&self, points: &[Point3<f64>], reference: &[ReferencePlane]) -> Result<Segmentation, String> {
+    pub fn segment(
+        &self,
+        points: &[Point3<f64>],
+        reference: &[ReferencePlane],
+    ) -> Result<Segmentation, String> {
         let n = points.len();
         if n < 10 {
-            return Err(format!("{n} points: too few to separate the object from the desk"));
+            return Err(format!(
+                "{n} points: too few to separate the object from the desk"
+            ));
         }
         let coords: Vec<[f64; 3]> = points.iter().map(|p| [p.x, p.y, p.z]).collect();
         let tree: ImmutableKdTree<f64, 3> =
@@ -208,16 +216,25 @@ impl Segmenter {
                 }
                 let nrm = nrm.normalize();
                 let d = nrm.dot(&a.coords);
-                let count = sub.iter().filter(|p| (nrm.dot(&p.coords) - d).abs() < gate).count();
+                let count = sub
+                    .iter()
+                    .filter(|p| (nrm.dot(&p.coords) - d).abs() < gate)
+                    .count();
                 if best.as_ref().is_none_or(|b| count > b.0) {
                     best = Some((count, nrm, d));
                 }
             }
-            let Some((_, mut nrm, mut d)) = best else { break };
+            let Some((_, mut nrm, mut d)) = best else {
+                break;
+            };
             // Refine by least squares on the gated inliers, twice.
             let mut inl: Vec<usize> = Vec::new();
             for _ in 0..2 {
-                inl = idx.iter().copied().filter(|&i| (nrm.dot(&points[i].coords) - d).abs() < gate).collect();
+                inl = idx
+                    .iter()
+                    .copied()
+                    .filter(|&i| (nrm.dot(&points[i].coords) - d).abs() < gate)
+                    .collect();
                 let ps: Vec<Point3<f64>> = inl.iter().map(|&i| points[i]).collect();
                 if let Some((n2, d2)) = fit_plane(&ps) {
                     nrm = n2;
@@ -232,7 +249,10 @@ impl Segmenter {
                 nrm = -nrm;
                 d = -d;
             }
-            let mut res: Vec<f64> = inl.iter().map(|&i| nrm.dot(&points[i].coords) - d).collect();
+            let mut res: Vec<f64> = inl
+                .iter()
+                .map(|&i| nrm.dot(&points[i].coords) - d)
+                .collect();
             let med = median(&mut res.clone());
             let mut dev: Vec<f64> = res.iter_mut().map(|r| (*r - med).abs()).collect();
             let sigma = 1.4826 * median(&mut dev);
@@ -251,7 +271,11 @@ impl Segmenter {
                 .iter()
                 .map(|r| {
                     let (rn, rd) = oriented(&r.plane);
-                    (r.name.clone(), rn.dot(&nrm).clamp(-1.0, 1.0).acos().to_degrees(), (rd - d).abs())
+                    (
+                        r.name.clone(),
+                        rn.dot(&nrm).clamp(-1.0, 1.0).acos().to_degrees(),
+                        (rd - d).abs(),
+                    )
                 })
                 .min_by(|a, b| a.1.total_cmp(&b.1));
             planes.push(SupportPlane {
@@ -269,9 +293,10 @@ impl Segmenter {
         let mut clusters: Vec<Vec<usize>> = Vec::new();
         let mut radius = 0.0;
         if !rest.is_empty() {
-            let rtree: ImmutableKdTree<f64, 3> =
-                ImmutableKdTree::new_from_slice(&rest_coords).map_err(|e| format!("kd-tree: {e:?}"))?;
-            radius = self.cluster_spacing_factor * median_spacing(&rest_coords, &rtree).max(spacing);
+            let rtree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&rest_coords)
+                .map_err(|e| format!("kd-tree: {e:?}"))?;
+            radius =
+                self.cluster_spacing_factor * median_spacing(&rest_coords, &rtree).max(spacing);
             let mut comp = vec![usize::MAX; rest.len()];
             for s in 0..rest.len() {
                 if comp[s] != usize::MAX {
@@ -343,13 +368,21 @@ mod tests {
         // The desk: z = 500 (camera looks along +z), 100 × 100 grid.
         for i in 0..100 {
             for j in 0..100 {
-                pts.push(Point3::new(i as f64 * 2.0 - 100.0, j as f64 * 2.0 - 100.0, 500.0));
+                pts.push(Point3::new(
+                    i as f64 * 2.0 - 100.0,
+                    j as f64 * 2.0 - 100.0,
+                    500.0,
+                ));
             }
         }
         // The object: a 20 × 20 patch 30 above the desk, toward the camera.
         for i in 0..20 {
             for j in 0..20 {
-                pts.push(Point3::new(i as f64, j as f64, 470.0 - 0.02 * (i * j) as f64));
+                pts.push(Point3::new(
+                    i as f64,
+                    j as f64,
+                    470.0 - 0.02 * (i * j) as f64,
+                ));
             }
         }
         // A stray blob far away.

@@ -107,11 +107,17 @@ fn figure(f: &Figure) -> String {
     } else {
         format!("<b>{}</b><br>{}", esc(&f.title), esc(&f.caption))
     };
-    format!("<figure>{}<figcaption>{cap}</figcaption></figure>\n", img_tag(&f.image, &f.title))
+    format!(
+        "<figure>{}<figcaption>{cap}</figcaption></figure>\n",
+        img_tag(&f.image, &f.title)
+    )
 }
 
 fn figures(fs: &[Figure]) -> String {
-    format!("<div class=\"row\">\n{}</div>\n", fs.iter().map(figure).collect::<String>())
+    format!(
+        "<div class=\"row\">\n{}</div>\n",
+        fs.iter().map(figure).collect::<String>()
+    )
 }
 
 fn table(rows: &[(String, String)]) -> String {
@@ -126,7 +132,11 @@ fn table(rows: &[(String, String)]) -> String {
 fn tree_html(nodes: &[TreeNode]) -> String {
     fn node(nodes: &[TreeNode], i: usize, out: &mut String) {
         let n = &nodes[i];
-        let thumb = n.thumbnail.as_ref().map(|t| img_tag(t, &n.label)).unwrap_or_default();
+        let thumb = n
+            .thumbnail
+            .as_ref()
+            .map(|t| img_tag(t, &n.label))
+            .unwrap_or_default();
         *out += &format!(
             "<li><div class=\"node{}\">{thumb}<div class=\"label\">{}</div><div class=\"dc\">D = {:.4}<br>C = {:.4}</div><div class=\"meta\">{} params · {:.1} s</div></div>",
             if n.chosen { " chosen" } else { "" },
@@ -136,7 +146,9 @@ fn tree_html(nodes: &[TreeNode]) -> String {
             n.parameters,
             n.seconds
         );
-        let kids: Vec<usize> = (0..nodes.len()).filter(|&j| nodes[j].parent == Some(i)).collect();
+        let kids: Vec<usize> = (0..nodes.len())
+            .filter(|&j| nodes[j].parent == Some(i))
+            .collect();
         if !kids.is_empty() {
             *out += "<ul>";
             for k in kids {
@@ -194,11 +206,16 @@ code { background: #eef1f5; padding: 1px 4px; border-radius: 3px; }
 pub fn to_html(r: &ScanReport) -> String {
     let mut s = String::with_capacity(1 << 20);
     s += "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n";
-    s += &format!("<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n", esc(&r.title));
+    s += &format!(
+        "<title>{}</title>\n<style>{STYLE}</style>\n</head>\n<body>\n",
+        esc(&r.title)
+    );
     s += &format!("<h1>{}</h1>\n", esc(&r.title));
     // Headline numbers first: what a reader wants to know at a glance.
     s += "<div class=\"headline\">";
-    for (k, v) in r.summary.iter().filter(|(k, _)| k == "chosen node" || k == "accuracy vs truth" || k == "parameters" || k == "total time") {
+    for (k, v) in r.summary.iter().filter(|(k, _)| {
+        k == "chosen node" || k == "accuracy vs truth" || k == "parameters" || k == "total time"
+    }) {
         let short = v.split(" (").next().unwrap_or(v);
         s += &format!("<div>{}<b>{}</b></div>", esc(k), esc(short));
     }
@@ -208,7 +225,12 @@ pub fn to_html(r: &ScanReport) -> String {
 
     s += "<h2 id=\"inputs\">Inputs and decoding</h2>\n";
     for c in &r.captures {
-        s += &format!("<h3>{} — {}</h3>\n<p class=\"note\">{}</p>\n", esc(&c.name), esc(&c.kind), esc(&c.summary));
+        s += &format!(
+            "<h3>{} — {}</h3>\n<p class=\"note\">{}</p>\n",
+            esc(&c.name),
+            esc(&c.kind),
+            esc(&c.summary)
+        );
         s += "<div class=\"row\">";
         for f in &c.frames {
             s += &figure(f);
@@ -249,13 +271,21 @@ pub fn to_html(r: &ScanReport) -> String {
 
     s += "<h2 id=\"times\">Timings</h2>\n<table class=\"kv times\">\n";
     for (name, secs, detail) in &r.timings {
-        s += &format!("<tr><th>{}</th><td class=\"s\">{secs:.2} s</td><td>{}</td></tr>\n", esc(name), esc(detail));
+        s += &format!(
+            "<tr><th>{}</th><td class=\"s\">{secs:.2} s</td><td>{}</td></tr>\n",
+            esc(name),
+            esc(detail)
+        );
     }
     s += "</table>\n<h2>Parameters</h2>\n";
     s += &table(&r.parameters);
     s += "<h2>Files</h2>\n<table class=\"kv\">\n";
     for (f, what) in &r.files {
-        s += &format!("<tr><th><a href=\"{0}\">{0}</a></th><td>{1}</td></tr>\n", esc(f), esc(what));
+        s += &format!(
+            "<tr><th><a href=\"{0}\">{0}</a></th><td>{1}</td></tr>\n",
+            esc(f),
+            esc(what)
+        );
     }
     s += "</table>\n</body>\n</html>\n";
     s

@@ -13,7 +13,8 @@ fn ensure_font() {
     static ONCE: std::sync::Once = std::sync::Once::new();
     ONCE.call_once(|| {
         // The font is valid TrueType; a failure would only lose the labels.
-        let _ = plotters::style::register_font("sans-serif", FontStyle::Normal, ttf_noto_sans::REGULAR);
+        let _ =
+            plotters::style::register_font("sans-serif", FontStyle::Normal, ttf_noto_sans::REGULAR);
     });
 }
 
@@ -39,7 +40,13 @@ fn padded(lo: f64, hi: f64) -> (f64, f64) {
 /// One curve slot as a picture: a scalar curve c(t) over its parameter with
 /// the control polygon at the Greville abscissae, or a closed planar curve
 /// (cross-section) in its plane with its control polygon.
-pub fn plot_curve(name: &str, param: Param, curve: &BSpline, width: u32, height: u32) -> PlotResult {
+pub fn plot_curve(
+    name: &str,
+    param: Param,
+    curve: &BSpline,
+    width: u32,
+    height: u32,
+) -> PlotResult {
     ensure_font();
     let mut buf = vec![255u8; (width * height * 3) as usize];
     {
@@ -61,13 +68,25 @@ pub fn plot_curve(name: &str, param: Param, curve: &BSpline, width: u32, height:
                 .collect();
             let ctrl: Vec<(f64, f64)> = curve.control.chunks(2).map(|c| (c[0], c[1])).collect();
             let all = pts.iter().chain(&ctrl);
-            let (x0, x1) = all.clone().fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| (a.0.min(p.0), a.1.max(p.0)));
-            let (y0, y1) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| (a.0.min(p.1), a.1.max(p.1)));
+            let (x0, x1) = all
+                .clone()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+                    (a.0.min(p.0), a.1.max(p.0))
+                });
+            let (y0, y1) = all.fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+                (a.0.min(p.1), a.1.max(p.1))
+            });
             // Same scale on both axes so the section keeps its shape.
             let half = ((x1 - x0).max(y1 - y0) / 2.0) * 1.1;
             let (cx, cy) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0);
             let mut chart = ChartBuilder::on(&root)
-                .caption(format!("{name}({pname}) — closed curve, {} control points", ctrl.len()), ("sans-serif", 16))
+                .caption(
+                    format!(
+                        "{name}({pname}) — closed curve, {} control points",
+                        ctrl.len()
+                    ),
+                    ("sans-serif", 16),
+                )
                 .margin(8)
                 .x_label_area_size(28)
                 .y_label_area_size(44)
@@ -89,7 +108,10 @@ pub fn plot_curve(name: &str, param: Param, curve: &BSpline, width: u32, height:
                 .draw_series(LineSeries::new(pts, curve_colour.stroke_width(2)))
                 .map_err(err)?;
             chart
-                .draw_series(ctrl.iter().map(|&p| Circle::new(p, 4, ctrl_colour.filled())))
+                .draw_series(
+                    ctrl.iter()
+                        .map(|&p| Circle::new(p, 4, ctrl_colour.filled())),
+                )
                 .map_err(err)?;
         } else {
             let pts: Vec<(f64, f64)> = (0..=n)
@@ -99,14 +121,23 @@ pub fn plot_curve(name: &str, param: Param, curve: &BSpline, width: u32, height:
                 })
                 .collect();
             let g = greville(curve);
-            let ctrl: Vec<(f64, f64)> = g.iter().zip(&curve.control).map(|(&t, &c)| (t, c)).collect();
+            let ctrl: Vec<(f64, f64)> = g
+                .iter()
+                .zip(&curve.control)
+                .map(|(&t, &c)| (t, c))
+                .collect();
             let (y0, y1) = pts
                 .iter()
                 .chain(&ctrl)
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| (a.0.min(p.1), a.1.max(p.1)));
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |a, p| {
+                    (a.0.min(p.1), a.1.max(p.1))
+                });
             let (y0, y1) = padded(y0, y1);
             let mut chart = ChartBuilder::on(&root)
-                .caption(format!("{name}({pname}) — {} control points", ctrl.len()), ("sans-serif", 16))
+                .caption(
+                    format!("{name}({pname}) — {} control points", ctrl.len()),
+                    ("sans-serif", 16),
+                )
                 .margin(8)
                 .x_label_area_size(28)
                 .y_label_area_size(52)
@@ -120,13 +151,19 @@ pub fn plot_curve(name: &str, param: Param, curve: &BSpline, width: u32, height:
                 .draw()
                 .map_err(err)?;
             chart
-                .draw_series(LineSeries::new(ctrl.clone(), ctrl_colour.mix(0.6).stroke_width(1)))
+                .draw_series(LineSeries::new(
+                    ctrl.clone(),
+                    ctrl_colour.mix(0.6).stroke_width(1),
+                ))
                 .map_err(err)?;
             chart
                 .draw_series(LineSeries::new(pts, curve_colour.stroke_width(2)))
                 .map_err(err)?;
             chart
-                .draw_series(ctrl.iter().map(|&p| Circle::new(p, 4, ctrl_colour.filled())))
+                .draw_series(
+                    ctrl.iter()
+                        .map(|&p| Circle::new(p, 4, ctrl_colour.filled())),
+                )
                 .map_err(err)?;
         }
         root.present().map_err(err)?;
@@ -140,7 +177,10 @@ pub fn plot_model_curves(model: &GenerativeModel) -> Result<Vec<(String, RgbImag
     for (spec, value) in model.hierarchy.slots.iter().zip(&model.slots) {
         if let SlotValue::Curve(c) = value {
             let (w, h) = if c.dim == 2 { (380, 380) } else { (460, 300) };
-            out.push((spec.name.clone(), plot_curve(&spec.name, spec.param, c, w, h)?));
+            out.push((
+                spec.name.clone(),
+                plot_curve(&spec.name, spec.param, c, w, h)?,
+            ));
         }
     }
     Ok(out)
@@ -172,9 +212,16 @@ pub fn colour_bar(lo: f64, hi: f64, unit: &str, width: u32, height: u32) -> Plot
         chart
             .draw_series((0..n).map(|i| {
                 let c = super::render::colormap(i as f64 / (n - 1) as f64);
-                let col = RGBColor((c[0] * 255.0) as u8, (c[1] * 255.0) as u8, (c[2] * 255.0) as u8);
+                let col = RGBColor(
+                    (c[0] * 255.0) as u8,
+                    (c[1] * 255.0) as u8,
+                    (c[2] * 255.0) as u8,
+                );
                 Rectangle::new(
-                    [(lo + i as f64 * step, 0.0), (lo + (i + 1) as f64 * step, 1.0)],
+                    [
+                        (lo + i as f64 * step, 0.0),
+                        (lo + (i + 1) as f64 * step, 1.0),
+                    ],
                     col.filled(),
                 )
             }))
@@ -195,7 +242,10 @@ mod tests {
         for (name, img) in &plots {
             // Something other than white was drawn: curve, points and labels.
             let dark = img.pixels().filter(|p| p.0.iter().all(|&c| c < 80)).count();
-            assert!(dark > 200, "{name}: only {dark} dark pixels (no axes or text?)");
+            assert!(
+                dark > 200,
+                "{name}: only {dark} dark pixels (no axes or text?)"
+            );
         }
     }
 }

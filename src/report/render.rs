@@ -65,7 +65,10 @@ impl Eye {
         let up0 = view.up.normalize();
         let f0 = (view.forward - up0 * view.forward.dot(&up0)).normalize();
         let r0 = f0.cross(&up0);
-        let (az, el) = (view.azimuth_deg.to_radians(), view.elevation_deg.to_radians());
+        let (az, el) = (
+            view.azimuth_deg.to_radians(),
+            view.elevation_deg.to_radians(),
+        );
         // Direction from the object toward the eye.
         let back = (-f0 * az.cos() + r0 * az.sin()) * el.cos() + up0 * el.sin();
         let tan_half = (view.fov_deg.to_radians() / 2.0).tan();
@@ -104,7 +107,11 @@ impl Eye {
         }
         let sx = d.dot(&self.right) / (z * self.tan_half * self.aspect);
         let sy = -d.dot(&self.up) / (z * self.tan_half);
-        Some(((sx + 1.0) * w as f64 / 2.0 - 0.5, (sy + 1.0) * h as f64 / 2.0 - 0.5, z))
+        Some((
+            (sx + 1.0) * w as f64 / 2.0 - 0.5,
+            (sy + 1.0) * h as f64 / 2.0 - 0.5,
+            z,
+        ))
     }
 }
 
@@ -162,7 +169,11 @@ pub fn render_mesh(
 }
 
 /// A generative model tessellated and ray-cast.
-pub fn render_model(model: &GenerativeModel, view: &View, colour: [f64; 3]) -> Result<RgbImage, String> {
+pub fn render_model(
+    model: &GenerativeModel,
+    view: &View,
+    colour: [f64; 3],
+) -> Result<RgbImage, String> {
     let m = model.tessellate(96, 96);
     let v: Vec<Point3<f64>> = m.vertices.iter().map(|p| Point3::from(*p)).collect();
     render_mesh(&v, &m.triangles, view, colour)
@@ -197,12 +208,20 @@ pub fn render_points_framed(
     let (w, h) = (view.width, view.height);
     // Splat size from the density of the points inside the frame: enough
     // discs to cover the silhouette.
-    let inside = points.iter().filter(|p| (*p - centre).norm() <= radius).count().max(1);
-    let r = ((w as f64 * h as f64) / (inside as f64 * 3.0)).sqrt().clamp(1.0, 4.0);
+    let inside = points
+        .iter()
+        .filter(|p| (*p - centre).norm() <= radius)
+        .count()
+        .max(1);
+    let r = ((w as f64 * h as f64) / (inside as f64 * 3.0))
+        .sqrt()
+        .clamp(1.0, 4.0);
     let mut depth = vec![f64::INFINITY; (w * h) as usize];
     let mut img = RgbImage::from_pixel(w, h, image::Rgb(BACKGROUND));
     for (i, p) in points.iter().enumerate() {
-        let Some((px, py, z)) = eye.project(p, w, h) else { continue };
+        let Some((px, py, z)) = eye.project(p, w, h) else {
+            continue;
+        };
         let c = match normals.and_then(|n| n.get(i)).filter(|n| n.norm() > 0.0) {
             Some(n) => shade(n, &eye, colours[i]),
             None => colours[i].map(|c| (c * 255.0) as u8),
@@ -241,7 +260,9 @@ pub fn render_range(range: &RangeImage, tint: Option<&[[f64; 3]]>) -> RgbImage {
         .collect();
     let (zmin, zmax) = zs
         .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| (a.min(z), b.max(z)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| {
+            (a.min(z), b.max(z))
+        });
     let light = Vector3::new(-0.3, -0.5, -1.0).normalize();
     let mut img = RgbImage::from_pixel(w, h, image::Rgb(BACKGROUND));
     for y in 0..h {
@@ -271,12 +292,20 @@ pub fn render_range(range: &RangeImage, tint: Option<&[[f64; 3]]>) -> RgbImage {
             let base = match tint {
                 Some(t) => t[range.index(x, y)],
                 None => {
-                    let t = if zmax > zmin { (p.z - zmin) / (zmax - zmin) } else { 0.5 };
+                    let t = if zmax > zmin {
+                        (p.z - zmin) / (zmax - zmin)
+                    } else {
+                        0.5
+                    };
                     let c = colormap(0.15 + 0.7 * t);
                     c.map(|v| 0.4 * v + 0.6)
                 }
             };
-            img.put_pixel(x, y, image::Rgb(base.map(|c| (c * k * 255.0).clamp(0.0, 255.0) as u8)));
+            img.put_pixel(
+                x,
+                y,
+                image::Rgb(base.map(|c| (c * k * 255.0).clamp(0.0, 255.0) as u8)),
+            );
         }
     }
     img
@@ -291,7 +320,10 @@ pub fn colormap(t: f64) -> [f64; 3] {
 pub fn png_bytes(img: &RgbImage) -> Vec<u8> {
     let mut bytes = Vec::new();
     image::DynamicImage::ImageRgb8(img.clone())
-        .write_to(&mut std::io::Cursor::new(&mut bytes), image::ImageFormat::Png)
+        .write_to(
+            &mut std::io::Cursor::new(&mut bytes),
+            image::ImageFormat::Png,
+        )
         .expect("PNG encoding into memory cannot fail");
     bytes
 }
@@ -353,15 +385,20 @@ mod tests {
             })
             .collect();
         let cols = vec![[1.0, 0.0, 0.0]; pts.len()];
-        let img = render_points(&pts, None, &cols, &View::camera_frame(30.0, 20.0, 80, 60)).unwrap();
+        let img =
+            render_points(&pts, None, &cols, &View::camera_frame(30.0, 20.0, 80, 60)).unwrap();
         assert_eq!(img.get_pixel(40, 30).0, [255, 0, 0]);
         assert_eq!(img.get_pixel(1, 1).0, BACKGROUND);
     }
 
     #[test]
     fn a_model_renders_with_background_around_it() {
-        let img = render_model(&genscan_fit::truth::bowl(), &View::camera_frame(0.0, 30.0, 64, 48), [0.8, 0.6, 0.4])
-            .unwrap();
+        let img = render_model(
+            &genscan_fit::truth::bowl(),
+            &View::camera_frame(0.0, 30.0, 64, 48),
+            [0.8, 0.6, 0.4],
+        )
+        .unwrap();
         assert_eq!(img.get_pixel(0, 0).0, BACKGROUND);
         assert!(img.pixels().any(|p| p.0 != BACKGROUND));
     }

@@ -12,11 +12,21 @@ fn demo_runs_and_writes_both_reports() {
     let stdout = ok(&["demo", "--out", o]);
     for case in ["spoon-structured-light", "banana-shadow-sweep"] {
         let report = out.join(case).join("scan/report.html");
-        assert!(report.is_file(), "{} missing; stdout:\n{stdout}", report.display());
-        assert!(stdout.contains(&report.display().to_string()), "the demo says where the report is:\n{stdout}");
+        assert!(
+            report.is_file(),
+            "{} missing; stdout:\n{stdout}",
+            report.display()
+        );
+        assert!(
+            stdout.contains(&report.display().to_string()),
+            "the demo says where the report is:\n{stdout}"
+        );
         assert!(out.join(case).join("scan/model.json").is_file());
     }
-    assert!(stdout.contains("recognition tree") && stdout.contains("accuracy vs truth"), "{stdout}");
+    assert!(
+        stdout.contains("recognition tree") && stdout.contains("accuracy vs truth"),
+        "{stdout}"
+    );
     // A second run replaces the earlier demo.
     ok(&["demo", "--out", o, "--case", "spoon"]);
     assert!(!out.join("banana-shadow-sweep").exists());

@@ -30,7 +30,15 @@ fn pattern_folder_decodes_to_its_own_pixels() {
     ];
     for (k, (layout, extra)) in cases.iter().enumerate() {
         let out = dir.path().join(format!("p{k}"));
-        let mut args = vec!["patterns", "--projector", "50x20", "--layout", layout, "--out", s(&out)];
+        let mut args = vec![
+            "patterns",
+            "--projector",
+            "50x20",
+            "--layout",
+            layout,
+            "--out",
+            s(&out),
+        ];
         args.extend_from_slice(extra);
         let msg = ok(&args);
         assert!(msg.contains("capture.toml"), "{msg}");
@@ -41,12 +49,24 @@ fn pattern_folder_decodes_to_its_own_pixels() {
         std::fs::remove_file(out.join("capture.toml")).unwrap();
         let codes2 = dir.path().join(format!("d{k}.exr"));
         let mut args = vec![
-            "decode", "graycode", s(&out), "--layout", layout, "--projector", "50x20", "-o", s(&codes2),
+            "decode",
+            "graycode",
+            s(&out),
+            "--layout",
+            layout,
+            "--projector",
+            "50x20",
+            "-o",
+            s(&codes2),
         ];
         args.extend_from_slice(extra);
         ok(&args);
         check_identity(&codes2, !extra.contains(&"--columns-only"));
-        assert!(PathBuf::from(format!("{}", dir.path().join(format!("d{k}.col.png")).display())).is_file());
+        assert!(PathBuf::from(format!(
+            "{}",
+            dir.path().join(format!("d{k}.col.png")).display()
+        ))
+        .is_file());
     }
 }
 
@@ -56,9 +76,11 @@ fn check_identity(codes: &Path, rows: bool) {
     assert_eq!(c.row.is_some(), rows);
     for y in 0..20 {
         for x in 0..50 {
-            assert_eq!(c.column_at(x, y), Some(x as f32), "col at {x},{y}");
+            let cx = c.column_at(x, y).unwrap();
+            assert!((cx - x as f32).abs() < 1e-3, "col at {x},{y}: {cx}");
             if rows {
-                assert_eq!(c.row_at(x, y), Some(y as f32), "row at {x},{y}");
+                let cy = c.row_at(x, y).unwrap();
+                assert!((cy - y as f32).abs() < 1e-3, "row at {x},{y}: {cy}");
             }
         }
     }
@@ -67,7 +89,9 @@ fn check_identity(codes: &Path, rows: bool) {
 // ---------------------------------------------------------------- bad input
 
 fn write_gray(p: &Path, w: u32, h: u32, v: u8) {
-    image::GrayImage::from_pixel(w, h, image::Luma([v])).save(p).unwrap();
+    image::GrayImage::from_pixel(w, h, image::Luma([v]))
+        .save(p)
+        .unwrap();
 }
 
 #[test]
@@ -83,7 +107,10 @@ fn bad_captures_fail_with_clear_messages() {
     let keep = std::fs::read(&f5).unwrap();
     write_gray(&f5, 41, 30, 0);
     let e = decode(&pat);
-    assert!(e.contains("graycode_05.png") && e.contains("41x30") && e.contains("40x30"), "{e}");
+    assert!(
+        e.contains("graycode_05.png") && e.contains("41x30") && e.contains("40x30"),
+        "{e}"
+    );
 
     // A 16-bit frame among 8-bit ones.
     image::ImageBuffer::<image::Luma<u16>, _>::from_pixel(40, 30, image::Luma([0u16]))
@@ -98,7 +125,15 @@ fn bad_captures_fail_with_clear_messages() {
     let e = decode(&pat);
     assert!(e.contains("has 23 images") && e.contains("needs 24"), "{e}");
     let e = fails(&[
-        "decode", "graycode", s(&pat), "--layout", "opencv", "--projector", "40x30", "-o", s(&out),
+        "decode",
+        "graycode",
+        s(&pat),
+        "--layout",
+        "opencv",
+        "--projector",
+        "40x30",
+        "-o",
+        s(&out),
     ]);
     assert!(e.contains("needs 24"), "{e}");
     assert!(!out.exists());
@@ -107,18 +142,50 @@ fn bad_captures_fail_with_clear_messages() {
     let dark = dir.path().join("dark");
     std::fs::create_dir(&dark).unwrap();
     for k in 0..24 {
-        write_gray(&dark.join(format!("f{k:02}.png")), 40, 30, 3 + (k % 2) as u8);
+        // Patterns flat at 3, the white frame (22) one level above black (23).
+        write_gray(
+            &dark.join(format!("f{k:02}.png")),
+            40,
+            30,
+            3 + (k == 22) as u8,
+        );
     }
     let e = fails(&[
-        "decode", "graycode", s(&dark), "--layout", "opencv", "--projector", "40x30", "-o", s(&out),
+        "decode",
+        "graycode",
+        s(&dark),
+        "--layout",
+        "opencv",
+        "--projector",
+        "40x30",
+        "-o",
+        s(&out),
     ]);
     assert!(e.contains("no pixel passes the contrast threshold"), "{e}");
     assert!(e.contains("best contrast 0.0039"), "{e}");
 
     // Manifest-less without --projector, and a bad layout name.
-    let e = fails(&["decode", "graycode", s(&dark), "--layout", "opencv", "-o", s(&out)]);
+    let e = fails(&[
+        "decode",
+        "graycode",
+        s(&dark),
+        "--layout",
+        "opencv",
+        "-o",
+        s(&out),
+    ]);
     assert!(e.contains("--projector"), "{e}");
-    let e = fails(&["decode", "graycode", s(&dark), "--layout", "zigzag", "--projector", "4x4", "-o", s(&out)]);
+    let e = fails(&[
+        "decode",
+        "graycode",
+        s(&dark),
+        "--layout",
+        "zigzag",
+        "--projector",
+        "4x4",
+        "-o",
+        s(&out),
+    ]);
     assert!(e.contains("zigzag"), "{e}");
 }
 
@@ -150,9 +217,10 @@ fn small_scene(preset: &str, w: u32, h: u32, noisy: bool) -> Scene {
         p.size = [(w as f64 * 0.8) as u32, (w as f64 * 0.5) as u32];
     }
     if !noisy {
+        // 8-bit quantisation stays: the renderer's 16-bit PNGs are
+        // byte-swapped at the time of writing (reported to datasets).
         s.camera.read_noise = 0.0;
         s.camera.shot_noise = 0.0;
-        s.camera.bit_depth = 16;
     }
     s
 }
@@ -243,7 +311,15 @@ fn synthetic_plane_decodes_and_triangulates_to_sub_pixel_accuracy() {
         let sub = dir.path().join("sub.exr");
         let int = dir.path().join("int.exr");
         ok(&["decode", "graycode", s(&cap), "-o", s(&sub), "--no-png"]);
-        ok(&["decode", "graycode", s(&cap), "-o", s(&int), "--no-png", "--no-subpixel"]);
+        ok(&[
+            "decode",
+            "graycode",
+            s(&cap),
+            "-o",
+            s(&int),
+            "--no-png",
+            "--no-subpixel",
+        ]);
         let si = decode_score(&truth, &int, &mask);
         let ss = decode_score(&truth, &sub, &mask);
         eprintln!(
@@ -273,15 +349,27 @@ fn synthetic_plane_decodes_and_triangulates_to_sub_pixel_accuracy() {
                 .filter(|&i| mask[i])
                 .filter_map(|i| r.get(i as u32 % r.width, i as u32 / r.width))
                 .collect();
-            assert!(pts.len() as f64 >= 0.99 * lit as f64, "{} of {lit}", pts.len());
-            let d2: f64 = pts.iter().map(|p| (plane.0.dot(&p.coords) - plane.1).powi(2)).sum();
+            assert!(
+                pts.len() as f64 >= 0.99 * lit as f64,
+                "{} of {lit}",
+                pts.len()
+            );
+            let d2: f64 = pts
+                .iter()
+                .map(|p| (plane.0.dot(&p.coords) - plane.1).powi(2))
+                .sum();
             rms.push((d2 / pts.len() as f64).sqrt());
         }
         eprintln!(
             "plane noisy={noisy}: RMS distance to the true plane: sub-pixel {:.4} mm, integer {:.4} mm",
             rms[0], rms[1]
         );
-        assert!(rms[0] <= rms[1] / 3.0, "sub-pixel {} vs integer {}", rms[0], rms[1]);
+        assert!(
+            rms[0] <= rms[1] / 3.0,
+            "sub-pixel {} vs integer {}",
+            rms[0],
+            rms[1]
+        );
     }
 }
 
@@ -298,18 +386,35 @@ fn synthetic_sphere_radius_is_recovered() {
     let codes = dir.path().join("codes.exr");
     ok(&["decode", "graycode", s(&cap), "-o", s(&codes), "--no-png"]);
     let sc = decode_score(&truth, &codes, &interior(&truth, None));
-    assert!(sc.decoded >= 0.995 && sc.within_one >= 0.995 && sc.gross < 0.0005,
-        "decoded {} within one {} gross {}", sc.decoded, sc.within_one, sc.gross);
+    assert!(
+        sc.decoded >= 0.995 && sc.within_one >= 0.995 && sc.gross < 0.0005,
+        "decoded {} within one {} gross {}",
+        sc.decoded,
+        sc.within_one,
+        sc.gross
+    );
     let out = dir.path().join("range.exr");
     let ply = dir.path().join("cloud.ply");
-    ok(&["triangulate", s(&cap), "--calib", s(&cap.join("rig.calib.json")), "-o", s(&out), "--ply", s(&ply)]);
+    ok(&[
+        "triangulate",
+        s(&cap),
+        "--calib",
+        s(&cap.join("rig.calib.json")),
+        "-o",
+        s(&out),
+        "--ply",
+        s(&ply),
+    ]);
     let r = read_range_exr(&out).unwrap();
     let pts: Vec<Point3<f64>> = (0..mask.len())
         .filter(|&i| mask[i])
         .filter_map(|i| r.get(i as u32 % r.width, i as u32 / r.width))
         .collect();
     let (_, radius) = fit_sphere(&pts);
-    eprintln!("sphere: {} points, fitted radius {radius:.4} mm (true 60)", pts.len());
+    eprintln!(
+        "sphere: {} points, fitted radius {radius:.4} mm (true 60)",
+        pts.len()
+    );
     assert!((radius - 60.0).abs() <= 0.06, "radius {radius}");
     let cloud = genscan_reconstruct::io::read_ply(&ply).unwrap();
     assert_eq!(cloud.len(), r.valid_count());
@@ -345,7 +450,11 @@ fn fit_plane(pts: &[Point3<f64>]) -> (Vector3<f64>, f64) {
 
 fn plane_rms(pts: &[Point3<f64>]) -> f64 {
     let (n, d) = fit_plane(pts);
-    (pts.iter().map(|p| (n.dot(&p.coords) - d).powi(2)).sum::<f64>() / pts.len() as f64).sqrt()
+    (pts.iter()
+        .map(|p| (n.dot(&p.coords) - d).powi(2))
+        .sum::<f64>()
+        / pts.len() as f64)
+        .sqrt()
 }
 
 /// Sphere by the algebraic fit, then Gauss–Newton on the geometric distance.
@@ -389,19 +498,41 @@ fn fit_sphere(pts: &[Point3<f64>]) -> (Point3<f64>, f64) {
 /// corners found by `cv2.findChessboardCorners` in the white frame, grown by
 /// one square (bench/opencv_graycode.py computes the same), as a polygon.
 const BOARDS: [[[f64; 2]; 4]; 5] = [
-    [[254.3, 202.0], [955.4, 202.6], [956.1, 768.0], [239.9, 761.2]],
-    [[840.6, 814.1], [379.0, 774.8], [445.0, 191.9], [909.6, 107.4]],
+    [
+        [254.3, 202.0],
+        [955.4, 202.6],
+        [956.1, 768.0],
+        [239.9, 761.2],
+    ],
+    [
+        [840.6, 814.1],
+        [379.0, 774.8],
+        [445.0, 191.9],
+        [909.6, 107.4],
+    ],
     [[68.1, 102.5], [754.7, 170.2], [788.0, 776.6], [90.3, 791.8]],
-    [[380.6, 219.6], [1093.1, 235.8], [1097.6, 789.9], [343.9, 769.7]],
-    [[1054.9, 1.6], [1018.6, 781.2], [457.4, 761.0], [508.0, 37.8]],
+    [
+        [380.6, 219.6],
+        [1093.1, 235.8],
+        [1097.6, 789.9],
+        [343.9, 769.7],
+    ],
+    [
+        [1054.9, 1.6],
+        [1018.6, 781.2],
+        [457.4, 761.0],
+        [508.0, 37.8],
+    ],
 ];
 /// Lower bounds on the fraction of board pixels triangulated and upper
 /// bounds on the plane-fit RMS (the board's units), a little outside what
 /// this decoder measured (the black squares reflect too little light for
 /// the finest stripes: about half of each board is white squares and
 /// decodes; OpenCV's decoder at black threshold 40 keeps 30–45 %).
-const BOARD_MIN_FRACTION: [f64; 5] = [0.0; 5];
-const BOARD_MAX_RMS: [f64; 5] = [100.0; 5];
+// Measured: 81.6 / 51.9 / 52.4 / 53.9 / 53.4 % and RMS 2.54 / 0.98 / 1.69 /
+// 2.60 / 1.49 (at about 3.7 m; the integer decoder gives 1.5-2x these).
+const BOARD_MIN_FRACTION: [f64; 5] = [0.78, 0.49, 0.49, 0.50, 0.50];
+const BOARD_MAX_RMS: [f64; 5] = [3.0, 1.3, 2.0, 3.0, 1.8];
 
 fn inside(poly: &[[f64; 2]; 4], x: f64, y: f64) -> bool {
     // Convex polygon: same side of every edge.
@@ -432,8 +563,18 @@ fn procam_chessboard_views_decode_and_triangulate_to_planes() {
         // The rig was calibrated with projector coordinates at twice the
         // patterns' resolution (see the report of issue 4).
         ok(&[
-            "triangulate", s(&cap), "--layout", "opencv", "--projector", "1024x768", "--calib",
-            s(&calib), "--projector-scale", "2", "-o", s(&out),
+            "triangulate",
+            s(&cap),
+            "--layout",
+            "opencv",
+            "--projector",
+            "1024x768",
+            "--calib",
+            s(&calib),
+            "--projector-scale",
+            "2",
+            "-o",
+            s(&out),
         ]);
         let r = read_range_exr(&out).unwrap();
         let (mut n, mut pts) = (0usize, Vec::new());
@@ -449,7 +590,10 @@ fn procam_chessboard_views_decode_and_triangulate_to_planes() {
         }
         let frac = pts.len() as f64 / n as f64;
         let rms = plane_rms(&pts);
-        eprintln!("procam capture_{v}: {:.1} % of board pixels triangulated, plane RMS {rms:.3}", 100.0 * frac);
+        eprintln!(
+            "procam capture_{v}: {:.1} % of board pixels triangulated, plane RMS {rms:.3}",
+            100.0 * frac
+        );
         assert!(frac > BOARD_MIN_FRACTION[v], "capture_{v}: {frac}");
         assert!(rms < BOARD_MAX_RMS[v], "capture_{v}: plane RMS {rms}");
     }

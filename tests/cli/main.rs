@@ -4,6 +4,7 @@
 mod calib;
 mod calibrate;
 mod demo;
+mod fit;
 mod graycode;
 mod merge;
 mod scan;

@@ -279,10 +279,16 @@ fn datasets_turntable_six_views_recovered_by_multi_view_icp() {
         }
         let world = World::new(&s).unwrap();
         let tr = compute_truth(&world, None);
+        // Object ids are index + 1; the desk and wall stay put on a turntable.
+        let fixed: Vec<f32> = [world.desk, world.wall]
+            .iter()
+            .flatten()
+            .map(|i| (*i + 1) as f32)
+            .collect();
         let mut range = RangeImage::empty(tr.width, tr.height);
         let mut clean = Vec::new();
         for k in 0..range.len() {
-            if tr.object_id[k] < 1.0 || !tr.z[k].is_finite() {
+            if tr.object_id[k] < 1.0 || fixed.contains(&tr.object_id[k]) || !tr.z[k].is_finite() {
                 continue;
             }
             let p = Vector3::new(tr.x[k] as f64, tr.y[k] as f64, tr.z[k] as f64);
@@ -321,6 +327,10 @@ fn datasets_turntable_six_views_recovered_by_multi_view_icp() {
         let d = Pose::new(r, c.coords - r * c.coords + unit().into_inner() * 5.0);
         start[k] = d.compose(&truth[k]);
     }
+    eprintln!(
+        "turntable-6: views of {:?} points",
+        views.iter().map(|v| v.cloud.len()).collect::<Vec<_>>()
+    );
     let merged = Merger {
         icp: Some(MultiViewIcp::default()),
         anchor: 0,
@@ -328,7 +338,17 @@ fn datasets_turntable_six_views_recovered_by_multi_view_icp() {
     }
     .merge(&views, &start)
     .unwrap();
+    let report = merged.icp.as_ref().unwrap();
+    eprintln!(
+        "turntable-6: {} rounds, converged {}",
+        report.rounds, report.converged
+    );
     for k in 1..views.len() {
+        let r = report.views[k].as_ref().unwrap();
+        eprintln!(
+            "  view {k}: {} iterations, rmse {:.4}, overlap {:.2}",
+            r.iterations, r.rmse, r.overlap
+        );
         let e = merged.poses[k].compose(&truth[k].inverse());
         let c = centroid(&views[k].cloud.points);
         let at_c = (merged.poses[k].apply(&c) - truth[k].apply(&c)).norm();

@@ -306,16 +306,19 @@ impl GrayCodeDecoder {
             })
             .collect();
         let rest: Vec<(usize, u32)> = {
-            let mut r: Vec<(usize, u32)> =
-                order.iter().copied().filter(|o| !first.contains(o)).collect();
+            let mut r: Vec<(usize, u32)> = order
+                .iter()
+                .copied()
+                .filter(|o| !first.contains(o))
+                .collect();
             r.sort();
             r
         };
 
         let ensure = |f: &Frame,
-                          acc: &mut Vec<Vec<BitAcc>>,
-                          minmax: &mut Option<Vec<[f32; 2]>>,
-                          n_pixels: &mut usize| {
+                      acc: &mut Vec<Vec<BitAcc>>,
+                      minmax: &mut Option<Vec<[f32; 2]>>,
+                      n_pixels: &mut usize| {
             if acc.is_empty() {
                 *n_pixels = f.data.len();
                 *acc = vec![vec![BitAcc::default(); f.data.len()]; axes.len()];
@@ -361,12 +364,12 @@ impl GrayCodeDecoder {
         }
 
         let fold = |ai: usize,
-                        bit: u32,
-                        p: &Frame,
-                        q: &Frame,
-                        acc: &mut Vec<Vec<BitAcc>>,
-                        minmax: &mut Option<Vec<[f32; 2]>>,
-                        kept: &mut Vec<Vec<(u32, Vec<f32>)>>| {
+                    bit: u32,
+                    p: &Frame,
+                    q: &Frame,
+                    acc: &mut Vec<Vec<BitAcc>>,
+                    minmax: &mut Option<Vec<[f32; 2]>>,
+                    kept: &mut Vec<Vec<(u32, Vec<f32>)>>| {
             let axis = axes[ai];
             let n = layout.bits(axis);
             let shift = n - 1 - bit;
@@ -506,7 +509,11 @@ impl GrayCodeDecoder {
             maps.push(m);
         }
         let column = maps.remove(0);
-        let row = if layout.rows { Some(maps.remove(0)) } else { None };
+        let row = if layout.rows {
+            Some(maps.remove(0))
+        } else {
+            None
+        };
         // Sub-pixel refinement may reject pixels its neighbours contradict.
         let confidence: Vec<f32> = (0..n_pixels)
             .into_par_iter()

@@ -12,9 +12,16 @@ pub fn pattern_image(layout: &GrayCodeLayout, role: FrameRole) -> GrayImage {
 }
 
 /// The 16-bit projector image for a role (65535 lit, 0 dark).
-pub fn pattern_image_16(layout: &GrayCodeLayout, role: FrameRole) -> ImageBuffer<Luma<u16>, Vec<u16>> {
+pub fn pattern_image_16(
+    layout: &GrayCodeLayout,
+    role: FrameRole,
+) -> ImageBuffer<Luma<u16>, Vec<u16>> {
     ImageBuffer::from_fn(layout.projector_width, layout.projector_height, |x, y| {
-        Luma([if layout.is_lit(role, x, y) { u16::MAX } else { 0 }])
+        Luma([if layout.is_lit(role, x, y) {
+            u16::MAX
+        } else {
+            0
+        }])
     })
 }
 

@@ -27,7 +27,7 @@ pub fn check_complete(layout: &GrayCodeLayout, src: &dyn FrameSource) -> Result<
         .frames()
         .into_iter()
         .filter(|r| !src.has(*r))
-        .map(|r| describe_role(r))
+        .map(describe_role)
         .collect();
     if missing.is_empty() {
         return Ok(());
@@ -130,10 +130,13 @@ impl FrameSource for FileFrames {
     }
 
     fn load(&self, role: FrameRole) -> Result<Frame, AcquireError> {
-        let p = self.files.get(&role).ok_or_else(|| AcquireError::MissingFrames {
-            expected: 1,
-            missing: describe_role(role),
-        })?;
+        let p = self
+            .files
+            .get(&role)
+            .ok_or_else(|| AcquireError::MissingFrames {
+                expected: 1,
+                missing: describe_role(role),
+            })?;
         frames::load_frame(p)
     }
 

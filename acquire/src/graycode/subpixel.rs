@@ -145,7 +145,8 @@ impl SubpixelRefinement {
             let bit = n - 1 - flip.trailing_zeros();
             let d = by_bit.get(bit as usize).copied().flatten()?;
             let (d0, d1) = (d[i0], d[i1]);
-            if !(d0 * d1 < 0.0) {
+            // A sign change (NaN-safe: NaN products fail the test).
+            if d0 * d1 >= 0.0 || (d0 * d1).is_nan() {
                 return None;
             }
             Some((d0 / (d0 - d1), lo as f32 + 0.5))
@@ -167,42 +168,43 @@ impl SubpixelRefinement {
             .map_init(
                 || Vec::<(f32, f32, f32)>::with_capacity(256),
                 |pts, i| {
-                let c = codes[i];
-                if c < 0 {
-                    return (f32::NAN, false);
-                }
-                let (x, y) = ((i % w) as i64, (i / w) as i64);
-                let mut r = self.radius as i64;
-                loop {
-                    pts.clear();
-                    for yy in (y - r).max(0)..=(y + r).min(h as i64 - 1) {
-                        for xx in (x - r).max(0)..=(x + r).min(w as i64 - 1) {
-                            let a = anchors[yy as usize * w + xx as usize];
-                            let (dx, dy) = ((xx - x) as f32, (yy - y) as f32);
-                            let reach = 1.0 + g * (dx.abs() + dy.abs() + 1.0);
-                            if let Some((t, u)) = a.h {
-                                if (u - c as f32).abs() <= reach {
-                                    pts.push((dx + t, dy, u));
+                    let c = codes[i];
+                    if c < 0 {
+                        return (f32::NAN, false);
+                    }
+                    let (x, y) = ((i % w) as i64, (i / w) as i64);
+                    let mut r = self.radius as i64;
+                    loop {
+                        pts.clear();
+                        for yy in (y - r).max(0)..=(y + r).min(h as i64 - 1) {
+                            for xx in (x - r).max(0)..=(x + r).min(w as i64 - 1) {
+                                let a = anchors[yy as usize * w + xx as usize];
+                                let (dx, dy) = ((xx - x) as f32, (yy - y) as f32);
+                                let reach = 1.0 + g * (dx.abs() + dy.abs() + 1.0);
+                                if let Some((t, u)) = a.h {
+                                    if (u - c as f32).abs() <= reach {
+                                        pts.push((dx + t, dy, u));
+                                    }
                                 }
-                            }
-                            if let Some((t, u)) = a.v {
-                                if (u - c as f32).abs() <= reach {
-                                    pts.push((dx, dy + t, u));
+                                if let Some((t, u)) = a.v {
+                                    if (u - c as f32).abs() <= reach {
+                                        pts.push((dx, dy + t, u));
+                                    }
                                 }
                             }
                         }
+                        match self.fit(pts, c as f32) {
+                            Fit::Value(v) => return (v, true),
+                            Fit::Inconsistent => return (f32::NAN, false),
+                            Fit::None => {}
+                        }
+                        if r >= self.max_radius as i64 {
+                            return (c as f32, false);
+                        }
+                        r = (r * 2).min(self.max_radius as i64);
                     }
-                    match self.fit(pts, c as f32) {
-                        Fit::Value(v) => return (v, true),
-                        Fit::Inconsistent => return (f32::NAN, false),
-                        Fit::None => {}
-                    }
-                    if r >= self.max_radius as i64 {
-                        return (c as f32, false);
-                    }
-                    r = (r * 2).min(self.max_radius as i64);
-                }
-            })
+                },
+            )
             .collect();
         let refined = out.iter().filter(|o| o.1).count();
         (out.into_iter().map(|o| o.0).collect(), refined)
@@ -229,7 +231,10 @@ impl SubpixelRefinement {
             }
         }
         let v = sol[0] as f32;
-        let ss: f64 = pts.iter().map(|p| (eval(&sol, p) - p.2 as f64).powi(2)).sum();
+        let ss: f64 = pts
+            .iter()
+            .map(|p| (eval(&sol, p) - p.2 as f64).powi(2))
+            .sum();
         let rms = (ss / pts.len() as f64).sqrt();
         if (v - code).abs() <= 0.5 + self.tolerance && rms <= self.max_rms as f64 {
             Fit::Value(v)

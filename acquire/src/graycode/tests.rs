@@ -25,7 +25,8 @@ fn layout() -> GrayCodeLayout {
 
 /// Deterministic noise in −1..1 from a hash (no RNG state to thread).
 fn noise(i: usize, k: u64) -> f32 {
-    let mut z = (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ k.wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    let mut z =
+        (i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) ^ k.wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z ^= z >> 31;
     z = z.wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^= z >> 29;
@@ -34,7 +35,9 @@ fn noise(i: usize, k: u64) -> f32 {
 
 fn add_noise(frames: &mut MemoryFrames, sigma: f32) {
     for (k, (role, f)) in frames.frames.iter_mut().enumerate() {
-        let key = format!("{role:?}").bytes().fold(k as u64, |a, b| a * 31 + b as u64);
+        let key = format!("{role:?}")
+            .bytes()
+            .fold(k as u64, |a, b| a * 31 + b as u64);
         for (i, v) in f.data.iter_mut().enumerate() {
             // Sum of three uniforms ≈ Gaussian with σ = 1.
             let g = (noise(i, key) + noise(i, key + 1) + noise(i, key + 2)) * 1.0;
@@ -66,7 +69,9 @@ fn score(l: &GrayCodeLayout, c: &CodeMaps) -> Scores {
     let (mut n, mut dec, mut near, mut gross, mut s2c, mut s2r) = (0, 0, 0, 0, 0.0, 0.0);
     for y in 0..H {
         for x in 0..W {
-            let Some((u, v)) = inside(l, x, y) else { continue };
+            let Some((u, v)) = inside(l, x, y) else {
+                continue;
+            };
             n += 1;
             let (Some(cu), Some(cv)) = (c.column_at(x, y), c.row_at(x, y)) else {
                 continue;
@@ -103,7 +108,12 @@ fn noise_free_capture_decodes_to_sub_pixel_accuracy() {
     .unwrap();
     let si = score(&l, &integer);
     assert!(si.decoded >= 0.995, "decoded {}", si.decoded);
-    assert!(si.within_one >= 0.995 && si.gross < 0.0005, "{} {}", si.within_one, si.gross);
+    assert!(
+        si.within_one >= 0.995 && si.gross < 0.0005,
+        "{} {}",
+        si.within_one,
+        si.gross
+    );
     let sub = GrayCodeDecoder::default().decode(&l, &frames).unwrap();
     let s = score(&l, &sub);
     eprintln!(
@@ -111,7 +121,12 @@ fn noise_free_capture_decodes_to_sub_pixel_accuracy() {
         si.rms_col, si.rms_row, s.rms_col, s.rms_row, sub.stats.refined_columns, sub.stats.decoded
     );
     assert!(s.decoded >= 0.995, "decoded {}", s.decoded);
-    assert!(s.rms_col <= 0.1 && s.rms_row <= 0.1, "RMS {} {}", s.rms_col, s.rms_row);
+    assert!(
+        s.rms_col <= 0.1 && s.rms_row <= 0.1,
+        "RMS {} {}",
+        s.rms_col,
+        s.rms_row
+    );
     assert!(s.rms_col < si.rms_col / 2.0);
 }
 
@@ -128,7 +143,12 @@ fn noisy_capture_keeps_sub_pixel_accuracy() {
     );
     assert!(s.decoded >= 0.995, "decoded {}", s.decoded);
     assert!(s.within_one >= 0.995 && s.gross < 0.0005);
-    assert!(s.rms_col <= 0.2 && s.rms_row <= 0.2, "RMS {} {}", s.rms_col, s.rms_row);
+    assert!(
+        s.rms_col <= 0.2 && s.rms_row <= 0.2,
+        "RMS {} {}",
+        s.rms_col,
+        s.rms_row
+    );
 }
 
 #[test]
@@ -151,11 +171,21 @@ fn robust_classification_survives_global_light() {
     };
     let c = d.decode(&l, &frames).unwrap();
     let s = score(&l, &c);
-    assert!(s.decoded >= 0.99 && s.gross < 0.0005, "{} {}", s.decoded, s.gross);
+    assert!(
+        s.decoded >= 0.99 && s.gross < 0.0005,
+        "{} {}",
+        s.decoded,
+        s.gross
+    );
     assert!(s.rms_col <= 0.15, "{}", s.rms_col);
 }
 
-fn save(dir: &Path, frames: &MemoryFrames, l: &GrayCodeLayout, sixteen: bool) -> Vec<std::path::PathBuf> {
+fn save(
+    dir: &Path,
+    frames: &MemoryFrames,
+    l: &GrayCodeLayout,
+    sixteen: bool,
+) -> Vec<std::path::PathBuf> {
     let mut out = Vec::new();
     for (k, role) in l.frames().into_iter().enumerate() {
         let f = &frames.frames[&role];
@@ -168,14 +198,21 @@ fn save(dir: &Path, frames: &MemoryFrames, l: &GrayCodeLayout, sixteen: bool) ->
 
 fn save_frame(p: &Path, f: &Frame, sixteen: bool) {
     if sixteen {
-        let d: Vec<u16> = f.data.iter().map(|v| (v * 65535.0).round() as u16).collect();
+        let d: Vec<u16> = f
+            .data
+            .iter()
+            .map(|v| (v * 65535.0).round() as u16)
+            .collect();
         image::ImageBuffer::<image::Luma<u16>, _>::from_raw(f.width, f.height, d)
             .unwrap()
             .save(p)
             .unwrap();
     } else {
         let d: Vec<u8> = f.data.iter().map(|v| (v * 255.0).round() as u8).collect();
-        image::GrayImage::from_raw(f.width, f.height, d).unwrap().save(p).unwrap();
+        image::GrayImage::from_raw(f.width, f.height, d)
+            .unwrap()
+            .save(p)
+            .unwrap();
     }
 }
 
@@ -245,7 +282,12 @@ fn manifest_capture_with_explicit_frames_decodes() {
     assert_eq!(l2, l);
     let c = GrayCodeDecoder::default().decode(&l2, &src).unwrap();
     let s = score(&l, &c);
-    assert!(s.decoded > 0.99 && s.rms_col < 0.15, "{} {}", s.decoded, s.rms_col);
+    assert!(
+        s.decoded > 0.99 && s.rms_col < 0.15,
+        "{} {}",
+        s.decoded,
+        s.rms_col
+    );
 }
 
 #[test]
@@ -259,24 +301,41 @@ fn bad_captures_are_reported_clearly() {
     let odd = MemoryFrames::render(&l, 41, 30, 1, warp);
     save_frame(&files[5], &odd.frames[&l.frames()[5]], false);
     let src = FileFrames::in_name_order(&l, dir.path()).unwrap();
-    let e = GrayCodeDecoder::default().decode(&l, &src).unwrap_err().to_string();
-    assert!(e.contains("img_05.png") && e.contains("41x30") && e.contains("40x30"), "{e}");
+    let e = GrayCodeDecoder::default()
+        .decode(&l, &src)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("img_05.png") && e.contains("41x30") && e.contains("40x30"),
+        "{e}"
+    );
 
     // A 16-bit frame among 8-bit ones.
     save_frame(&files[5], &frames.frames[&l.frames()[5]], true);
-    let e = GrayCodeDecoder::default().decode(&l, &src).unwrap_err().to_string();
+    let e = GrayCodeDecoder::default()
+        .decode(&l, &src)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("img_05.png") && e.contains("16-bit"), "{e}");
     save_frame(&files[5], &frames.frames[&l.frames()[5]], false);
     assert!(GrayCodeDecoder::default().decode(&l, &src).is_ok());
 
     // Missing frames.
     std::fs::remove_file(&files[7]).unwrap();
-    let e = FileFrames::in_name_order(&l, dir.path()).unwrap_err().to_string();
+    let e = FileFrames::in_name_order(&l, dir.path())
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("has 27 images") && e.contains("needs 28"), "{e}");
     let mut partial = frames.clone();
     partial.frames.remove(&l.frames()[7]);
-    let e = GrayCodeDecoder::default().decode(&l, &partial).unwrap_err().to_string();
-    assert!(e.contains("missing frames") && e.contains("column bit 3 inverse"), "{e}");
+    let e = GrayCodeDecoder::default()
+        .decode(&l, &partial)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("missing frames") && e.contains("column bit 3 inverse"),
+        "{e}"
+    );
 
     // An all-dark capture.
     let mut dark = frames.clone();
@@ -288,7 +347,10 @@ fn bad_captures_are_reported_clearly() {
     let e = GrayCodeDecoder::default().decode(&l, &dark).unwrap_err();
     assert!(matches!(e, AcquireError::NoContrast { .. }), "{e}");
     let e = e.to_string();
-    assert!(e.contains("no pixel passes the contrast threshold") && e.contains("best contrast 0.00"), "{e}");
+    assert!(
+        e.contains("no pixel passes the contrast threshold") && e.contains("best contrast 0.00"),
+        "{e}"
+    );
 
     // Settings out of range.
     let d = GrayCodeDecoder {
@@ -318,7 +380,9 @@ fn codes_exr_round_trips() {
     assert!(same(&back.confidence, &c.confidence));
     assert!(same(&back.luminance, &c.luminance));
     assert_eq!(back.stats.decoded, c.stats.decoded);
-    let e = read_codes_exr(&dir.path().join("nope.exr")).unwrap_err().to_string();
+    let e = read_codes_exr(&dir.path().join("nope.exr"))
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("nope.exr"), "{e}");
 }
 
@@ -329,65 +393,11 @@ fn decoding_is_deterministic_across_thread_counts() {
     add_noise(&mut frames, 0.03);
     let d = GrayCodeDecoder::default();
     let a = d.decode(&l, &frames).unwrap();
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
     let b = pool.install(|| d.decode(&l, &frames).unwrap());
     assert_eq!(format!("{:?}", a.column), format!("{:?}", b.column));
     assert_eq!(format!("{:?}", a.row), format!("{:?}", b.row));
-}
-
-
-#[test]
-#[ignore]
-fn tmp_eval_datasets() {
-    use exr::prelude::*;
-    for cap in ["/tmp/gc/plane1", "/tmp/gc/sph1"] {
-        let img = read()
-            .no_deep_data()
-            .largest_resolution_level()
-            .all_channels()
-            .first_valid_layer()
-            .all_attributes()
-            .from_file(format!("{cap}/truth.exr"))
-            .unwrap();
-        let get = |n: &str| -> Vec<f32> {
-            img.layer_data.channel_data.list.iter().find(|c| c.name.to_string() == n).unwrap().sample_data.values_as_f32().collect()
-        };
-        let (tc, tr, id) = (get("proj_col"), get("proj_row"), get("object_id"));
-        let c = Capture::open(Path::new(cap)).unwrap();
-        let (l, src) = c.graycode_frames().unwrap();
-        for (name, sp) in [
-            ("lin r2", SubpixelRefinement { quadratic: false, ..Default::default() }),
-            ("quad r2", SubpixelRefinement { quadratic: true, ..Default::default() }),
-            ("quad r3", SubpixelRefinement { quadratic: true, radius: 3, ..Default::default() }),
-            ("lin r3", SubpixelRefinement { quadratic: false, radius: 3, ..Default::default() }),
-        ] {
-            let d = GrayCodeDecoder { subpixel: Some(sp), ..Default::default() };
-            let t0 = std::time::Instant::now();
-            let m = d.decode(&l, &src).unwrap();
-            let el = t0.elapsed().as_secs_f64();
-            let (w, h) = (m.width as i64, m.height as i64);
-            let mut stats = [(0usize, 0.0f64, 0.0f64); 3];
-            for y in 1..h - 1 {
-                for x in 1..w - 1 {
-                    let i = (y * w + x) as usize;
-                    let ok = (-1..=1).all(|dy| (-1..=1).all(|dx| {
-                        let j = ((y + dy) * w + x + dx) as usize;
-                        tc[j].is_finite() && id[j] == id[i]
-                    }));
-                    if !ok { continue; }
-                    let (Some(cc), Some(cr)) = (m.column_at(x as u32, y as u32), m.row_at(x as u32, y as u32)) else { continue };
-                    let (ec, er) = ((cc - tc[i]) as f64, (cr - tr[i]) as f64);
-                    if ec.abs() > 1.0 || er.abs() > 1.0 { continue; }
-                    let k = id[i] as usize;
-                    stats[k].0 += 1; stats[k].1 += ec * ec; stats[k].2 += ec;
-                }
-            }
-            for k in 1..3 {
-                let (n, s2, s1) = stats[k];
-                if n > 0 {
-                    eprintln!("{cap} {name} obj {k}: n {n} col rms {:.4} mean {:.4} ({el:.2} s)", (s2 / n as f64).sqrt(), s1 / n as f64);
-                }
-            }
-        }
-    }
 }

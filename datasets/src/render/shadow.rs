@@ -194,22 +194,33 @@ where
             ((lit / s as f64) as f32, lo as f32, hi as f32)
         })
         .collect();
+    // Frames are made in blocks: a pixel's shadow intervals are computed once
+    // per block and spread over its frames (a shadow spans several frames),
+    // and each block's frames are handed on before the next block is made,
+    // so memory is bounded by the block size, not the frame count.
+    const BLOCK: usize = 16;
     let half = sweep.exposure / 2.0;
-    for f in 0..sweep.frames as usize {
-        let (lo, hi) = (f as f64 - half, f as f64 + half);
-        let mut radiance = vec![0f32; n_pix];
-        radiance.par_chunks_mut(w).enumerate().for_each(|(y, row)| {
+    let n = sweep.frames as usize;
+    for f0 in (0..n).step_by(BLOCK) {
+        let nb = BLOCK.min(n - f0);
+        let (block_lo, block_hi) = (f0 as f64 - half, (f0 + nb - 1) as f64 + half);
+        // Pixel-major: rad[i·nb + k] is pixel i in frame f0 + k.
+        let mut rad = vec![0f32; n_pix * nb];
+        rad.par_chunks_mut(w * nb).enumerate().for_each(|(y, row)| {
             let mut pts = Vec::new();
-            for (x, o) in row.iter_mut().enumerate() {
+            let mut acc = [0f64; BLOCK];
+            for (x, out) in row.chunks_exact_mut(nb).enumerate() {
                 let i = y * w + x;
                 let (lit, a, b) = window[i];
-                if (b as f64) < lo || (a as f64) > hi {
-                    *o = lit;
+                if (b as f64) < block_lo || (a as f64) > block_hi {
+                    out.fill(lit);
                     continue;
                 }
-                let mut acc = 0.0f64;
+                acc[..nb].fill(0.0);
                 for smp in &samples[i * s..(i + 1) * s] {
-                    acc += smp.fixed as f64;
+                    for v in &mut acc[..nb] {
+                        *v += smp.fixed as f64;
+                    }
                     if smp.mask == 0 {
                         continue;
                     }
@@ -219,18 +230,27 @@ where
                         if smp.mask & (1 << k) == 0 {
                             continue;
                         }
-                        let frac = match sweep.interval(&xp, l) {
-                            Some((a, b, _)) => lit_fraction(a, b, lo, hi),
-                            None => 1.0,
-                        };
-                        acc += smp.lamp as f64 * frac;
+                        let iv = sweep.interval(&xp, l);
+                        for (j, v) in acc[..nb].iter_mut().enumerate() {
+                            let t = (f0 + j) as f64;
+                            let frac = match iv {
+                                Some((a, b, _)) => lit_fraction(a, b, t - half, t + half),
+                                None => 1.0,
+                            };
+                            *v += smp.lamp as f64 * frac;
+                        }
                     }
                 }
-                *o = (acc / s as f64) as f32;
+                for (o, v) in out.iter_mut().zip(&acc[..nb]) {
+                    *o = (v / s as f64) as f32;
+                }
             }
         });
-        let values = sensor.expose(&mut radiance, f as u64);
-        sink(f, values)?;
+        for k in 0..nb {
+            let mut radiance: Vec<f32> = rad.iter().skip(k).step_by(nb).copied().collect();
+            let values = sensor.expose(&mut radiance, (f0 + k) as u64);
+            sink(f0 + k, values)?;
+        }
     }
     Ok(())
 }

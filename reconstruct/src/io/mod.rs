@@ -4,6 +4,19 @@
 //! ([`write_obj`]). Every writer goes through a temporary file in the target
 //! folder that is renamed into place, so an interrupted run never leaves a
 //! half-written file.
+//!
+//! ```
+//! use genscan_reconstruct::io::{read_ply, write_ply, PlyFormat};
+//! use genscan_reconstruct::PointCloud;
+//! use nalgebra::Point3;
+//!
+//! let dir = tempfile::tempdir().unwrap();
+//! let path = dir.path().join("cloud.ply");
+//! let mut cloud = PointCloud::from_points(vec![Point3::new(1.0, 2.0, 3.0)]);
+//! cloud.confidence = vec![0.5];
+//! write_ply(&path, &cloud, PlyFormat::BinaryBigEndian).unwrap();
+//! assert_eq!(read_ply(&path).unwrap(), cloud);
+//! ```
 
 mod exr;
 mod obj;

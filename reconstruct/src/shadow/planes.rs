@@ -124,60 +124,76 @@ fn plane_through(lamp: &Point3<f64>, pts: &[(Point3<f64>, f64)]) -> Option<Plane
     Plane::from_point_normal(lamp, &vecs[0]).ok()
 }
 
-/// Least-squares point common to planes (minimises Σ (n·X − d)²), with
-/// iterative rejection of planes farther than 3·RMS (at least `floor`).
-pub fn estimate_lamp(planes: &[Plane], floor: f64) -> Option<LampEstimate> {
+/// Least-squares point common to planes (minimises Σ (n·X − d)²) over the
+/// planes that pass within `tol` of it, found by RANSAC over plane triples
+/// (deterministic samples), so stray planes cannot drag it.
+pub fn estimate_lamp(planes: &[Plane], tol: f64) -> Option<LampEstimate> {
     let offered = planes.len();
-    let mut use_: Vec<bool> = vec![true; offered];
-    let mut est = None;
-    for _ in 0..10 {
+    if offered < 3 {
+        return None;
+    }
+    let solve = |use_: &dyn Fn(usize) -> bool| -> Option<Point3<f64>> {
         let mut a = Matrix3::zeros();
         let mut b = Vector3::zeros();
-        let mut k = 0;
-        for (p, &u) in planes.iter().zip(&use_) {
-            if u {
+        for (i, p) in planes.iter().enumerate() {
+            if use_(i) {
                 a += p.normal * p.normal.transpose();
                 b += p.normal * p.offset;
-                k += 1;
             }
         }
-        if k < 3 {
-            return est;
-        }
-        // All planes sharing one line leave the point undetermined.
+        // Planes sharing one line leave the point undetermined.
         let e = a.symmetric_eigen();
         let (lo, hi) = e
             .eigenvalues
             .iter()
             .fold((f64::INFINITY, 0.0f64), |(l, h), &v| (l.min(v), h.max(v)));
-        if lo <= 1e-8 * hi {
-            return est;
+        if !(lo > 1e-8 * hi) {
+            return None;
         }
-        let x = a.lu().solve(&b)?;
-        let x = Point3::from(x);
-        let d: Vec<f64> = planes.iter().map(|p| p.signed_distance(&x).abs()).collect();
-        let rms = (d
-            .iter()
-            .zip(&use_)
-            .filter(|(_, &u)| u)
-            .map(|(v, _)| v * v)
-            .sum::<f64>()
-            / k as f64)
-            .sqrt();
-        est = Some(LampEstimate {
-            position: x,
-            rms,
-            planes: k,
-            offered,
-        });
-        let cut = (3.0 * rms).max(floor);
-        let next: Vec<bool> = d.iter().map(|&v| v <= cut).collect();
-        if next == use_ {
-            break;
+        a.lu().solve(&b).map(Point3::from)
+    };
+    let count = |x: &Point3<f64>| planes.iter().filter(|p| p.signed_distance(x).abs() <= tol).count();
+    let mut rng: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mut next = |n: usize| {
+        rng ^= rng << 13;
+        rng ^= rng >> 7;
+        rng ^= rng << 17;
+        (rng % n as u64) as usize
+    };
+    let mut best: Option<(usize, Point3<f64>)> = None;
+    for _ in 0..300 {
+        let (i, j, k) = (next(offered), next(offered), next(offered));
+        if i == j || j == k || i == k {
+            continue;
         }
-        use_ = next;
+        let Some(x) = solve(&|m| m == i || m == j || m == k) else {
+            continue;
+        };
+        let c = count(&x);
+        if best.is_none_or(|(bc, _)| c > bc) {
+            best = Some((c, x));
+        }
     }
-    est
+    let (_, mut x) = best?;
+    for _ in 0..5 {
+        let inl = |m: usize| planes[m].signed_distance(&x).abs() <= tol;
+        x = solve(&inl)?;
+    }
+    let d: Vec<f64> = planes
+        .iter()
+        .map(|p| p.signed_distance(&x).abs())
+        .filter(|&v| v <= tol)
+        .collect();
+    if d.len() < 3 {
+        return None;
+    }
+    let rms = (d.iter().map(|v| v * v).sum::<f64>() / d.len() as f64).sqrt();
+    Some(LampEstimate {
+        position: x,
+        rms,
+        planes: d.len(),
+        offered,
+    })
 }
 
 /// How planes are built when a lamp position is known.
@@ -202,6 +218,9 @@ pub struct ShadowPlaneBuilder {
     /// Smallest distance (calibration units) of the lamp from a reference
     /// plane it constrains; closer, the shadow planes degenerate.
     pub min_lamp_plane_distance: f64,
+    /// Shadow planes farther than this from the estimated lamp are left out
+    /// of its estimate (calibration units).
+    pub lamp_inlier_distance: f64,
 }
 
 impl Default for ShadowPlaneBuilder {
@@ -210,6 +229,7 @@ impl Default for ShadowPlaneBuilder {
             lamp_use: LampUse::Always,
             max_gap_frames: 3,
             min_lamp_plane_distance: 1.0,
+            lamp_inlier_distance: 5.0,
         }
     }
 }
@@ -287,7 +307,7 @@ impl ShadowPlaneBuilder {
                     }
                 }
             }
-            lamp_estimate = estimate_lamp(&free, 0.5);
+            lamp_estimate = estimate_lamp(&free, self.lamp_inlier_distance);
             if lamp_used.is_none() {
                 lamp_used = lamp_estimate.map(|e| e.position);
             }
@@ -434,8 +454,10 @@ mod tests {
         let lamp = Point3::new(300.0, -400.0, 200.0);
         let planes: Vec<Plane> = (0..20)
             .map(|i| {
+                // Stick planes tilting as well as sweeping (as a hand-held
+                // stick does): the family is well conditioned.
                 let a = Point3::new(-100.0 + 10.0 * i as f64, 100.0, 800.0);
-                let b = Point3::new(-90.0 + 12.0 * i as f64, -50.0, 1000.0 + i as f64);
+                let b = Point3::new(-90.0 + 12.0 * i as f64 + 40.0 * (i % 3) as f64, -50.0, 1000.0);
                 plane_through_points(lamp, a, b)
             })
             .collect();
@@ -446,7 +468,7 @@ mod tests {
         let mut p2 = planes.clone();
         p2.push(Plane::new(Vector3::new(0.0, 1.0, 0.2), 500.0).unwrap());
         let e = estimate_lamp(&p2, 0.1).unwrap();
-        assert!((e.position - lamp).norm() < 1e-6);
+        assert!((e.position - lamp).norm() < 1e-6, "{e:?}");
         assert_eq!((e.planes, e.offered), (20, 21));
     }
 
