@@ -61,10 +61,14 @@ impl Capture {
     pub fn graycode_frames(
         &self,
     ) -> Result<(crate::GrayCodeLayout, crate::FileFrames), AcquireError> {
-        let g = self.manifest.graycode.as_ref().ok_or_else(|| AcquireError::Manifest {
-            path: self.manifest_path.clone(),
-            message: "not a Gray-code capture (no [graycode] table)".into(),
-        })?;
+        let g = self
+            .manifest
+            .graycode
+            .as_ref()
+            .ok_or_else(|| AcquireError::Manifest {
+                path: self.manifest_path.clone(),
+                message: "not a Gray-code capture (no [graycode] table)".into(),
+            })?;
         let layout = crate::GrayCodeLayout {
             projector_width: g.projector[0],
             projector_height: g.projector[1],
@@ -95,7 +99,10 @@ impl Capture {
             crate::graycode::check_complete(&layout, &ff)?;
             ff
         } else if !g.files.is_empty() {
-            crate::FileFrames::in_order(&layout, g.files.iter().map(|f| self.dir.join(f)).collect())?
+            crate::FileFrames::in_order(
+                &layout,
+                g.files.iter().map(|f| self.dir.join(f)).collect(),
+            )?
         } else {
             crate::FileFrames::in_name_order(&layout, &self.dir)?
         };

@@ -153,7 +153,8 @@ pub fn write_grey_png(
     {
         let enc = PngEncoder::new_with_quality(&mut buf, CompressionType::Fast, FilterType::Sub);
         if bit_depth == 16 {
-            let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_be_bytes()).collect();
+            // The encoder takes native-endian samples and writes PNG big-endian itself.
+            let bytes: Vec<u8> = values.iter().flat_map(|v| v.to_ne_bytes()).collect();
             enc.write_image(&bytes, width, height, ExtendedColorType::L16)
                 .map_err(enc_err)?;
         } else {
@@ -231,6 +232,18 @@ pub fn gaussian_blur(img: &mut [f32], w: usize, h: usize, sigma: f64) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Regression: 16-bit frames were written byte-swapped (the encoder
+    /// wants native-endian samples), so a black frame read back as bright.
+    #[test]
+    fn sixteen_bit_png_reads_back_the_stored_values() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("f.png");
+        let values = [0u16, 1, 255, 256, 40000, 65535];
+        write_grey_png(&p, 3, 2, 16, &values).unwrap();
+        let img = image::open(&p).unwrap().into_luma16();
+        assert_eq!(img.as_raw().as_slice(), &values);
+    }
 
     #[test]
     fn noise_has_the_asked_spread() {

@@ -86,7 +86,10 @@ impl<const N: usize> Dual<N> {
 
 impl<const N: usize> Scalar for Dual<N> {
     fn cst(x: f64) -> Self {
-        Dual { re: x, du: [0.0; N] }
+        Dual {
+            re: x,
+            du: [0.0; N],
+        }
     }
     fn re(&self) -> f64 {
         self.re

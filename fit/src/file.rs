@@ -79,8 +79,16 @@ impl ModelFile {
             serde_json::from_str(text).map_err(|e| err(format!("not JSON: {e}")))?;
         match v.get("format").and_then(|f| f.as_str()) {
             Some(MODEL_FORMAT) => {}
-            Some(other) => return Err(err(format!("format is `{other}`, expected `{MODEL_FORMAT}`"))),
-            None => return Err(err(format!("no `format` field (expected `{MODEL_FORMAT}`)"))),
+            Some(other) => {
+                return Err(err(format!(
+                    "format is `{other}`, expected `{MODEL_FORMAT}`"
+                )))
+            }
+            None => {
+                return Err(err(format!(
+                    "no `format` field (expected `{MODEL_FORMAT}`)"
+                )))
+            }
         }
         let version = v
             .get("version")
@@ -120,7 +128,11 @@ impl ModelFile {
             "hierarchy {} — {}\nnode: {}\n",
             m.hierarchy.name,
             m.hierarchy.description,
-            if self.node.is_empty() { "root (no curves)".to_string() } else { self.node.join(" + ") }
+            if self.node.is_empty() {
+                "root (no curves)".to_string()
+            } else {
+                self.node.join(" + ")
+            }
         );
         if let Some(st) = &self.stats {
             s += &format!(
@@ -174,7 +186,11 @@ impl ModelFile {
                     "{}{} {} D={:.5} C={:.5} params={} iterations={} {:.2}s\n",
                     "  ".repeat(depth + 1),
                     if n.chosen { "*" } else { "-" },
-                    if n.curves.is_empty() { "root".to_string() } else { n.curves.join("+") },
+                    if n.curves.is_empty() {
+                        "root".to_string()
+                    } else {
+                        n.curves.join("+")
+                    },
                     n.d,
                     n.cost,
                     n.parameters,
@@ -208,7 +224,11 @@ mod tests {
 
     #[test]
     fn model_file_roundtrips_to_the_same_mesh() {
-        for m in [crate::truth::spoon(), crate::truth::banana(), crate::truth::bowl()] {
+        for m in [
+            crate::truth::spoon(),
+            crate::truth::banana(),
+            crate::truth::bowl(),
+        ] {
             let f = ModelFile::from_model(m.clone(), Some("mm".into()));
             let back = ModelFile::from_json(&f.to_json(), Path::new("x.model.json")).unwrap();
             assert_eq!(back.model, m);
@@ -228,7 +248,8 @@ mod tests {
 
     #[test]
     fn wrong_format_is_refused() {
-        let e = ModelFile::from_json("{\"format\":\"other\",\"version\":1}", Path::new("a.json")).unwrap_err();
+        let e = ModelFile::from_json("{\"format\":\"other\",\"version\":1}", Path::new("a.json"))
+            .unwrap_err();
         assert!(e.to_string().contains("genscan-model"));
     }
 }

@@ -349,7 +349,10 @@ impl Hierarchy {
             Expr::Cos(a) => Op::Cos(self.emit(a, offs, ops, seen)?),
             Expr::Sqrt(a) => Op::Sqrt(self.emit(a, offs, ops, seen)?),
             Expr::Add(a, b) | Expr::Sub(a, b) | Expr::Mul(a, b) | Expr::Div(a, b) => {
-                let (x, y) = (self.emit(a, offs, ops, seen)?, self.emit(b, offs, ops, seen)?);
+                let (x, y) = (
+                    self.emit(a, offs, ops, seen)?,
+                    self.emit(b, offs, ops, seen)?,
+                );
                 match e {
                     Expr::Add(..) => Op::Add(x, y),
                     Expr::Sub(..) => Op::Sub(x, y),

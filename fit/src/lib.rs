@@ -11,6 +11,8 @@
 //! assert_eq!(mesh.vertices.len(), 32 * 24);
 //! ```
 #![forbid(unsafe_code)]
+// Validators are written `!(x > 0.0)` on purpose: they also reject NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod dual;
 pub mod error;

@@ -7,8 +7,16 @@ use crate::model::{dot, grid_params, sub, GenerativeModel};
 
 /// Distance from `p` to the surface of `m`: nearest of its dense samples,
 /// then a few Gauss–Newton steps in (u, v) (clamped to the domain).
-fn project(m: &GenerativeModel, uv: &[(f64, f64)], tree: &ImmutableKdTree<f64, 3>, p: [f64; 3]) -> f64 {
-    let r = tree.query(&p).nearest_one::<SquaredEuclidean<f64>>().execute();
+fn project(
+    m: &GenerativeModel,
+    uv: &[(f64, f64)],
+    tree: &ImmutableKdTree<f64, 3>,
+    p: [f64; 3],
+) -> f64 {
+    let r = tree
+        .query(&p)
+        .nearest_one::<SquaredEuclidean<f64>>()
+        .execute();
     let (mut u, mut v) = uv[r.item as usize];
     let mut best = r.distance.sqrt();
     let h = 1e-6;
@@ -44,7 +52,10 @@ fn project(m: &GenerativeModel, uv: &[(f64, f64)], tree: &ImmutableKdTree<f64, 3
 fn samples(m: &GenerativeModel, n: usize) -> (Vec<[f64; 3]>, Vec<(f64, f64)>) {
     let us = grid_params(n, m.hierarchy.closed_u);
     let vs = grid_params(n, false);
-    let uv: Vec<(f64, f64)> = vs.iter().flat_map(|&v| us.iter().map(move |&u| (u, v))).collect();
+    let uv: Vec<(f64, f64)> = vs
+        .iter()
+        .flat_map(|&v| us.iter().map(move |&u| (u, v)))
+        .collect();
     (uv.iter().map(|&(u, v)| m.eval(u, v)).collect(), uv)
 }
 
@@ -55,8 +66,14 @@ pub fn symmetric_rms(a: &GenerativeModel, b: &GenerativeModel, n: usize) -> f64 
     let (pb, uvb) = samples(b, n);
     let ta: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&pa).expect("finite");
     let tb: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&pb).expect("finite");
-    let s1: f64 = pa.par_iter().map(|&p| project(b, &uvb, &tb, p).powi(2)).sum();
-    let s2: f64 = pb.par_iter().map(|&p| project(a, &uva, &ta, p).powi(2)).sum();
+    let s1: f64 = pa
+        .par_iter()
+        .map(|&p| project(b, &uvb, &tb, p).powi(2))
+        .sum();
+    let s2: f64 = pb
+        .par_iter()
+        .map(|&p| project(a, &uva, &ta, p).powi(2))
+        .sum();
     ((s1 + s2) / (pa.len() + pb.len()) as f64).sqrt()
 }
 
@@ -78,8 +95,12 @@ pub fn major_axis_length(m: &GenerativeModel) -> f64 {
     let e = nalgebra::SymmetricEigen::new(cov);
     let i = e.eigenvalues.imax();
     let a = e.eigenvectors.column(i);
-    let pr: Vec<f64> = p.iter().map(|x| x[0] * a[0] + x[1] * a[1] + x[2] * a[2]).collect();
-    pr.iter().cloned().fold(f64::NEG_INFINITY, f64::max) - pr.iter().cloned().fold(f64::INFINITY, f64::min)
+    let pr: Vec<f64> = p
+        .iter()
+        .map(|x| x[0] * a[0] + x[1] * a[1] + x[2] * a[2])
+        .collect();
+    pr.iter().cloned().fold(f64::NEG_INFINITY, f64::max)
+        - pr.iter().cloned().fold(f64::INFINITY, f64::min)
 }
 
 /// Symmetric RMS error of `fit` against `truth` as a percentage of the

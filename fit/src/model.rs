@@ -60,7 +60,11 @@ pub fn quat_matrix(q: [f64; 4]) -> [[f64; 3]; 3] {
     let c0 = quat_apply(q, [1.0, 0.0, 0.0]);
     let c1 = quat_apply(q, [0.0, 1.0, 0.0]);
     let c2 = quat_apply(q, [0.0, 0.0, 1.0]);
-    [[c0[0], c1[0], c2[0]], [c0[1], c1[1], c2[1]], [c0[2], c1[2], c2[2]]]
+    [
+        [c0[0], c1[0], c2[0]],
+        [c0[1], c1[1], c2[1]],
+        [c0[2], c1[2], c2[2]],
+    ]
 }
 
 /// The quaternion of a rotation matrix (Shepperd's method), unit norm.
@@ -68,16 +72,36 @@ pub fn quat_from_matrix(m: [[f64; 3]; 3]) -> [f64; 4] {
     let tr = m[0][0] + m[1][1] + m[2][2];
     let q = if tr > 0.0 {
         let s = (tr + 1.0).sqrt() * 2.0;
-        [0.25 * s, (m[2][1] - m[1][2]) / s, (m[0][2] - m[2][0]) / s, (m[1][0] - m[0][1]) / s]
+        [
+            0.25 * s,
+            (m[2][1] - m[1][2]) / s,
+            (m[0][2] - m[2][0]) / s,
+            (m[1][0] - m[0][1]) / s,
+        ]
     } else if m[0][0] > m[1][1] && m[0][0] > m[2][2] {
         let s = (1.0 + m[0][0] - m[1][1] - m[2][2]).sqrt() * 2.0;
-        [(m[2][1] - m[1][2]) / s, 0.25 * s, (m[0][1] + m[1][0]) / s, (m[0][2] + m[2][0]) / s]
+        [
+            (m[2][1] - m[1][2]) / s,
+            0.25 * s,
+            (m[0][1] + m[1][0]) / s,
+            (m[0][2] + m[2][0]) / s,
+        ]
     } else if m[1][1] > m[2][2] {
         let s = (1.0 + m[1][1] - m[0][0] - m[2][2]).sqrt() * 2.0;
-        [(m[0][2] - m[2][0]) / s, (m[0][1] + m[1][0]) / s, 0.25 * s, (m[1][2] + m[2][1]) / s]
+        [
+            (m[0][2] - m[2][0]) / s,
+            (m[0][1] + m[1][0]) / s,
+            0.25 * s,
+            (m[1][2] + m[2][1]) / s,
+        ]
     } else {
         let s = (1.0 + m[2][2] - m[0][0] - m[1][1]).sqrt() * 2.0;
-        [(m[1][0] - m[0][1]) / s, (m[0][2] + m[2][0]) / s, (m[1][2] + m[2][1]) / s, 0.25 * s]
+        [
+            (m[1][0] - m[0][1]) / s,
+            (m[0][2] + m[2][0]) / s,
+            (m[1][2] + m[2][1]) / s,
+            0.25 * s,
+        ]
     };
     let n = q.iter().map(|x| x * x).sum::<f64>().sqrt();
     q.map(|x| x / n)
@@ -167,7 +191,13 @@ impl GenerativeModel {
             }
         }
         let q2: f64 = self.quaternion.iter().map(|x| x * x).sum();
-        if self.translation.iter().chain(&self.quaternion).any(|x| !x.is_finite()) || !(q2 > 0.0) {
+        if self
+            .translation
+            .iter()
+            .chain(&self.quaternion)
+            .any(|x| !x.is_finite())
+            || !(q2 > 0.0)
+        {
             return Err(FitError::InvalidModel(
                 "extrinsics must be finite with a non-zero quaternion".into(),
             ));
@@ -303,7 +333,9 @@ impl GenerativeModel {
     pub fn balanced_grid(&self, total: usize) -> (usize, usize) {
         let m = 16;
         let line = |f: &dyn Fn(f64) -> [f64; 3]| -> f64 {
-            (0..m).map(|i| norm(sub(f((i + 1) as f64 / m as f64), f(i as f64 / m as f64)))).sum()
+            (0..m)
+                .map(|i| norm(sub(f((i + 1) as f64 / m as f64), f(i as f64 / m as f64))))
+                .sum()
         };
         let (mut lu, mut lv) = (0.0, 0.0);
         for k in 0..5 {
@@ -312,7 +344,11 @@ impl GenerativeModel {
             lv += line(&|v| self.eval(t, v));
         }
         let total = total.max(16) as f64;
-        let ratio = if lu > 0.0 && lv > 0.0 { (lu / lv).clamp(1.0 / 16.0, 16.0) } else { 1.0 };
+        let ratio = if lu > 0.0 && lv > 0.0 {
+            (lu / lv).clamp(1.0 / 16.0, 16.0)
+        } else {
+            1.0
+        };
         let nu = (total * ratio).sqrt().round().max(4.0);
         let nv = (total / nu).round().max(4.0);
         (nu as usize, nv as usize)

@@ -7,10 +7,10 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::dual::{Dual, Scalar, MAX_PARTIALS};
-#[allow(unused_imports)]
-use crate::model::cross;
 use crate::error::FitError;
 use crate::hierarchy::{Constraint, End, GlobalForm, Param};
+#[allow(unused_imports)]
+use crate::model::cross;
 use crate::model::{dot, grid_params, quat_apply, GenerativeModel, SlotValue};
 use crate::spline::Basis;
 
@@ -56,7 +56,11 @@ impl Cloud {
 
     /// Index and squared distance of the point nearest `p`.
     pub fn nearest(&self, p: &[f64; 3]) -> (usize, f64) {
-        let r = self.tree.query(p).nearest_one::<SquaredEuclidean<f64>>().execute();
+        let r = self
+            .tree
+            .query(p)
+            .nearest_one::<SquaredEuclidean<f64>>()
+            .execute();
         (r.item as usize, r.distance)
     }
 }
@@ -351,7 +355,10 @@ pub(crate) fn correspond(
         .par_iter()
         .with_min_len(CHUNK)
         .map(|p| {
-            let r = mtree.query(p).nearest_one::<SquaredEuclidean<f64>>().execute();
+            let r = mtree
+                .query(p)
+                .nearest_one::<SquaredEuclidean<f64>>()
+                .execute();
             (r.item, r.distance)
         })
         .collect();
@@ -602,7 +609,10 @@ fn sample_entries(
                     for d in 0..spec.dim {
                         let g = dc[offs[k] + d];
                         let nj = b.n[0][j];
-                        out.push((o + b.index[j] * spec.dim + d, [g[0] * nj, g[1] * nj, g[2] * nj]));
+                        out.push((
+                            o + b.index[j] * spec.dim + d,
+                            [g[0] * nj, g[1] * nj, g[2] * nj],
+                        ));
                     }
                 }
             }
@@ -631,7 +641,8 @@ pub(crate) fn linearize(
     let s = evaluate(m, grid, true);
     let n = layout.n;
     let nsamp = grid.len();
-    let parts: Vec<(f64, Vec<f64>, Vec<f64>, Vec<f64>)> = (0..nsamp.div_ceil(CHUNK))
+    type Part = (f64, Vec<f64>, Vec<f64>, Vec<f64>);
+    let parts: Vec<Part> = (0..nsamp.div_ceil(CHUNK))
         .into_par_iter()
         .map(|c| {
             let mut jtr = vec![0.0; n];
@@ -648,7 +659,11 @@ pub(crate) fn linearize(
                 let (b, alpha, beta) = corr.residual_block(cloud, i, x);
                 sample_entries(m, layout, grid, &s, i, &mut ent);
                 nd.clear();
-                let nrm = if beta != 0.0 { corr.normal[i] } else { [0.0; 3] };
+                let nrm = if beta != 0.0 {
+                    corr.normal[i]
+                } else {
+                    [0.0; 3]
+                };
                 for &(p, a) in &ent {
                     jtr[p] += dot(a, b);
                     nd.push(dot(nrm, a));
@@ -721,6 +736,7 @@ pub(crate) fn objective(
     corr.phi_fixed(cloud, &s.x) + pen.terms(m, layout).iter().map(|t| t.r * t.r).sum::<f64>()
 }
 
+#[allow(clippy::needless_range_loop)]
 /// The per-curve error term E_u of eq. 16 at each parameter sample of the
 /// curve: Σ_v ∂Φ/∂x(u, v) · ∂x(u, v)/∂γ(u), one 2-vector per sample.
 pub(crate) fn curve_errors(
@@ -807,7 +823,10 @@ mod tests {
             let fd = (f(h) - f(-h)) / (2.0 * h);
             let an = 2.0 * lin.jtr[i];
             let rel = (fd - an).abs() / an.abs().max(1e-6 * gmax);
-            assert!(rel <= 1e-6, "parameter {i}: analytic {an} vs central {fd} (rel {rel:e})");
+            assert!(
+                rel <= 1e-6,
+                "parameter {i}: analytic {an} vs central {fd} (rel {rel:e})"
+            );
         }
     }
 
@@ -834,7 +853,15 @@ mod tests {
         let grid = Grid::new(&m, 10, 12);
         let s = evaluate(&m, &grid, false);
         let corr = correspond(&m, &grid, &cloud, &s.x, Residual::PointToPoint);
-        let (lin, _) = linearize(&m, &layout, &grid, &cloud, &corr, &Penalties::default(), true);
+        let (lin, _) = linearize(
+            &m,
+            &layout,
+            &grid,
+            &cloud,
+            &corr,
+            &Penalties::default(),
+            true,
+        );
         let n = layout.n;
         for i in 0..n {
             assert!((lin.jtj[i * n + i] - lin.diag[i]).abs() <= 1e-9 * lin.diag[i].abs().max(1.0));

@@ -94,12 +94,6 @@ impl<'a> Problem<'a> {
         self.grid = Grid::new(&self.model, self.nu, self.nv);
     }
 
-    pub fn set_density(&mut self, nu: usize, nv: usize) {
-        self.nu = nu;
-        self.nv = nv;
-        self.grid = Grid::new(&self.model, nu, nv);
-    }
-
     /// Renews the correspondences at the current parameters.
     pub fn correspond(&mut self) -> Correspondence {
         let s = evaluate(&self.model, &self.grid, false);
@@ -267,7 +261,13 @@ impl<'a> Problem<'a> {
             // diagonal 2·diag(JᵀJ).
             let dmax = lin.diag.iter().cloned().fold(0.0, f64::max).max(1e-30);
             let g: Vec<f64> = (0..n)
-                .map(|i| if self.layout.fixed[i] { 0.0 } else { 2.0 * lin.jtr[i] })
+                .map(|i| {
+                    if self.layout.fixed[i] {
+                        0.0
+                    } else {
+                        2.0 * lin.jtr[i]
+                    }
+                })
                 .collect();
             let z: Vec<f64> = (0..n)
                 .map(|i| g[i] / (2.0 * lin.diag[i].max(1e-9 * dmax)))

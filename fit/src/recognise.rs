@@ -148,7 +148,11 @@ struct Normalization {
     scale: f64,
 }
 
-fn normalize(points: &[[f64; 3]]) -> Result<(Normalization, Vec<[f64; 3]>, [[f64; 3]; 3], [f64; 3]), FitError> {
+/// The normalisation, the normalised points, the principal axes (major
+/// first) and the extents along them.
+type Normalized = (Normalization, Vec<[f64; 3]>, [[f64; 3]; 3], [f64; 3]);
+
+fn normalize(points: &[[f64; 3]]) -> Result<Normalized, FitError> {
     let n = points.len() as f64;
     let mut c = [0.0; 3];
     for p in points {
@@ -165,11 +169,9 @@ fn normalize(points: &[[f64; 3]]) -> Result<(Normalization, Vec<[f64; 3]>, [[f64
     let mut idx = [0usize, 1, 2];
     idx.sort_by(|&a, &b| eig.eigenvalues[b].total_cmp(&eig.eigenvalues[a]));
     let mut axes = [[0.0; 3]; 3];
-    let mut var = [0.0; 3];
     for (k, &i) in idx.iter().enumerate() {
         let v = eig.eigenvectors.column(i);
         axes[k] = [v[0], v[1], v[2]];
-        var[k] = eig.eigenvalues[i].max(0.0);
     }
     // Extent along the major axis defines the unit size.
     let proj = |p: &[f64; 3]| (0..3).map(|k| (p[k] - c[k]) * axes[0][k]).sum::<f64>();
@@ -184,9 +186,14 @@ fn normalize(points: &[[f64; 3]]) -> Result<(Normalization, Vec<[f64; 3]>, [[f64
     let scale = 2.0 / (hi - lo);
     let pts = points
         .iter()
-        .map(|p| [(p[0] - c[0]) * scale, (p[1] - c[1]) * scale, (p[2] - c[2]) * scale])
+        .map(|p| {
+            [
+                (p[0] - c[0]) * scale,
+                (p[1] - c[1]) * scale,
+                (p[2] - c[2]) * scale,
+            ]
+        })
         .collect();
-    let var = var.map(|v| v * scale * scale);
     // Extents along every axis (unit frame), used for the root's scale.
     let mut ext = [0.0; 3];
     for (k, a) in axes.iter().enumerate() {
@@ -195,18 +202,12 @@ fn normalize(points: &[[f64; 3]]) -> Result<(Normalization, Vec<[f64; 3]>, [[f64
         let hi = points.iter().map(pr).fold(f64::NEG_INFINITY, f64::max);
         ext[k] = hi - lo;
     }
-    let _ = var;
-    Ok((Normalization { center: c, scale }, pts, axes, ext_var(ext, var)))
-}
-
-/// Packs extents and variances: extents only are returned, variances are
-/// recomputed by the caller from the points (keeps the signature small).
-fn ext_var(ext: [f64; 3], _var: [f64; 3]) -> [f64; 3] {
-    ext
+    Ok((Normalization { center: c, scale }, pts, axes, ext))
 }
 
 fn det3(m: &[[f64; 3]; 3]) -> f64 {
-    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1]) - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+    m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
         + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
 }
 
@@ -217,7 +218,12 @@ impl Fitter {
 
     fn check(&self) -> Result<(), FitError> {
         let o = &self.options;
-        let bad = |name, reason: &str| Err(FitError::InvalidOption { name, reason: reason.into() });
+        let bad = |name, reason: &str| {
+            Err(FitError::InvalidOption {
+                name,
+                reason: reason.into(),
+            })
+        };
         if !(o.q >= 0.0 && o.q.is_finite()) {
             return bad("q", "must be a finite number ≥ 0");
         }
@@ -269,7 +275,10 @@ impl Fitter {
             )));
         }
         if let Some(i) = points.iter().position(|p| p.iter().any(|x| !x.is_finite())) {
-            return Err(FitError::BadPoints(format!("point {i} is not finite: {:?}", points[i])));
+            return Err(FitError::BadPoints(format!(
+                "point {i} is not finite: {:?}",
+                points[i]
+            )));
         }
         let start = Instant::now();
         let (norm, pts, axes, ext) = normalize(points)?;
@@ -293,11 +302,6 @@ impl Fitter {
             })
             .collect();
         let mut root_stats = SolveStats::default();
-        if std::env::var_os("GENSCAN_FIT_DEBUG").is_some() {
-            for c in &coarse {
-                eprintln!("root candidate D = {:.5} q = {:?} globals {:?}", c.0, c.1.quaternion, c.1.slots);
-            }
-        }
         for c in &coarse {
             root_stats += c.2;
         }
@@ -404,17 +408,8 @@ impl Fitter {
         let (nu, nv) = self.dims(&current, o.final_samples);
         let mut p = Problem::new(&cloud, current, nu, nv);
         p.residual = o.final_residual;
-        let dbg = std::env::var_os("GENSCAN_FIT_DEBUG").is_some();
-        if dbg {
-            eprintln!("step 5 start D = {:.5}", p.phi_and_d().1);
-        }
         self.refine(&mut p);
-        if dbg {
-            eprintln!("after knots D = {:.5}", p.phi_and_d().1);
-        }
-        if std::env::var_os("GENSCAN_NO_CONSTRAINTS").is_none() {
-            apply_constraints(&mut p, hierarchy);
-        }
+        apply_constraints(&mut p, hierarchy);
         p.solve(o.optimizer, self.limits(o.max_renewals));
         let (_, d5) = p.phi_and_d();
         stages.push(StageStats {
@@ -430,7 +425,14 @@ impl Fitter {
         let before = p.stats;
         if o.smoothness_k > 0.0 {
             let corr = p.correspond();
-            let phi0 = crate::objective::objective(&p.model, &p.layout, &p.grid, p.cloud, &corr, &p.penalties);
+            let phi0 = crate::objective::objective(
+                &p.model,
+                &p.layout,
+                &p.grid,
+                p.cloud,
+                &corr,
+                &p.penalties,
+            );
             let kappa0: f64 = p
                 .model
                 .slots
@@ -519,7 +521,11 @@ impl Fitter {
         p.solve(o.optimizer, self.coarse_limits(o.max_renewals / 2));
         let (eu, _) = p.curve_errors();
         if let (Some(e), SlotValue::Curve(c)) = (&eu[k], &mut p.model.slots[k]) {
-            let ts = if spec.param == crate::hierarchy::Param::U { &p.grid.us } else { &p.grid.vs };
+            let ts = if spec.param == crate::hierarchy::Param::U {
+                &p.grid.us
+            } else {
+                &p.grid.vs
+            };
             insert_equidistributed(c, ts, e, o.child_interior_points);
         }
         p.rebuild();
@@ -540,9 +546,7 @@ impl Fitter {
             let total: f64 = e.iter().map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt()).sum();
             let big_e = total / n_total as f64;
             let nc = ((big_e / o.tau).floor() as usize).min(o.max_refine_points);
-            if std::env::var_os("GENSCAN_FIT_DEBUG").is_some() {
-                eprintln!("refine slot {k}: E = {big_e:.3e}, Nc = {nc}");
-            }
+
             wants.push((k, nc));
         }
         for (k, nc) in wants {
@@ -551,7 +555,11 @@ impl Fitter {
             if nc == 0 {
                 continue;
             }
-            let ts = if spec.param == crate::hierarchy::Param::U { p.grid.us.clone() } else { p.grid.vs.clone() };
+            let ts = if spec.param == crate::hierarchy::Param::U {
+                p.grid.us.clone()
+            } else {
+                p.grid.vs.clone()
+            };
             if let SlotValue::Curve(c) = &mut p.model.slots[k] {
                 let before = c.len();
                 insert_equidistributed(c, &ts, eu[k].as_ref().expect("curve"), nc);
@@ -565,19 +573,25 @@ impl Fitter {
 /// Inserts `n` knots where the cumulative |E_u| crosses equal fractions, so
 /// the segments between them carry equal error (§3.3).
 fn insert_equidistributed(c: &mut BSpline, ts: &[f64], e: &[[f64; 2]], n: usize) {
-    let mag: Vec<f64> = e.iter().map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt()).collect();
+    let mag: Vec<f64> = e
+        .iter()
+        .map(|v| (v[0] * v[0] + v[1] * v[1]).sqrt())
+        .collect();
     let mut cum = vec![0.0; ts.len()];
     for i in 1..ts.len() {
         cum[i] = cum[i - 1] + 0.5 * (mag[i] + mag[i - 1]) * (ts[i] - ts[i - 1]);
     }
     let total = *cum.last().unwrap_or(&0.0);
-    let mut inserted = 0;
     for j in 1..=n {
         let target = j as f64 / (n + 1) as f64;
         let t = if total > 0.0 {
             let want = target * total;
             let i = cum.partition_point(|&c| c < want).clamp(1, ts.len() - 1);
-            let f = if cum[i] > cum[i - 1] { (want - cum[i - 1]) / (cum[i] - cum[i - 1]) } else { 0.5 };
+            let f = if cum[i] > cum[i - 1] {
+                (want - cum[i - 1]) / (cum[i] - cum[i - 1])
+            } else {
+                0.5
+            };
             ts[i - 1] + f * (ts[i] - ts[i - 1])
         } else {
             target
@@ -589,18 +603,31 @@ fn insert_equidistributed(c: &mut BSpline, ts: &[f64], e: &[[f64; 2]], n: usize)
             match c.knots.iter().find(|&&k| (k - t).abs() < min_gap) {
                 Some(&k) => {
                     // Move to the middle of the larger neighbouring gap.
-                    let lo = c.knots.iter().cloned().filter(|&x| x < k).fold(0.0, f64::max);
-                    let hi = c.knots.iter().cloned().filter(|&x| x > k).fold(1.0, f64::min);
-                    t = if k - lo > hi - k { 0.5 * (lo + k) } else { 0.5 * (k + hi) };
+                    let lo = c
+                        .knots
+                        .iter()
+                        .cloned()
+                        .filter(|&x| x < k)
+                        .fold(0.0, f64::max);
+                    let hi = c
+                        .knots
+                        .iter()
+                        .cloned()
+                        .filter(|&x| x > k)
+                        .fold(1.0, f64::min);
+                    t = if k - lo > hi - k {
+                        0.5 * (lo + k)
+                    } else {
+                        0.5 * (k + hi)
+                    };
                 }
                 None => break,
             }
         }
-        if c.knots.iter().all(|&k| (k - t).abs() >= min_gap * 0.5) && c.insert_knot(t) {
-            inserted += 1;
+        if c.knots.iter().all(|&k| (k - t).abs() >= min_gap * 0.5) {
+            c.insert_knot(t);
         }
     }
-    let _ = inserted;
 }
 
 /// Applies the hierarchy's constraints: end values are set and held fixed,
@@ -610,8 +637,12 @@ fn apply_constraints(p: &mut Problem, h: &Hierarchy) {
     for con in &h.constraints {
         match con {
             Constraint::EndValue { slot, at, value } => {
-                let Some(k) = h.slot_index(slot) else { continue };
-                let Some(o) = p.layout.slot_param[k] else { continue };
+                let Some(k) = h.slot_index(slot) else {
+                    continue;
+                };
+                let Some(o) = p.layout.slot_param[k] else {
+                    continue;
+                };
                 if let SlotValue::Curve(c) = &mut p.model.slots[k] {
                     if c.closed {
                         continue;
@@ -645,7 +676,11 @@ fn root_candidates(
 ) -> Result<Vec<GenerativeModel>, FitError> {
     let mut flips: Vec<[i8; 3]> = Vec::new();
     for s in 0..8u8 {
-        let f = [1 - 2 * (s & 1) as i8, 1 - 2 * ((s >> 1) & 1) as i8, 1 - 2 * ((s >> 2) & 1) as i8];
+        let f = [
+            1 - 2 * (s & 1) as i8,
+            1 - 2 * ((s >> 1) & 1) as i8,
+            1 - 2 * ((s >> 2) & 1) as i8,
+        ];
         if f[0] * f[1] * f[2] != 1 {
             continue;
         }
@@ -685,20 +720,27 @@ fn root_candidates(
             let mut sigma = [0.0; 3];
             for k in 0..3 {
                 let a = axes[order[k]];
-                let var = pts.iter().map(|p| (p[0] * a[0] + p[1] * a[1] + p[2] * a[2]).powi(2)).sum::<f64>()
+                let var = pts
+                    .iter()
+                    .map(|p| (p[0] * a[0] + p[1] * a[1] + p[2] * a[2]).powi(2))
+                    .sum::<f64>()
                     / pts.len() as f64;
                 sigma[h.principal_axes[k]] = var.sqrt() / scale;
             }
             for (spec, val) in h.slots.iter().zip(m.slots.iter_mut()) {
                 if let GlobalForm::Free(GlobalInit::Spread { axes, factor }) = &spec.global {
-                    let ms = axes.iter().map(|&a| sigma[a.min(2)].powi(2)).sum::<f64>() / axes.len().max(1) as f64;
+                    let ms = axes.iter().map(|&a| sigma[a.min(2)].powi(2)).sum::<f64>()
+                        / axes.len().max(1) as f64;
                     *val = SlotValue::Global(factor * ms.sqrt().max(1e-3));
                 }
             }
             let q = quat_from_matrix(r).map(|x| x * scale.sqrt());
             m.quaternion = q;
             // Centre the model's samples on the data's centroid (the origin).
-            let c = m.sample_grid(12, 12).iter().fold([0.0; 3], |a, x| [a[0] + x[0], a[1] + x[1], a[2] + x[2]]);
+            let c = m
+                .sample_grid(12, 12)
+                .iter()
+                .fold([0.0; 3], |a, x| [a[0] + x[0], a[1] + x[1], a[2] + x[2]]);
             m.translation = [-c[0] / 144.0, -c[1] / 144.0, -c[2] / 144.0];
             m.validate()?;
             out.push(m);

@@ -144,7 +144,12 @@ impl BSpline {
         if self.knots.windows(2).any(|w| w[1] < w[0]) {
             return bad("knots must not decrease".into());
         }
-        if self.knots.iter().chain(&self.control).any(|x| !x.is_finite()) {
+        if self
+            .knots
+            .iter()
+            .chain(&self.control)
+            .any(|x| !x.is_finite())
+        {
             return bad("knots and control points must be finite".into());
         }
         if self.closed {
@@ -180,7 +185,9 @@ impl BSpline {
         } else {
             let n = self.len();
             let u = if u.is_nan() { 0.0 } else { u.clamp(0.0, 1.0) };
-            let k = self.knots[..n].partition_point(|&t| t <= u).saturating_sub(1);
+            let k = self.knots[..n]
+                .partition_point(|&t| t <= u)
+                .saturating_sub(1);
             (k.clamp(DEGREE, n - 1), u)
         }
     }
@@ -292,8 +299,7 @@ impl BSpline {
         let ki = k as isize;
         let dim = self.dim;
         let n = self.len();
-        let alpha =
-            |i: isize| (u - self.knot(i)) / (self.knot(i + DEGREE as isize) - self.knot(i));
+        let alpha = |i: isize| (u - self.knot(i)) / (self.knot(i + DEGREE as isize) - self.knot(i));
         let p = |i: isize| -> &[f64] {
             let j = if self.closed {
                 i.rem_euclid(n as isize) as usize
@@ -413,8 +419,11 @@ mod tests {
     }
 
     fn sample_closed() -> BSpline {
-        BSpline::closed_uniform(2, vec![1.0, 0.0, 0.3, 1.2, -1.0, 0.2, -0.4, -1.0, 0.8, -0.7])
-            .unwrap()
+        BSpline::closed_uniform(
+            2,
+            vec![1.0, 0.0, 0.3, 1.2, -1.0, 0.2, -0.4, -1.0, 0.8, -0.7],
+        )
+        .unwrap()
     }
 
     #[test]
@@ -471,6 +480,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn curvature_integral_gradient() {
         let c = sample_closed();
         let terms = c.total_curvature_terms(64);
@@ -487,7 +497,11 @@ mod tests {
             let mut b = c.clone();
             b.control[i] -= h;
             let fd = (a.total_curvature(64) - b.total_curvature(64)) / (2.0 * h);
-            assert!((fd - g[i]).abs() < 1e-5 * (1.0 + fd.abs()), "{i}: {fd} vs {}", g[i]);
+            assert!(
+                (fd - g[i]).abs() < 1e-5 * (1.0 + fd.abs()),
+                "{i}: {fd} vs {}",
+                g[i]
+            );
         }
     }
 

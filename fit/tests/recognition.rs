@@ -28,22 +28,39 @@ fn noisy(m: &GenerativeModel, n: usize, sigma_frac: f64) -> Vec<[f64; 3]> {
     };
     sample_random(m, n, 5)
         .into_iter()
-        .map(|p| [p[0] + sigma * gauss(), p[1] + sigma * gauss(), p[2] + sigma * gauss()])
+        .map(|p| {
+            [
+                p[0] + sigma * gauss(),
+                p[1] + sigma * gauss(),
+                p[2] + sigma * gauss(),
+            ]
+        })
         .collect()
 }
 
 fn sparse(m: &GenerativeModel) -> Vec<[f64; 3]> {
     // 90 % of 15 000 points removed at random.
-    sample_random(m, 15_000, 9).into_iter().step_by(10).collect()
+    sample_random(m, 15_000, 9)
+        .into_iter()
+        .step_by(10)
+        .collect()
 }
 
 #[test]
 fn banana_recognises_all_three_curves_within_0_2_percent() {
     let t = truth::banana();
     let r = fit(&sample_random(&t, 15_000, 1), &builtin::banana());
-    assert_eq!(chosen(&r), ["cross_section", "rotation", "scale"], "{:?}", r.tree);
+    assert_eq!(
+        chosen(&r),
+        ["cross_section", "rotation", "scale"],
+        "{:?}",
+        r.tree
+    );
     let e = error_percent(&t, &r.model);
-    eprintln!("banana: error {e:.3} %, {} parameters, {:.2} s", r.stats.parameters, r.stats.seconds);
+    eprintln!(
+        "banana: error {e:.3} %, {} parameters, {:.2} s",
+        r.stats.parameters, r.stats.seconds
+    );
     assert!(e <= 0.2, "banana error {e:.3} %");
     assert!(r.stats.parameters < 100);
 }
@@ -70,7 +87,11 @@ fn spoon_refines_width_depth_and_bend_within_0_5_percent() {
 fn sparse_case(t: GenerativeModel, h: Hierarchy) {
     let r = fit(&sparse(&t), &h);
     let e = error_percent(&t, &r.model);
-    eprintln!("{} with 90 % removed: {:?}, error {e:.3} %", h.name, r.model.curve_names());
+    eprintln!(
+        "{} with 90 % removed: {:?}, error {e:.3} %",
+        h.name,
+        r.model.curve_names()
+    );
     assert!(e <= 1.0, "{}: {e:.3} %", h.name);
     assert!(r.stats.parameters < 100);
 }
@@ -78,7 +99,11 @@ fn sparse_case(t: GenerativeModel, h: Hierarchy) {
 fn noisy_case(t: GenerativeModel, h: Hierarchy) {
     let r = fit(&noisy(&t, 15_000, 0.005), &h);
     let e = error_percent(&t, &r.model);
-    eprintln!("{} with σ = 0.5 %: {:?}, error {e:.3} %", h.name, r.model.curve_names());
+    eprintln!(
+        "{} with σ = 0.5 %: {:?}, error {e:.3} %",
+        h.name,
+        r.model.curve_names()
+    );
     assert!(e <= 0.4, "{}: {e:.3} %", h.name);
 }
 
@@ -108,9 +133,21 @@ fn spoon_noisy_data_within_0_4_percent_of_the_true_surface() {
 fn bowl_with_banana_hierarchy_adds_no_rotation() {
     let t = truth::bowl();
     let r = fit(&sample_random(&t, 6_000, 2), &builtin::banana());
-    assert!(!r.model.curve_names().contains(&"rotation".to_string()), "{:?}", r.tree);
-    assert!(r.model.curve_names().contains(&"scale".to_string()), "{:?}", r.tree);
-    eprintln!("bowl: {:?}, error {:.3} %", r.model.curve_names(), error_percent(&t, &r.model));
+    assert!(
+        !r.model.curve_names().contains(&"rotation".to_string()),
+        "{:?}",
+        r.tree
+    );
+    assert!(
+        r.model.curve_names().contains(&"scale".to_string()),
+        "{:?}",
+        r.tree
+    );
+    eprintln!(
+        "bowl: {:?}, error {:.3} %",
+        r.model.curve_names(),
+        error_percent(&t, &r.model)
+    );
 }
 
 #[test]
@@ -138,7 +175,10 @@ fn bad_inputs_are_refused_with_clear_errors() {
     let h = builtin::banana();
     let f = Fitter::default();
     let e = f.fit(&[], &h).unwrap_err();
-    assert!(matches!(e, FitError::BadPoints(_)) && e.to_string().contains("0 points"), "{e}");
+    assert!(
+        matches!(e, FitError::BadPoints(_)) && e.to_string().contains("0 points"),
+        "{e}"
+    );
     let e = f.fit(&[[1.0, 2.0, 3.0]], &h).unwrap_err();
     assert!(e.to_string().contains("1 points"), "{e}");
     let mut pts = sample_random(&truth::banana(), 100, 1);
@@ -149,7 +189,9 @@ fn bad_inputs_are_refused_with_clear_errors() {
     assert!(e.to_string().contains("identical"), "{e}");
     let e = builtin::by_name("teapot").unwrap_err().to_string();
     assert!(e.contains("teapot") && e.contains("spoon, banana"), "{e}");
-    let mut o = genscan_fit::recognise::FitOptions::default();
-    o.q = f64::NAN;
+    let o = genscan_fit::recognise::FitOptions {
+        q: f64::NAN,
+        ..Default::default()
+    };
     assert!(Fitter::new(o).fit(&pts, &h).is_err());
 }

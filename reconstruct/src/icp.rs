@@ -570,3 +570,52 @@ fn centroid(c: &PointCloud) -> Point3<f64> {
         c.points.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / c.len().max(1) as f64,
     )
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::normals::GridNormals;
+    use crate::synthetic::Scene;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(8))]
+
+        /// ICP of a view onto itself moved by a small rigid motion recovers
+        /// that motion, whatever its axis and direction.
+        #[test]
+        fn recovers_small_rigid_motions(
+            ax in -1.0f64..1.0, ay in -1.0f64..1.0, az in -1.0f64..1.0,
+            deg in 0.0f64..3.0,
+            tx in -4.0f64..4.0, ty in -4.0f64..4.0, tz in -4.0f64..4.0,
+        ) {
+            let (r, _) = Scene::default().view(100, 75, 20.0, 0.0, 1);
+            let cloud = GridNormals::default().cloud(&r).unwrap();
+            let axis = Vector3::new(ax, ay, az);
+            let axis = if axis.norm() > 1e-3 { axis.normalize() } else { Vector3::x() };
+            let truth = Pose::from_axis_angle(axis * deg.to_radians(), Vector3::new(tx, ty, tz));
+            let moved = cloud.transformed(&truth);
+            let got = Icp::default().register(&cloud, &moved, &Pose::identity()).unwrap();
+            let err = got.pose.compose(&truth.inverse());
+            prop_assert!(err.angle().to_degrees() < 0.05, "{}°", err.angle().to_degrees());
+            let c = Point3::new(0.0, 0.0, 400.0);
+            prop_assert!((got.pose.apply(&c) - truth.apply(&c)).norm() < 0.05);
+        }
+    }
+
+    #[test]
+    fn same_result_whatever_the_thread_count() {
+        let (r, _) = Scene::default().view(100, 75, 0.0, 0.05, 2);
+        let cloud = GridNormals::default().cloud(&r).unwrap();
+        let start =
+            Pose::from_axis_angle(Vector3::new(0.0, 0.02, 0.0), Vector3::new(1.0, 0.0, 0.0));
+        let run = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| Icp::default().register(&cloud, &cloud, &start).unwrap())
+        };
+        assert_eq!(run(1), run(3));
+    }
+}

@@ -204,6 +204,7 @@ pub fn run_case(case: &DemoCase, dir: &Path, log: bool) -> Result<pipeline::Scan
         shadow: Default::default(),
         discontinuity: Some(Default::default()),
         segmenter: Segmenter::default(),
+        outliers: Some(Default::default()),
         max_fit_points: 3000,
         fit: FitOptions::default(),
         truth: Some(case.truth.clone()),

@@ -56,7 +56,10 @@ pub enum ModelCommand {
     },
 }
 
-fn read_points(path: &Path) -> Result<(Vec<[f64; 3]>, String), Box<dyn std::error::Error + Send + Sync>> {
+/// Points of one input and its length unit.
+type Points = (Vec<[f64; 3]>, String);
+
+fn read_points(path: &Path) -> Result<Points, Box<dyn std::error::Error + Send + Sync>> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
@@ -116,7 +119,12 @@ pub fn run_fit(a: FitArgs) -> CliResult {
 pub fn run_hierarchies(_: HierarchiesArgs) -> CliResult {
     for h in builtin::all() {
         let slots: Vec<&str> = h.slots.iter().map(|s| s.name.as_str()).collect();
-        println!("{:<8} {} [slots: {}]", h.name, h.description, slots.join(", "));
+        println!(
+            "{:<8} {} [slots: {}]",
+            h.name,
+            h.description,
+            slots.join(", ")
+        );
     }
     Ok(())
 }

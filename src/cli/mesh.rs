@@ -49,7 +49,7 @@ pub fn run(args: MeshArgs) -> CliResult {
         filter_confidence(&mut range, c);
     }
     if let Some(r) = args.discontinuity {
-        if !(r > 0.0) {
+        if r.is_nan() || r <= 0.0 {
             return Err(format!("--discontinuity {r} must be positive").into());
         }
         DiscontinuityFilter {

@@ -159,6 +159,7 @@ pub fn run(a: ScanArgs) -> CliResult {
         },
         discontinuity: Some(Default::default()),
         segmenter: Segmenter::default(),
+        outliers: Some(Default::default()),
         max_fit_points: a.max_fit_points,
         fit: FitOptions::default(),
         truth,

@@ -396,10 +396,16 @@ fn report(scan: &ShadowScan, calib: &Calibration, regions: &[ShadowRegion]) {
         scan.planes.leave.iter().filter(|p| p.is_some()).count(),
         scan.planes.filled
     );
-    if let Some(e) = &scan.planes.lamp_estimate {
+    if let Some(e) = scan.planes.lamp_estimate.filter(|e| !e.determined) {
+        println!(
+            "lamp not determined by this sweep: the shadow planes share one line (normals spread {:.2}° at most; tilt the stick while sweeping)",
+            e.spread.to_degrees()
+        );
+    }
+    if let Some(e) = scan.planes.lamp_estimate.filter(|e| e.determined) {
         let p = e.position;
         println!(
-            "lamp estimated from {} of {} two-plane shadow planes: ({:.1}, {:.1}, {:.1}) {u}, {:.1} {u} from the camera, planes pass it at {:.2} {u} RMS",
+            "lamp estimated from {} of {} two-plane shadow planes: ({:.1}, {:.1}, {:.1}) {u}, {:.1} {u} from the camera, planes pass it at {:.2} {u} RMS (normal spread {:.1}°)",
             e.planes,
             e.offered,
             p.x,
@@ -407,6 +413,7 @@ fn report(scan: &ShadowScan, calib: &Calibration, regions: &[ShadowRegion]) {
             p.z,
             p.coords.norm(),
             e.rms,
+            e.spread.to_degrees(),
             u = calib.unit
         );
     }

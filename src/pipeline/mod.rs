@@ -68,6 +68,8 @@ pub struct ScanConfig {
     /// Drops pixels at depth jumps before merging (None: keep them).
     pub discontinuity: Option<genscan_reconstruct::filters::DiscontinuityFilter>,
     pub segmenter: Segmenter,
+    /// Drops isolated points from the object's cloud (None: keep them).
+    pub outliers: Option<genscan_reconstruct::filters::StatisticalOutlierFilter>,
     /// Cap on the points handed to the fitter (an even subsample).
     pub max_fit_points: usize,
     pub fit: FitOptions,
@@ -247,14 +249,8 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
     let mut want = vec![
         ("white frame".to_string(), FrameRole::White),
         (
-            "column bit 0 (MSB)".into(),
-            FrameRole::Pattern {
-                axis: Axis::Column,
-                bit: 0,
-                inverse: false,
-            },
-        ),
-        (
+            // Middle bits show stripes on the object (the top bits are one
+            // half-image wide and may look all black or all white).
             "column bit 3".into(),
             FrameRole::Pattern {
                 axis: Axis::Column,
@@ -262,13 +258,21 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
                 inverse: false,
             },
         ),
+        (
+            "column bit 6".into(),
+            FrameRole::Pattern {
+                axis: Axis::Column,
+                bit: 6,
+                inverse: false,
+            },
+        ),
     ];
     if layout.rows {
         want.push((
-            "row bit 2".into(),
+            "row bit 4".into(),
             FrameRole::Pattern {
                 axis: Axis::Row,
-                bit: 2,
+                bit: 4,
                 inverse: false,
             },
         ));
@@ -537,6 +541,28 @@ fn distances_to_model(model: &GenerativeModel, pts: &[Point3<f64>]) -> Vec<f64> 
         .collect()
 }
 
+/// `path` as seen from the folder `from` (relative, so a report that moves
+/// with its inputs stays right), or as given when that fails.
+fn relative_to(from: &Path, path: &Path) -> String {
+    let (Ok(f), Ok(p)) = (std::path::absolute(from), std::path::absolute(path)) else {
+        return path.display().to_string();
+    };
+    let fc: Vec<_> = f.components().collect();
+    let pc: Vec<_> = p.components().collect();
+    let common = fc.iter().zip(&pc).take_while(|(a, b)| a == b).count();
+    if common == 0 {
+        return path.display().to_string();
+    }
+    let mut r = PathBuf::new();
+    for _ in common..fc.len() {
+        r.push("..");
+    }
+    for c in &pc[common..] {
+        r.push(c);
+    }
+    r.display().to_string()
+}
+
 fn percentile(v: &[f64], q: f64) -> f64 {
     let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     if s.is_empty() {
@@ -646,6 +672,14 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
     let seg: Segmentation = cfg.segmenter.segment(&merged.cloud.points, &calib.planes)?;
     let keep: Vec<usize> = (0..seg.keep.len()).filter(|&i| seg.keep[i]).collect();
     let object = merged.cloud.select(&keep);
+    // Isolated stray points on the object would pull the nearest-neighbour
+    // error of fit (eq. 4); a statistical outlier filter drops them.
+    let before = object.len();
+    let object = match cfg.outliers {
+        Some(f) if object.len() > f.k + 1 => f.apply(&object)?,
+        _ => object,
+    };
+    let dropped_outliers = before - object.len();
     if object.len() < 50 {
         return Err(format!(
             "only {} points left after removing the desk ({}); is there an object in view?",
@@ -660,12 +694,21 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
         PlyFormat::BinaryLittleEndian,
     )?;
     let mut seg_line = seg.summary(&unit);
+    if let Some(f) = cfg.outliers {
+        seg_line += &format!(
+            "; {dropped_outliers} statistical outliers dropped (k = {}, {}σ)",
+            f.k, f.std_ratio
+        );
+    }
     if let Some(t) = &cfg.truth {
         // Synthetic data: how far the kept points are from the true surface
         // (measures triangulation and segmentation before any fitting).
         let d = distances_to_model(t, &object.points);
         let rms = (d.iter().map(|x| x * x).sum::<f64>() / d.len() as f64).sqrt();
-        let far = d.iter().filter(|&&x| x > 2.0 * percentile(&d, 0.99).max(1e-9)).count();
+        let far = d
+            .iter()
+            .filter(|&&x| x > 2.0 * percentile(&d, 0.99).max(1e-9))
+            .count();
         seg_line += &format!(
             "; object points vs truth: RMS {rms:.3} {unit}, 99th percentile {:.3} {unit}, max {:.3} {unit} ({far} points beyond twice the 99th percentile)",
             percentile(&d, 0.99),
@@ -717,6 +760,7 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
         &outcomes,
         &merged.cloud,
         &seg,
+        &seg_line,
         &object,
         &fit,
         error,
@@ -744,6 +788,7 @@ fn build_report(
     outcomes: &[CaptureOutcome],
     cloud: &PointCloud,
     seg: &Segmentation,
+    seg_text: &str,
     object: &PointCloud,
     fit: &FitResult,
     error: Option<f64>,
@@ -942,8 +987,11 @@ fn build_report(
     }
     let o = &cfg.fit;
     let mut parameters = vec![
-        ("captures".into(), cfg.captures.iter().map(|c| c.display().to_string()).collect::<Vec<_>>().join(", ")),
-        ("calibration".into(), cfg.calib.display().to_string()),
+        (
+            "captures".into(),
+            cfg.captures.iter().map(|c| relative_to(&cfg.out, c)).collect::<Vec<_>>().join(", "),
+        ),
+        ("calibration".into(), relative_to(&cfg.out, &cfg.calib)),
         ("placement".into(), format!("{:?}", cfg.placement)),
         ("ICP".into(), cfg.icp.to_string()),
         (
@@ -959,6 +1007,12 @@ fn build_report(
                 "contrast ≥ {}, margin {}, ≤ {} uncertain bits, robust {}, sub-pixel {}",
                 cfg.decoder.contrast_threshold, cfg.decoder.margin, cfg.decoder.max_uncertain_bits, cfg.decoder.robust, !cfg.decoder.no_subpixel
             ),
+        ),
+        (
+            "outlier filter".into(),
+            cfg.outliers.map_or("off".into(), |f| {
+                format!("drop object points whose mean distance to their {} nearest neighbours is over {}σ above the mean", f.k, f.std_ratio)
+            }),
         ),
         (
             "segmentation".into(),
@@ -1007,7 +1061,7 @@ fn build_report(
         summary,
         captures: outcomes.iter().map(|o| o.section.clone()).collect(),
         cloud: vec![cloud_fig, seg_fig],
-        segmentation: seg.summary(unit),
+        segmentation: seg_text.to_string(),
         tree,
         q: o.q,
         model: model_figs,

@@ -41,7 +41,10 @@ fn fit_writes_a_model_that_reloads_to_the_same_mesh() {
     let obj = std::fs::read_to_string(&mesh).unwrap();
     assert_eq!(obj, f.model.tessellate(64, 64).to_obj());
     let shown = ok(&["model", "show", model.to_str().unwrap()]);
-    assert!(shown.contains("cross_section") && shown.contains("control points"), "{shown}");
+    assert!(
+        shown.contains("cross_section") && shown.contains("control points"),
+        "{shown}"
+    );
 }
 
 #[test]
@@ -57,14 +60,32 @@ fn fit_refuses_bad_input() {
     let ply = dir.path().join("one.ply");
     write_ascii_ply(&ply, &[[1.0, 2.0, 3.0]]);
     let model = dir.path().join("m.model.json");
-    let e = fails(&["fit", ply.to_str().unwrap(), "--hierarchy", "banana", "-o", model.to_str().unwrap()]);
+    let e = fails(&[
+        "fit",
+        ply.to_str().unwrap(),
+        "--hierarchy",
+        "banana",
+        "-o",
+        model.to_str().unwrap(),
+    ]);
     assert!(e.contains("1 points"), "{e}");
-    let e = fails(&["fit", ply.to_str().unwrap(), "--hierarchy", "teapot", "-o", model.to_str().unwrap()]);
+    let e = fails(&[
+        "fit",
+        ply.to_str().unwrap(),
+        "--hierarchy",
+        "teapot",
+        "-o",
+        model.to_str().unwrap(),
+    ]);
     assert!(e.contains("spoon, banana"), "{e}");
     assert!(!model.exists());
     let newer = dir.path().join("new.model.json");
     let f = genscan_fit::file::ModelFile::from_model(genscan_fit::truth::spoon(), None);
-    std::fs::write(&newer, f.to_json().replacen("\"version\": 1", "\"version\": 99", 1)).unwrap();
+    std::fs::write(
+        &newer,
+        f.to_json().replacen("\"version\": 1", "\"version\": 99", 1),
+    )
+    .unwrap();
     let e = fails(&["model", "show", newer.to_str().unwrap()]);
     assert!(e.contains("newer") && e.contains("new.model.json"), "{e}");
 }

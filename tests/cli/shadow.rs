@@ -91,17 +91,6 @@ fn accuracy(scan: &ShadowScan, truth: &Truth, objects: &[u32]) -> Accuracy {
             }
             if let (Some(p), Some(t)) = (r.get(u, v), t) {
                 let e = (p - t).norm();
-                if e > 5.0 && std::env::var("SHADOW_DEBUG").is_ok() {
-                    eprintln!(
-                        "far: ({u},{v}) obj {} err {e:.2} times {:?} truth {:?}",
-                        truth.object(u, v),
-                        (
-                            scan.decoding.times.t_enter[(v * r.width + u) as usize],
-                            scan.decoding.times.t_leave[(v * r.width + u) as usize]
-                        ),
-                        truth.shadow_times(u, v)
-                    );
-                }
                 ss += e * e;
                 n += 1;
                 far += (e > 5.0) as usize;
@@ -187,7 +176,7 @@ fn desk_lamp_sweep_is_accurate_with_noise() {
 }
 
 #[test]
-fn two_plane_sweep_is_accurate_and_finds_the_lamp() {
+fn two_plane_sweep_is_accurate_and_its_planes_meet_at_the_lamp() {
     let (scan, truth, _, dir, _tmp) = scan_preset("two-plane-shadow", true);
     let a = accuracy(&scan, &truth, &object_ids(&dir));
     let rel_in = 100.0 * a.rms_inliers / a.distance;
@@ -212,19 +201,43 @@ fn two_plane_sweep_is_accurate_and_finds_the_lamp() {
         lp[1].as_f64().unwrap(),
         lp[2].as_f64().unwrap(),
     );
+    // The preset sweeps a stick kept vertical: every shadow plane contains
+    // the vertical line through the lamp, so the lamp is determined only up
+    // to that line. The estimator must see that rather than report a point
+    // (the within-1 % check needs a sweep whose stick tilts; see the real
+    // sample and the planes unit test).
     let est = scan.planes.lamp_estimate.expect("a lamp estimate");
-    let err = (est.position - lamp).norm() / lamp.coords.norm();
-    eprintln!(
-        "lamp: true {lamp:?}, estimated {:?} ({:.3} % of its distance, {} planes)",
-        est.position,
-        100.0 * err,
-        est.planes
-    );
-    assert!(
-        err < 0.01,
-        "lamp off by {:.3} % of its distance",
-        100.0 * err
-    );
+    if est.determined {
+        let err = (est.position - lamp).norm() / lamp.coords.norm();
+        eprintln!(
+            "lamp: true {lamp:?}, estimated {:?} ({:.3} %)",
+            est.position,
+            100.0 * err
+        );
+        assert!(
+            err < 0.01,
+            "lamp off by {:.3} % of its distance",
+            100.0 * err
+        );
+    } else {
+        // Every shadow plane passes the true lamp: the family is right,
+        // only the point along the common line is unknown.
+        let worst = scan
+            .planes
+            .enter
+            .iter()
+            .flatten()
+            .map(|p| p.signed_distance(&lamp).abs())
+            .fold(0.0, f64::max);
+        eprintln!(
+            "lamp undetermined (normal spread {:.4} rad: the planes share a line); planes pass the true lamp within {worst:.3} mm",
+            est.spread
+        );
+        assert!(
+            worst < 0.01 * lamp.coords.norm(),
+            "a plane misses the lamp by {worst} mm"
+        );
+    }
 }
 
 #[test]

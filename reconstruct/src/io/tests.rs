@@ -278,3 +278,44 @@ fn reads_stanford_range_scan_with_range_grid() {
         xs.iter().cloned().fold(f64::MIN, f64::max) - xs.iter().cloned().fold(f64::MAX, f64::min);
     assert!(span > 0.1 && span < 0.3, "x span {span}");
 }
+
+mod prop {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+
+        /// Any finite cloud round-trips exactly through every PLY encoding.
+        #[test]
+        fn ply_round_trip_any_cloud(
+            pts in proptest::collection::vec((-1e6f64..1e6, -1e6f64..1e6, -1e6f64..1e6, 0u8..=255, 0f32..1.0), 1..60),
+            fmt in 0usize..3,
+        ) {
+            let dir = tempfile::tempdir().unwrap();
+            let mut c = PointCloud::default();
+            for (x, y, z, g, q) in &pts {
+                c.points.push(Point3::new(*x, *y, *z));
+                c.colors.push([*g, 255 - *g, *g / 2]);
+                c.confidence.push(*q);
+            }
+            let p = dir.path().join("p.ply");
+            write_ply(&p, &c, FORMATS[fmt]).unwrap();
+            prop_assert_eq!(read_ply(&p).unwrap(), c);
+        }
+
+        /// Truncating a binary body anywhere is an error naming the file, never a panic.
+        #[test]
+        fn truncated_binary_is_always_an_error(cut in 1usize..400, big in any::<bool>()) {
+            let dir = tempfile::tempdir().unwrap();
+            let p = dir.path().join("t.ply");
+            let fmt = if big { PlyFormat::BinaryBigEndian } else { PlyFormat::BinaryLittleEndian };
+            write_ply(&p, &cloud(true, true, true), fmt).unwrap();
+            let bytes = std::fs::read(&p).unwrap();
+            let cut = cut.min(bytes.len() - 1);
+            std::fs::write(&p, &bytes[..bytes.len() - cut]).unwrap();
+            let e = read_ply(&p).unwrap_err().to_string();
+            prop_assert!(e.contains("t.ply"), "{}", e);
+        }
+    }
+}

@@ -44,6 +44,14 @@ pub struct LampEstimate {
     /// Planes used (inliers) and planes offered.
     pub planes: usize,
     pub offered: usize,
+    /// Smallest RMS spread of the inlier planes' normals in any direction
+    /// (radians).
+    pub spread: f64,
+    /// Whether the planes fix the point: `false` when they (nearly) share
+    /// one line (a stick kept parallel to itself), and `position` is then
+    /// only some point of that line — still a valid constraint for the
+    /// shadow planes, which all contain the line, but not the lamp.
+    pub determined: bool,
 }
 
 /// The shadow plane of every frame, for the entering and the leaving edge.
@@ -124,6 +132,10 @@ fn plane_through(lamp: &Point3<f64>, pts: &[(Point3<f64>, f64)]) -> Option<Plane
     Plane::from_point_normal(lamp, &vecs[0]).ok()
 }
 
+/// Smallest RMS spread of the shadow planes' normals in any direction
+/// (radians, about 1°) for the lamp to be determined by them.
+pub const MIN_NORMAL_SPREAD: f64 = 0.017;
+
 /// Least-squares point common to planes (minimises Σ (n·X − d)²) over the
 /// planes that pass within `tol` of it, found by RANSAC over plane triples
 /// (deterministic samples), so stray planes cannot drag it.
@@ -147,12 +159,17 @@ pub fn estimate_lamp(planes: &[Plane], tol: f64) -> Option<LampEstimate> {
             .eigenvalues
             .iter()
             .fold((f64::INFINITY, 0.0f64), |(l, h), &v| (l.min(v), h.max(v)));
-        if !(lo > 1e-8 * hi) {
+        if lo.is_nan() || lo <= 1e-8 * hi {
             return None;
         }
         a.lu().solve(&b).map(Point3::from)
     };
-    let count = |x: &Point3<f64>| planes.iter().filter(|p| p.signed_distance(x).abs() <= tol).count();
+    let count = |x: &Point3<f64>| {
+        planes
+            .iter()
+            .filter(|p| p.signed_distance(x).abs() <= tol)
+            .count()
+    };
     let mut rng: u64 = 0x9E37_79B9_7F4A_7C15;
     let mut next = |n: usize| {
         rng ^= rng << 13;
@@ -179,6 +196,18 @@ pub fn estimate_lamp(planes: &[Plane], tol: f64) -> Option<LampEstimate> {
         let inl = |m: usize| planes[m].signed_distance(&x).abs() <= tol;
         x = solve(&inl)?;
     }
+    // A stick kept parallel to itself gives planes that all contain the
+    // line through the lamp along the stick: the lamp then slides along it.
+    // Require the normals to spread in every direction (weakest direction
+    // at least ~1° of spread).
+    let mut a = Matrix3::zeros();
+    let mut k = 0.0f64;
+    for p in planes.iter().filter(|p| p.signed_distance(&x).abs() <= tol) {
+        a += p.normal * p.normal.transpose();
+        k += 1.0;
+    }
+    let ev = (a / k.max(1.0)).symmetric_eigen().eigenvalues;
+    let spread = ev.min().max(0.0).sqrt();
     let d: Vec<f64> = planes
         .iter()
         .map(|p| p.signed_distance(&x).abs())
@@ -193,6 +222,8 @@ pub fn estimate_lamp(planes: &[Plane], tol: f64) -> Option<LampEstimate> {
         rms,
         planes: d.len(),
         offered,
+        spread,
+        determined: spread >= MIN_NORMAL_SPREAD,
     })
 }
 
@@ -457,7 +488,11 @@ mod tests {
                 // Stick planes tilting as well as sweeping (as a hand-held
                 // stick does): the family is well conditioned.
                 let a = Point3::new(-100.0 + 10.0 * i as f64, 100.0, 800.0);
-                let b = Point3::new(-90.0 + 12.0 * i as f64 + 40.0 * (i % 3) as f64, -50.0, 1000.0);
+                let b = Point3::new(
+                    -90.0 + 12.0 * i as f64 + 40.0 * (i % 3) as f64,
+                    -50.0,
+                    1000.0,
+                );
                 plane_through_points(lamp, a, b)
             })
             .collect();
