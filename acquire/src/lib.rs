@@ -20,7 +20,7 @@ pub use capture::Capture;
 pub use error::AcquireError;
 pub use frames::{list_images, load_frame, Frame};
 pub use graycode::{
-    Axis, CodeMaps, FileFrames, FrameRole, FrameSource, GrayCodeDecoder, GrayCodeLayout, LayoutOrder,
-    MemoryFrames,
+    Axis, CodeMaps, FileFrames, FrameRole, FrameSource, GrayCodeDecoder, GrayCodeLayout,
+    LayoutOrder, MemoryFrames,
 };
 pub use manifest::{CaptureKind, CaptureManifest, GrayCodeManifest, ShadowManifest};

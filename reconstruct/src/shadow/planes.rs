@@ -133,8 +133,8 @@ fn plane_through(lamp: &Point3<f64>, pts: &[(Point3<f64>, f64)]) -> Option<Plane
 }
 
 /// Smallest RMS spread of the shadow planes' normals in any direction
-/// (radians, about 1°) for the lamp to be determined by them.
-pub const MIN_NORMAL_SPREAD: f64 = 0.017;
+/// (radians, about 0.3°) for the lamp to be determined by them.
+pub const MIN_NORMAL_SPREAD: f64 = 0.005;
 
 /// Least-squares point common to planes (minimises Σ (n·X − d)²) over the
 /// planes that pass within `tol` of it, found by RANSAC over plane triples
@@ -199,7 +199,7 @@ pub fn estimate_lamp(planes: &[Plane], tol: f64) -> Option<LampEstimate> {
     // A stick kept parallel to itself gives planes that all contain the
     // line through the lamp along the stick: the lamp then slides along it.
     // Require the normals to spread in every direction (weakest direction
-    // at least ~1° of spread).
+    // at least ~0.3° of spread).
     let mut a = Matrix3::zeros();
     let mut k = 0.0f64;
     for p in planes.iter().filter(|p| p.signed_distance(&x).abs() <= tol) {
