@@ -154,23 +154,11 @@ pub fn read_manifest(path: &Path) -> Result<CaptureManifest, AcquireError> {
 
 /// Writes a manifest as TOML, atomically (temp file + rename).
 pub fn write_manifest(path: &Path, m: &CaptureManifest) -> Result<(), AcquireError> {
-    use std::io::Write;
     let text = toml::to_string_pretty(m).map_err(|e| AcquireError::Manifest {
         path: path.to_path_buf(),
         message: e.to_string(),
     })?;
-    let io = |source| AcquireError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
-    tmp.write_all(text.as_bytes()).map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    crate::atomic::write_atomic(path, text.as_bytes())
 }
 
 #[cfg(test)]

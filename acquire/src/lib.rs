@@ -9,6 +9,7 @@
 //! renderer writes is read exactly like one from a camera.
 #![forbid(unsafe_code)]
 
+mod atomic;
 pub mod capture;
 mod error;
 pub mod frames;

@@ -536,65 +536,9 @@ fn write_contrast_png(path: &Path, t: &ShadowTimes, thr: f32) -> Result<(), BoxE
     save_rgb(path, t.width, t.height, data)
 }
 
-/// A shaded view of a range image: Lambertian shading of per-pixel normals
-/// (from neighbouring points), tinted by depth; black where there is no data.
+/// A shaded view of a range image (the report's range rendering: Lambert
+/// shading of per-pixel normals, tinted by depth).
 pub fn write_preview_png(path: &Path, r: &RangeImage) -> Result<(), BoxError> {
-    let (w, h) = (r.width, r.height);
-    let zs: Vec<f64> = r
-        .points
-        .iter()
-        .filter(|p| p[2].is_finite())
-        .map(|p| p[2] as f64)
-        .collect();
-    let (zmin, zmax) = zs
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| {
-            (a.min(z), b.max(z))
-        });
-    let light = nalgebra::Vector3::new(-0.3, -0.5, -1.0).normalize();
-    let mut data = vec![0u8; (w * h * 3) as usize];
-    for y in 0..h {
-        for x in 0..w {
-            let Some(p) = r.get(x, y) else { continue };
-            let nb = |dx: i32, dy: i32| {
-                let (xx, yy) = (x as i32 + dx, y as i32 + dy);
-                if xx < 0 || yy < 0 || xx >= w as i32 || yy >= h as i32 {
-                    None
-                } else {
-                    r.get(xx as u32, yy as u32)
-                }
-            };
-            let dx = match (nb(1, 0), nb(-1, 0)) {
-                (Some(a), Some(b)) => a - b,
-                (Some(a), None) => a - p,
-                (None, Some(b)) => p - b,
-                _ => nalgebra::Vector3::zeros(),
-            };
-            let dy = match (nb(0, 1), nb(0, -1)) {
-                (Some(a), Some(b)) => a - b,
-                (Some(a), None) => a - p,
-                (None, Some(b)) => p - b,
-                _ => nalgebra::Vector3::zeros(),
-            };
-            let n = dx.cross(&dy);
-            let shade = if n.norm() > 0.0 {
-                let n = n.normalize();
-                let n = if n.z > 0.0 { -n } else { n };
-                (0.15 + 0.85 * n.dot(&light).max(0.0)) as f32
-            } else {
-                0.5
-            };
-            let depth = if zmax > zmin {
-                ((p.z - zmin) / (zmax - zmin)) as f32
-            } else {
-                0.5
-            };
-            let c = ramp(0.15 + 0.7 * depth);
-            let i = ((y * w + x) * 3) as usize;
-            for k in 0..3 {
-                data[i + k] = ((0.35 * c[k] as f32 + 0.65 * 255.0) * shade).min(255.0) as u8;
-            }
-        }
-    }
-    save_rgb(path, w, h, data)
+    let img = crate::report::render::render_range(r, None);
+    save_rgb(path, r.width, r.height, img.into_raw())
 }

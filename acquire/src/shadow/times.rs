@@ -7,7 +7,7 @@
 //! in the sweep) and `first_frame` (index of the sweep's first frame in the
 //! capture).
 
-use std::io::{Cursor, Write};
+use std::io::Cursor;
 use std::path::Path;
 
 use exr::prelude::{
@@ -121,18 +121,7 @@ pub fn write_times_exr(path: &Path, t: &ShadowTimes) -> Result<(), AcquireError>
         .write()
         .to_buffered(&mut buf)
         .map_err(|e| bad(path, format!("EXR encoding failed: {e}")))?;
-    let io = |source| AcquireError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
-    tmp.write_all(buf.get_ref()).map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    crate::atomic::write_atomic(path, buf.get_ref())
 }
 
 /// Reads a file written by [`write_times_exr`].
