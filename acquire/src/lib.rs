@@ -17,6 +17,7 @@ pub mod graycode;
 pub mod manifest;
 pub mod shadow;
 
+pub use atomic::write_atomic_with;
 pub use capture::Capture;
 pub use error::AcquireError;
 pub use frames::{list_images, load_frame, Frame};

@@ -183,15 +183,7 @@ pub fn write_rgb_png(path: &Path, width: u32, height: u32, rgb: &[u8]) -> Result
 /// Writes bytes through a temporary file in the target folder, then renames.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), DatasetError> {
     use std::io::Write;
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(DatasetError::io(dir))?;
-    tmp.write_all(bytes).map_err(DatasetError::io(path))?;
-    tmp.persist(path)
-        .map_err(|e| DatasetError::io(path)(e.error))?;
-    Ok(())
+    genscan_acquire::write_atomic_with(path, |w| w.write_all(bytes)).map_err(DatasetError::io(path))
 }
 
 /// Separable Gaussian blur with clamped borders (fixed order per pixel, so

@@ -49,6 +49,12 @@ pub fn load_range(path: &Path) -> Result<RangeImage, ReconstructError> {
 /// of the scan's frame), or a plain PLY cloud (its own normals, else kNN
 /// normals facing the origin).
 pub fn load_view(path: &Path) -> Result<View, ReconstructError> {
+    load_view_as(path, None)
+}
+
+/// As [`load_view`]; a PLY file that does not state its unit is taken to be
+/// in `fallback_unit` when given (files that state one keep theirs).
+pub fn load_view_as(path: &Path, fallback_unit: Option<&str>) -> Result<View, ReconstructError> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())
@@ -65,7 +71,10 @@ pub fn load_view(path: &Path) -> Result<View, ReconstructError> {
             .cloud(&read_range_exr(path)?)
             .map_err(with_path)?
     } else {
-        let scan = read_ply_scan(path)?;
+        let mut scan = read_ply_scan(path)?;
+        if let Some(u) = fallback_unit {
+            scan.assume_unit(u);
+        }
         if let Some(g) = &scan.grid {
             let range = RangeImage::from_grid(&scan.cloud, g).map_err(with_path)?;
             GridNormals::default().cloud(&range).map_err(with_path)?

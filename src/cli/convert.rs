@@ -32,6 +32,11 @@ pub struct ConvertArgs {
     /// PLY → EXR: project the cloud through this calibration's camera.
     #[arg(long, value_name = "FILE")]
     pub calib: Option<PathBuf>,
+    /// Length unit of input PLY files that do not state one (no `comment
+    /// unit` line), e.g. `m` for Stanford scans; default mm. Files that state
+    /// a unit keep it.
+    #[arg(long, value_name = "UNIT", value_parser = super::util::parse_unit)]
+    pub unit: Option<String>,
 }
 
 pub fn run(args: ConvertArgs) -> CliResult {
@@ -63,7 +68,10 @@ pub fn run(args: ConvertArgs) -> CliResult {
             write_range_exr(&args.output, &range)?;
         }
         (false, to_exr) => {
-            let scan = read_ply_scan(&args.input)?;
+            let mut scan = read_ply_scan(&args.input)?;
+            if let Some(u) = &args.unit {
+                scan.assume_unit(u);
+            }
             if !to_exr {
                 count = scan.cloud.len();
                 write_ply(&args.output, &scan.cloud, args.format)?;
@@ -85,6 +93,6 @@ pub fn run(args: ConvertArgs) -> CliResult {
             }
         }
     }
-    println!("{count} points -> {}", args.output.display());
+    crate::outln!("{count} points -> {}", args.output.display());
     Ok(())
 }

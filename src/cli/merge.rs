@@ -8,7 +8,7 @@ use clap::Args;
 use genscan_calibration::Pose;
 use genscan_reconstruct::icp::{Icp, MultiViewIcp};
 use genscan_reconstruct::io::{write_ply, PlyFormat};
-use genscan_reconstruct::merge::{load_view, Merger};
+use genscan_reconstruct::merge::{load_view_as, Merger};
 use genscan_reconstruct::poses::{
     parse_axis, read_poses, read_stanford_conf, turntable_poses, write_poses, ViewPose,
 };
@@ -66,6 +66,11 @@ pub struct MergeArgs {
     /// Write the final poses to this poses file.
     #[arg(long, value_name = "FILE")]
     pub poses_out: Option<PathBuf>,
+    /// Length unit of input PLY files that do not state one (no `comment
+    /// unit` line), e.g. `m` for Stanford scans; default mm. Files that state
+    /// a unit keep it.
+    #[arg(long, value_name = "UNIT", value_parser = super::util::parse_unit)]
+    pub unit: Option<String>,
     /// PLY encoding: ascii, binary_little_endian or binary_big_endian.
     #[arg(long, default_value = "binary_little_endian")]
     pub format: PlyFormat,
@@ -155,7 +160,7 @@ pub fn run(args: MergeArgs) -> CliResult {
     }
     let mut views = Vec::with_capacity(paths.len());
     for p in &paths {
-        let v = load_view(p)?;
+        let v = load_view_as(p, args.unit.as_deref())?;
         if verbose() {
             eprintln!("genscan: {}: {} points", p.display(), v.cloud.len());
         }
@@ -211,7 +216,7 @@ pub fn run(args: MergeArgs) -> CliResult {
             .collect();
         write_poses(out, &listed, &merged.cloud.unit)?;
     }
-    println!(
+    crate::outln!(
         "merged {} scans into {} points -> {}",
         views.len(),
         merged.cloud.len(),

@@ -21,18 +21,21 @@ pub fn parse_size(s: &str) -> Result<(u32, u32), String> {
     Ok((w, h))
 }
 
+/// Parses a length unit for `--unit`: one word such as `mm` or `m` (it is
+/// stored in PLY headers as `comment unit WORD`).
+pub fn parse_unit(s: &str) -> Result<String, String> {
+    let s = s.trim();
+    if s.is_empty() || s.split_whitespace().count() != 1 {
+        return Err(format!("{s:?}: expected one word such as mm or m"));
+    }
+    Ok(s.to_string())
+}
+
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder,
 /// then a rename, so an interrupted run never leaves a half-written file.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     use std::io::Write;
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
-    tmp.write_all(bytes)?;
-    tmp.persist(path).map_err(|e| e.error)?;
-    Ok(())
+    genscan_acquire::write_atomic_with(path, |w| w.write_all(bytes))
 }
 
 #[cfg(test)]

@@ -10,7 +10,7 @@ use genscan_reconstruct::synthetic::Scene;
 use genscan_reconstruct::RangeImage;
 use nalgebra::{Point3, Vector3};
 
-use crate::util::{fails, ok, shared_data};
+use crate::util::{fails, ok, run, shared_data};
 
 /// Writes turntable views at `angles` (camera orbiting the object) and
 /// returns the true `T_c0_ck` per view.
@@ -238,9 +238,40 @@ fn merge_bunny_with_stanford_conf() {
         s(&out),
         "--format",
         "ascii",
+        "--unit",
+        "m",
     ]);
     let m = read_ply(&out).unwrap();
     assert!(m.len() > 30_000 && m.len() < 80_512, "{} points", m.len());
+    assert_eq!(m.unit, "m", "Stanford scans are in metres, as --unit says");
+}
+
+/// Stanford PLYs carry no unit and used to come out labelled mm.
+#[test]
+fn unit_flag_labels_ply_files_that_state_no_unit() {
+    let dir = tempfile::tempdir().unwrap();
+    let header = "ply\nformat ascii 1.0\n";
+    let body = "element vertex 3\nproperty float x\nproperty float y\nproperty float z\n\
+                end_header\n0 0 0\n1 0 0\n0 1 0\n";
+    let bare = dir.path().join("bare.ply");
+    std::fs::write(&bare, format!("{header}{body}")).unwrap();
+    let stated = dir.path().join("stated.ply");
+    std::fs::write(&stated, format!("{header}comment unit mm\n{body}")).unwrap();
+    let out = dir.path().join("out.ply");
+    ok(&["convert", s(&bare), s(&out), "--unit", "m"]);
+    assert_eq!(read_ply(&out).unwrap().unit, "m");
+    let out2 = dir.path().join("out2.ply");
+    ok(&["convert", s(&stated), s(&out2), "--unit", "m"]);
+    assert_eq!(read_ply(&out2).unwrap().unit, "mm", "a stated unit wins");
+    let bad = run(&[
+        "convert",
+        s(&bare),
+        s(&dir.path().join("o3.ply")),
+        "--unit",
+        "milli metres",
+    ]);
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("one word"));
 }
 
 /// The datasets crate's `turntable-6` scene (a box and a sphere on a desk,

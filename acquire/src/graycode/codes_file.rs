@@ -48,21 +48,16 @@ pub fn write_codes_exr(path: &Path, codes: &CodeMaps) -> std::result::Result<(),
         AnyChannels::sort(SmallVec::from_vec(list)),
     );
     let image = Image::from_layer(layer);
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let io = |source| AcquireError::Io {
+    crate::atomic::write_atomic_with(path, |w| {
+        image
+            .write()
+            .to_buffered(w)
+            .map_err(|e| std::io::Error::other(e.to_string()))
+    })
+    .map_err(|source| AcquireError::Io {
         path: path.to_path_buf(),
         source,
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
-    image
-        .write()
-        .to_buffered(std::io::BufWriter::new(tmp.as_file_mut()))
-        .map_err(|e| bad(e.to_string()))?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    })
 }
 
 /// Reads a codes file written by [`write_codes_exr`] (or any EXR with at

@@ -131,19 +131,12 @@ pub fn write_calibration(path: &Path, calib: &Calibration) -> Result<(), CalibEr
 /// Writes bytes to `path` through a temporary file in the same folder.
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), CalibError> {
     use std::io::Write;
-    let io = |source| CalibError::Io {
-        path: path.to_path_buf(),
-        source,
-    };
-    let dir = path
-        .parent()
-        .filter(|p| !p.as_os_str().is_empty())
-        .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
-    tmp.write_all(bytes).map_err(io)?;
-    tmp.as_file().sync_all().map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
-    Ok(())
+    genscan_acquire::write_atomic_with(path, |w| w.write_all(bytes)).map_err(|source| {
+        CalibError::Io {
+            path: path.to_path_buf(),
+            source,
+        }
+    })
 }
 
 fn kind_name(kind: FileKind) -> &'static str {

@@ -22,7 +22,7 @@ mod exr;
 mod obj;
 mod ply;
 
-use std::io::{BufWriter, Write};
+use std::io::BufWriter;
 use std::path::Path;
 
 pub use self::exr::{read_range_exr, write_range_exr, RANGE_EXR_FORMAT, RANGE_EXR_VERSION};
@@ -41,23 +41,10 @@ pub(crate) fn write_atomic<F>(path: &Path, write: F) -> Result<(), ReconstructEr
 where
     F: FnOnce(&mut BufWriter<&mut std::fs::File>) -> std::io::Result<()>,
 {
-    let io_err = |source: std::io::Error| ReconstructError::Io {
+    genscan_acquire::write_atomic_with(path, write).map_err(|source| ReconstructError::Io {
         path: path.to_path_buf(),
         source,
-    };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io_err)?;
-    {
-        let mut w = BufWriter::new(tmp.as_file_mut());
-        write(&mut w).map_err(io_err)?;
-        w.flush().map_err(io_err)?;
-    }
-    tmp.as_file().sync_all().map_err(io_err)?;
-    tmp.persist(path).map_err(|e| io_err(e.error))?;
-    Ok(())
+    })
 }
 
 /// Reads a whole input file, naming it in the error.

@@ -68,6 +68,20 @@ pub struct PlyScan {
     pub triangles: Vec<[u32; 3]>,
     /// The `range_grid` element of a Stanford range scan.
     pub grid: Option<RangeGrid>,
+    /// Whether the file states its unit (a `comment unit` line). When it does
+    /// not, `cloud.unit` holds the default, millimetres — wrong for Stanford
+    /// scans, which are in metres: see [`PlyScan::assume_unit`].
+    pub unit_stated: bool,
+}
+
+impl PlyScan {
+    /// Labels the points with `unit` when the file did not state one (the
+    /// CLI's `--unit`); a unit the file states always wins.
+    pub fn assume_unit(&mut self, unit: &str) {
+        if !self.unit_stated {
+            self.cloud.unit = unit.to_string();
+        }
+    }
 }
 
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -399,6 +413,7 @@ pub fn read_ply_scan(path: impl AsRef<Path>) -> Result<PlyScan, ReconstructError
     let mut scan = PlyScan::default();
     if let Some(u) = &header.unit {
         scan.cloud.unit = u.clone();
+        scan.unit_stated = true;
     }
     let mut seen_vertex = false;
     for el in &header.elements {
