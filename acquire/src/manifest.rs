@@ -114,7 +114,7 @@ pub struct ReferenceRegion {
 /// [shadow]
 /// frames = [60, 150]            # 0-based, inclusive, into `files` (or the folder's images)
 /// contrast_threshold = 0.2      # Imax − Imin, 0–1 scale
-/// max_enter_leave_distance = 20.0   # optional, calibration units (default 5)
+/// max_enter_leave_distance = 20.0   # optional, calibration units (default 2)
 /// clip = [5, 5, 5, 553.8, 298.2, 353.2]   # optional [xmin, ymin, zmin, xmax, ymax, zmax]
 /// clip_frame = "desk"           # optional: the clip box is in this fiducial rectangle's frame
 /// fiducials = "fiducials.toml"  # optional: reference planes from fiducial corners

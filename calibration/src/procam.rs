@@ -388,6 +388,96 @@ impl ProcamCalibrator {
     }
 }
 
+/// How well a given rig (camera, projector and `T_proj_cam`, all held
+/// fixed) explains board views: only each board's pose is fitted. Judges a
+/// calibration on data it was not fitted to, e.g. a published one on our
+/// correspondences.
+#[derive(Debug, Clone)]
+pub struct RigReprojection {
+    /// Over the camera and projector points together (as
+    /// [`ProcamCalibration::rms`]).
+    pub rms: f64,
+    pub rms_camera: f64,
+    pub rms_projector: f64,
+    /// `T_cam_board` per view, fitted.
+    pub board_poses: Vec<Pose>,
+}
+
+struct FixedRig<'a> {
+    qc: [f64; 9],
+    qp: [f64; 9],
+    t_pc: Pose,
+    view: &'a ProcamView,
+}
+
+impl LeastSquares for FixedRig<'_> {
+    fn num_params(&self) -> usize {
+        6
+    }
+
+    fn residuals(&self, p: &[f64], out: &mut Vec<f64>) {
+        out.clear();
+        let t_cb = pose_from6(p);
+        let v = self.view;
+        push_residuals(&self.qc, &t_cb, &v.object_points, &v.camera_points, out);
+        let t_pb = self.t_pc.compose(&t_cb);
+        for (x, m) in v.object_points.iter().zip(&v.projector_points) {
+            if let Some(m) = m {
+                push_residuals(&self.qp, &t_pb, &[*x], &[*m], out);
+            }
+        }
+    }
+}
+
+/// Fits each view's board pose with the rig fixed and reports the
+/// reprojection errors (see [`RigReprojection`]).
+pub fn evaluate_rig(
+    camera: &Camera,
+    projector: &Camera,
+    t_proj_cam: &Pose,
+    views: &[ProcamView],
+    solver: &LevenbergMarquardt,
+) -> Result<RigReprojection, CalibError> {
+    let (qc, qp) = (params_from_camera(camera), params_from_camera(projector));
+    let (mut rc, mut rp) = (Vec::new(), Vec::new());
+    let mut board_poses = Vec::new();
+    for v in views {
+        // Start: the board's homography to undistorted normalised camera
+        // coordinates gives its pose with K = I.
+        let plane: Vec<Point2<f64>> = v.object_points.iter().map(|p| p.xy()).collect();
+        let norm = v
+            .camera_points
+            .iter()
+            .map(|c| camera.undistort(*c).map(Point2::from))
+            .collect::<Result<Vec<_>, _>>()?;
+        let bad = |m: &str| CalibError::InvalidModel {
+            what: format!("view `{}`", v.name),
+            message: m.to_string(),
+        };
+        let h = homography(&plane, &norm).map_err(|e| bad(&e.to_string()))?;
+        let start = crate::zhang::pose_from_homography(&Matrix3::identity(), &h)
+            .ok_or_else(|| bad("no pose from its homography"))?;
+        let problem = FixedRig {
+            qc,
+            qp,
+            t_pc: *t_proj_cam,
+            view: v,
+        };
+        let rep = solver.solve(&problem, &pose_to6(&start));
+        let nc = 2 * v.camera_points.len();
+        rc.extend_from_slice(&rep.residuals[..nc]);
+        rp.extend_from_slice(&rep.residuals[nc..]);
+        board_poses.push(pose_from6(&rep.params));
+    }
+    let all: Vec<f64> = rc.iter().chain(&rp).copied().collect();
+    Ok(RigReprojection {
+        rms: rms_of(&all),
+        rms_camera: rms_of(&rc),
+        rms_projector: rms_of(&rp),
+        board_poses,
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -488,7 +578,8 @@ mod tests {
     }
 
     /// The real captures (5 poses, 9×7 corners): RMS no worse than the
-    /// published 0.857 px, and T close to the published one.
+    /// published 0.857 px; T against the published one, with the published
+    /// rig judged on our correspondences.
     #[test]
     fn real_procam_captures() {
         let root = std::path::Path::new(concat!(
@@ -523,29 +614,118 @@ mod tests {
             size = s;
             views.push(v);
         }
+        let show = |what: &str, r: &ProcamCalibration| {
+            let t = r.pose.translation;
+            eprintln!(
+                "{what}: rms {:.4} (camera {:.4}, projector {:.4}); cam f ({:.1}, {:.1}) c ({:.1}, {:.1}); proj f ({:.1} ± {:.1}, {:.1}) c ({:.1}, {:.1} ± {:.1}) k {:?}; T ({:.2}, {:.2}, {:.2}) ± ({:.2}, {:.2}, {:.2})",
+                r.rms, r.rms_camera, r.rms_projector, r.camera.fx, r.camera.fy, r.camera.cx,
+                r.camera.cy, r.projector.fx, r.std_projector.fx, r.projector.fy, r.projector.cx,
+                r.projector.cy, r.std_projector.cy, r.projector.distortion, t.x, t.y, t.z,
+                r.std_translation.x, r.std_translation.y, r.std_translation.z
+            );
+        };
         let r = cal.calibrate(&views, size, (1024, 768)).unwrap();
-        let t = r.pose.translation;
-        eprintln!(
-            "real procam: rms {:.4} (camera {:.4}, projector {:.4}); cam f ({:.1}, {:.1}) c ({:.1}, {:.1}); proj f ({:.1}, {:.1}) c ({:.1}, {:.1}); T ({:.2}, {:.2}, {:.2}) ± {:?}; corners {:?}",
-            r.rms, r.rms_camera, r.rms_projector, r.camera.fx, r.camera.fy, r.camera.cx, r.camera.cy,
-            r.projector.fx, r.projector.fy, r.projector.cx, r.projector.cy, t.x, t.y, t.z, r.std_translation, r.projector_corners
-        );
+        show("real procam", &r);
         assert!(r.rms <= 0.857, "rms {}", r.rms);
-        // Published T = (85.74, −630.46, −100.84). Ours agrees in x and y;
-        // z (and the projector focal length, 1891 vs the published 3954)
-        // differ. OpenCV's stereoCalibrate on our corner correspondences
-        // gives our numbers to 4 digits, so the difference lies in the
-        // published run's projector coordinates, not in the solver.
-        let published = Vector3::new(85.74, -630.46, -100.84);
-        assert!(
-            (t.x - published.x).abs() < 0.025 * published.norm(),
-            "T {t}"
-        );
-        assert!(
-            (t.y - published.y).abs() < 0.025 * published.norm(),
-            "T {t}"
-        );
         assert!(r.projector_corners.iter().all(|&n| n == 63));
+        let t = r.pose.translation;
+
+        // The published rig (calibration_result.xml). Its projector was
+        // calibrated at twice the pattern resolution (see the structured-
+        // light notes): halve its focal lengths and principal point to put
+        // it in our decoded coordinates; distortion is unit-free.
+        let published = crate::read_calibration_with(
+            &root.join("calibration_result.xml"),
+            &crate::ImportOptions {
+                image_size: Some(size),
+                projector_size: Some((2048, 1536)),
+            },
+        )
+        .unwrap();
+        let pp = published.projector.unwrap();
+        let mut pub_proj = pp.intrinsics;
+        pub_proj.width = 1024;
+        pub_proj.height = 768;
+        pub_proj.fx /= 2.0;
+        pub_proj.fy /= 2.0;
+        pub_proj.cx /= 2.0;
+        pub_proj.cy /= 2.0;
+        let tp = pp.pose.translation;
+        let theirs =
+            evaluate_rig(&published.camera, &pub_proj, &pp.pose, &views, &cal.solver).unwrap();
+        let mine = evaluate_rig(&r.camera, &r.projector, &r.pose, &views, &cal.solver).unwrap();
+        eprintln!(
+            "on our correspondences: published rig rms {:.4} (camera {:.4}, projector {:.4}), ours {:.4} (camera {:.4}, projector {:.4})",
+            theirs.rms, theirs.rms_camera, theirs.rms_projector, mine.rms, mine.rms_camera, mine.rms_projector
+        );
+        // Were the 2× pixels centred differently (x₂ = 2·x + 0.5), the
+        // principal point would sit a quarter pixel lower: no better.
+        let mut shifted = pub_proj;
+        shifted.cx -= 0.25;
+        shifted.cy -= 0.25;
+        let theirs2 =
+            evaluate_rig(&published.camera, &shifted, &pp.pose, &views, &cal.solver).unwrap();
+        eprintln!(
+            "published rig, other pixel-centre convention: rms {:.4}",
+            theirs2.rms
+        );
+        assert!(theirs2.rms > 1.5 * r.rms);
+        // Fitting only the board poses reproduces our joint optimum.
+        assert!(
+            (mine.rms - r.rms).abs() < 1e-3 * r.rms,
+            "{} vs {}",
+            mine.rms,
+            r.rms
+        );
+        // The published rig explains our correspondences worse than ours.
+        assert!(
+            theirs.rms > 1.5 * r.rms,
+            "published {} vs ours {}",
+            theirs.rms,
+            r.rms
+        );
+        // Its projector principal point sits near the bottom of the image
+        // (lens shift); so does ours, without being constrained.
+        assert!(pub_proj.cy > 0.8 * 768.0 && r.projector.cy > 0.8 * 768.0);
+
+        // x and y agree; z does not (measured −241.4 ± 5.2 mm vs −100.8, 27 σ
+        // by our covariance). Five nearly fronto-parallel boards at ~3.4 m
+        // leave the projector's distance and focal length nearly
+        // interchangeable: f/Z agrees to 0.1 % while f differs by 4.4 %, and
+        // the principal points differ too (cy 855 vs 679 of 768, both below
+        // the middle: lens shift). The published solution sits elsewhere
+        // along that valley; on our data it costs 0.594 px against our
+        // 0.263 px, so our correspondences do not support it.
+        assert!((t.x - tp.x).abs() < 0.025 * tp.norm(), "T {t}");
+        assert!((t.y - tp.y).abs() < 0.025 * tp.norm(), "T {t}");
+        let zc: f64 = r.board_poses.iter().map(|p| p.translation.z).sum::<f64>() / 5.0;
+        let z_ours = zc + t.z;
+        let z_pub = zc + tp.z;
+        eprintln!(
+            "T z {:.1} ± {:.1} vs published {:.1} ({:.1} σ); projector distance {:.0} vs {:.0} mm, fx/Z {:.4} vs {:.4}",
+            t.z, r.std_translation.z, tp.z, (t.z - tp.z) / r.std_translation.z,
+            z_ours, z_pub, r.projector.fx / z_ours, pub_proj.fx / z_pub
+        );
+        let fz = (r.projector.fx / z_ours) / (pub_proj.fx / z_pub) - 1.0;
+        let f = r.projector.fx / pub_proj.fx - 1.0;
+        assert!(
+            fz.abs() < 0.01 && fz.abs() < 0.5 * f.abs(),
+            "f/Z {fz} vs f {f}"
+        );
+
+        // Projector distortion is not the cause: with k1, k2 only, z moves
+        // by less than its σ.
+        let simple = ProcamCalibrator {
+            projector: CameraCalibrator {
+                fix_k3: true,
+                zero_tangential: true,
+                ..Default::default()
+            },
+            ..cal
+        };
+        let r2 = simple.calibrate(&views, size, (1024, 768)).unwrap();
+        show("projector k1 k2 only", &r2);
+        assert!((r2.pose.translation.z - t.z).abs() < r.std_translation.z);
     }
 
     #[test]

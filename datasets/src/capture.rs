@@ -380,12 +380,14 @@ pub fn render_shadow_capture(scene: &Scene, dir: &Path) -> Result<RenderSummary,
         [c.x, c.y, c.z]
     };
     let axis_c = world.cam_pose.apply_vector(&sweep.axis);
+    let axis_end = world.cam_pose.apply_vector(&sweep.axis_at(n as f64 - 1.0));
     let extra = json!({
         "time_unit": "frame index, 0-based into the manifest's files; frame i is exposed over [i - e/2, i + e/2]",
         "stick": {
             "radius": sweep.radius,
             "length": 2.0 * sweep.half_length,
             "axis_in_camera": [axis_c.x, axis_c.y, axis_c.z],
+            "axis_at_last_frame_in_camera": [axis_end.x, axis_end.y, axis_end.z],
             "centre_at_first_frame_in_camera": to_cam(sweep.centre(0.0)),
             "centre_at_last_frame_in_camera": to_cam(sweep.centre(n as f64 - 1.0)),
             "exposure": sweep.exposure,
@@ -461,22 +463,20 @@ fn board_poses(
         }
         Err(_) => false,
     };
-    let mut poses = Vec::new();
-    let tries = 20_000;
-    for _ in 0..tries {
-        if poses.len() == b.views as usize {
-            break;
-        }
+    // One seeded draw: a pose whose board and corners are all in view, or
+    // None when the draw misses.
+    let draw = |rng: &mut rand_chacha::ChaCha8Rng| -> Option<Pose> {
         let tilt = rng.random_range(0.0..=b.max_tilt_deg).to_radians();
         let dir = rng.random_range(0.0..std::f64::consts::TAU);
         let spin = rng.random_range(-15f64..15.0).to_radians();
         let dist = rng.random_range(b.distance[0]..=b.distance[1]);
+        let (lo, hi) = (0.5 - b.centre_spread / 2.0, 0.5 + b.centre_spread / 2.0);
         let (u, v) = (
-            rng.random_range(0.3 * w..0.7 * w),
-            rng.random_range(0.3 * h..0.7 * h),
+            rng.random_range(lo * w..hi * w),
+            rng.random_range(lo * h..hi * h),
         );
         let Ok(ray) = cam.unproject(nalgebra::Point2::new(u, v)) else {
-            continue;
+            return None;
         };
         let centre = ray * (dist / ray.z);
         let r = Rotation3::from_axis_angle(&Vector3::z_axis(), spin)
@@ -507,8 +507,59 @@ fn board_poses(
                             inside(&pr.model, &pr.pose.apply(&pw), b.margin_px)
                         }))
             });
-        if all_in {
-            poses.push(pose);
+        all_in.then_some(pose)
+    };
+    let mut poses = Vec::new();
+    let tries = 20_000;
+    if b.coverage_candidates == 0 {
+        for _ in 0..tries {
+            if poses.len() == b.views as usize {
+                break;
+            }
+            if let Some(pose) = draw(&mut rng) {
+                poses.push(pose);
+            }
+        }
+    } else {
+        // Greedy coverage, as a user is told to calibrate: of several
+        // candidate poses keep the one whose corners best fill the parts of
+        // the image no earlier view reached (least sum of squared distances
+        // from a probe grid to its nearest corner).
+        let (sx, sy) = ((w - 1.0) / 16.0, (h - 1.0) / 12.0);
+        let probes: Vec<nalgebra::Point2<f64>> = (0..=12)
+            .flat_map(|j| {
+                (0..=16).map(move |i| nalgebra::Point2::new(i as f64 * sx, j as f64 * sy))
+            })
+            .collect();
+        let mut near = vec![f64::INFINITY; probes.len()];
+        let mut left = tries.max(20 * b.views as usize * b.coverage_candidates as usize);
+        while poses.len() < b.views as usize && left > 0 {
+            let mut best: Option<(f64, Pose, Vec<f64>)> = None;
+            let mut got = 0;
+            while got < b.coverage_candidates && left > 0 {
+                left -= 1;
+                let Some(pose) = draw(&mut rng) else {
+                    continue;
+                };
+                got += 1;
+                let px: Vec<nalgebra::Point2<f64>> = corners
+                    .iter()
+                    .filter_map(|c| cam.project(&pose.apply(&Point3::new(c[0], c[1], 0.0))).ok())
+                    .collect();
+                let nn: Vec<f64> = probes
+                    .iter()
+                    .zip(&near)
+                    .map(|(q, &d)| px.iter().map(|p| (p - q).norm()).fold(d, f64::min))
+                    .collect();
+                let score: f64 = nn.iter().map(|d| d * d).sum();
+                if best.as_ref().is_none_or(|(s, _, _)| score < *s) {
+                    best = Some((score, pose, nn));
+                }
+            }
+            if let Some((_, pose, nn)) = best {
+                poses.push(pose);
+                near = nn;
+            }
         }
     }
     if poses.len() < b.views as usize {

@@ -39,6 +39,7 @@ pub const PRESETS: &[(&str, Kind)] = &[
     ("desk-lamp-shadow", Kind::Shadow),
     ("two-plane-shadow", Kind::Shadow),
     ("checkerboard-12-views", Kind::Checkerboard),
+    ("checkerboard-coverage-24-views", Kind::Checkerboard),
     ("procam-board-5-views", Kind::ProcamBoard),
     ("pencil-8-shots", Kind::Pencil),
     ("turntable-6", Kind::Turntable),
@@ -166,9 +167,12 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
             // view; the shadow planes pass far from the camera centre.
             let mut s = base(desk_cam());
             s.ambient = 0.08;
+            // A point lamp, as Bouguet & Perona model it (the truth's shadow
+            // times are the lamp centre's; a disc sampled at a dozen points
+            // would shift the penumbra's half-way level by ~0.02 frames).
             s.lamp = Some(LampSpec {
                 position: [-600.0, 0.0, 500.0],
-                radius: 1.0,
+                radius: 0.0,
                 brightness: 0.85,
                 reference_distance: 780.0,
                 samples: 12,
@@ -181,6 +185,7 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
                 end: [-315.0, 0.0, 350.0],
                 frames: 120,
                 exposure: 0.9,
+                end_direction: None,
             });
             s.objects.push(object(
                 "sphere",
@@ -201,7 +206,11 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
         }
         "two-plane-shadow" => {
             // Desk and back wall; the decoder is not told where the lamp is.
-            // Lamp to the left, a vertical stick swept round it.
+            // A point lamp high to the left, level with the camera, an
+            // upright stick carried across in front of it: the shadow runs
+            // up the desk and on up the wall, so both reference regions see
+            // it in most frames, and the shadow planes pass well clear of
+            // the camera centre.
             let mut s = base(webcam([0.0, -520.0, 300.0], [0.0, 100.0, 90.0]));
             s.ambient = 0.08;
             s.wall = Some(WallSpec {
@@ -210,20 +219,24 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
                 texture: None,
             });
             s.lamp = Some(LampSpec {
-                position: [-450.0, -350.0, 500.0],
-                radius: 1.0,
+                position: [-600.0, -620.0, 480.0],
+                radius: 0.0,
                 brightness: 1.0,
                 reference_distance: 750.0,
                 samples: 12,
             });
             s.stick = Some(StickSpec {
                 radius: 3.0,
-                length: 220.0,
-                direction: [0.0, 0.0, 1.0],
-                start: [-324.0, -316.0, 375.0],
-                end: [-421.0, -223.0, 375.0],
+                length: 240.0,
+                direction: [0.256, -0.227, 0.940],
+                start: [-482.0, -388.0, 370.0],
+                end: [-384.0, -475.0, 370.0],
                 frames: 120,
                 exposure: 0.9,
+                // Tilting along the motion, more and more (+20° → −20°), so
+                // the shadow planes do not all share one line and the lamp
+                // can be recovered from them.
+                end_direction: Some([-0.256, 0.227, 0.940]),
             });
             s.objects.push(object(
                 "sphere",
@@ -261,6 +274,38 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
                 distance: [380.0, 600.0],
                 max_tilt_deg: 35.0,
                 margin_px: 8.0,
+                centre_spread: 0.4,
+                coverage_candidates: 0,
+            });
+            s
+        }
+        "checkerboard-coverage-24-views" => {
+            // What a user is told to do for a distortion calibration: a
+            // board with many corners, held in every part of the image (into
+            // its corners) and tilted, each view filling what earlier ones
+            // left empty.
+            let mut s = scene("checkerboard-12-views")?;
+            s.camera.supersampling = 4;
+            if let Some(l) = s.lamp.as_mut() {
+                // Nothing can shadow the board: one lamp sample is exact.
+                l.samples = 1;
+            }
+            // A dense board of small squares: its two-square white margin
+            // is thin in the image, so corners reach close to the borders,
+            // and 315 corners a view average the detection noise down
+            // where the model is extrapolated (a 15x11 board of 15 mm
+            // squares left 0.12 px at the image corners). Not nearer than
+            // 300 mm (the board must fit) nor farther than 600 mm or tilted
+            // beyond 40° (squares under ~6 px defeat the detector).
+            s.board = Some(BoardSpec {
+                corners: [21, 15],
+                square: 10.0,
+                views: 24,
+                distance: [300.0, 600.0],
+                max_tilt_deg: 40.0,
+                margin_px: 8.0,
+                centre_spread: 1.0,
+                coverage_candidates: 100,
             });
             s
         }
@@ -293,6 +338,8 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
                 distance: [550.0, 750.0],
                 max_tilt_deg: 30.0,
                 margin_px: 10.0,
+                centre_spread: 0.4,
+                coverage_candidates: 0,
             });
             s
         }

@@ -247,6 +247,14 @@ pub struct StickSpec {
     pub frames: u32,
     #[serde(default = "exposure")]
     pub exposure: f64,
+    /// Axis direction at the last frame, when the stick also turns: the
+    /// axis rotates from `direction` to this, by an angle growing as the
+    /// square of the time (a hand tilting the stick more and more). A stick
+    /// kept parallel to itself casts shadow planes that all share the line
+    /// through the lamp along it, and so does one turning uniformly while
+    /// it moves (to first order).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub end_direction: Option<[f64; 3]>,
 }
 
 fn exposure() -> f64 {
@@ -379,10 +387,23 @@ pub struct BoardSpec {
     /// Pixels every corner keeps from the image border.
     #[serde(default = "margin")]
     pub margin_px: f64,
+    /// Share of the image width and height over which board centres are
+    /// drawn, around the image centre: 0.4 keeps boards in the middle, 1.0
+    /// lets them reach the image corners, as a distortion calibration needs.
+    #[serde(default = "centre_spread")]
+    pub centre_spread: f64,
+    /// 0: poses drawn at random. N > 0: each view keeps, of N random
+    /// candidates, the one that best covers the image parts earlier views
+    /// left empty (what a user is told to do for a distortion calibration).
+    #[serde(default)]
+    pub coverage_candidates: u32,
 }
 
 fn tilt() -> f64 {
     35.0
+}
+fn centre_spread() -> f64 {
+    0.4
 }
 fn margin() -> f64 {
     8.0
@@ -761,6 +782,15 @@ impl Scene {
                     "must be a non-zero vector",
                 ));
             }
+            if let Some(e) = s.end_direction {
+                let e = Vector3::from(e);
+                if !(e.norm() > 0.0 && e.norm().is_finite()) || e.dot(&d) <= 0.0 {
+                    return Err(DatasetError::invalid(
+                        "stick.end_direction",
+                        "must be a non-zero vector within 90° of stick.direction",
+                    ));
+                }
+            }
             let v = Vector3::from(s.end) - Vector3::from(s.start);
             if v.norm() == 0.0 || d.normalize().cross(&v.normalize()).norm() < 1e-6 {
                 return Err(DatasetError::invalid(
@@ -795,6 +825,7 @@ impl Scene {
             }
             in_range("board.max_tilt_deg", b.max_tilt_deg, 0.0, 80.0)?;
             in_range("board.margin_px", b.margin_px, 0.0, 1e4)?;
+            in_range("board.centre_spread", b.centre_spread, 0.001, 1.0)?;
         }
         if let Some(p) = &self.pencil {
             positive("pencil.height", p.height)?;

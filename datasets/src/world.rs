@@ -60,10 +60,14 @@ pub fn build_shape(spec: &ShapeSpec) -> Result<Arc<dyn Shape>, DatasetError> {
                 "spoon" => genscan_fit::truth::spoon(),
                 "banana" => genscan_fit::truth::banana(),
                 "bowl" => genscan_fit::truth::bowl(),
+                "superquadric" => genscan_fit::truth::superquadric(),
+                "blend" => genscan_fit::truth::blend(),
                 other => {
                     return Err(DatasetError::invalid(
                         "name",
-                        format!("unknown generative model `{other}` (spoon, banana, bowl)"),
+                        format!(
+                            "unknown generative model `{other}` (spoon, banana, bowl, superquadric, blend)"
+                        ),
                     ))
                 }
             };

@@ -33,6 +33,16 @@ pub enum FitError {
         found: u32,
         supported: u32,
     },
+    /// A hierarchy file (TOML) that is malformed or inconsistent; `line`
+    /// and `column` are 1-based, `key` the dotted key it concerns.
+    #[error("{file}:{line}:{column}: {key}: {reason}")]
+    HierarchyFile {
+        file: String,
+        line: usize,
+        column: usize,
+        key: String,
+        reason: String,
+    },
     /// Reading or writing a file failed.
     #[error("{}: {source}", path.display())]
     Io {

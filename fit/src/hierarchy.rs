@@ -30,6 +30,9 @@ pub enum GlobalInit {
     /// `factor` × the RMS spread of the data along the listed canonical axes
     /// (in canonical units, after the initial pose is applied).
     Spread { axes: Vec<usize>, factor: f64 },
+    /// A [`GlobalForm::Deferred`] slot released by a refinement, starting
+    /// at this value (set by the engine, not written in hierarchies).
+    Released(f64),
 }
 
 /// The value of a slot while it is not (yet) a curve.
@@ -42,6 +45,11 @@ pub enum GlobalForm {
     Fixed(f64),
     /// The unit circle (cos 2πu, sin 2πu), for planar cross-sections.
     UnitCircle,
+    /// Held at this value at the root; the slot's first refinement frees it
+    /// as a global scalar (starting here), the next makes it a curve. For
+    /// global deformations that come before their curves (a superquadric's
+    /// taper and bend, paper §4).
+    Deferred(f64),
 }
 
 /// One named parameter of a generative model.
@@ -117,6 +125,17 @@ pub struct Hierarchy {
     pub symmetries: Vec<[i8; 3]>,
     /// Constraints of the final model.
     pub constraints: Vec<Constraint>,
+    /// The tree of refinements: a slot listed here becomes a curve only once
+    /// every slot in its `after` is a curve (slots not listed are free).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub refinement: Vec<Refinement>,
+}
+
+/// One edge set of the refinement tree (see [`Hierarchy::refinement`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Refinement {
+    pub slot: String,
+    pub after: Vec<String>,
 }
 
 /// A surface expression over u, v and slot components.
@@ -136,6 +155,24 @@ pub enum Expr {
     Sin(Box<Expr>),
     Cos(Box<Expr>),
     Sqrt(Box<Expr>),
+    Abs(Box<Expr>),
+    /// e^x.
+    Exp(Box<Expr>),
+    /// ln x, guarded: arguments below 1e-300 count as 1e-300
+    /// ([`crate::dual::LN_FLOOR`]).
+    Ln(Box<Expr>),
+    /// Signed power sgn(x)·|x|^e of `0` to the exponent `1`, the superquadric
+    /// operator (Barr 1981). Exponents below 0.02 are held there; at x ≈ 0
+    /// its derivatives stay finite ([`crate::dual::spow_parts`]).
+    SignedPow(Box<Expr>, Box<Expr>),
+    /// sin(t)/t (1 at t = 0): Barr's bend written without 1/curvature.
+    Sinc(Box<Expr>),
+    /// (1 − cos t)/t² (1/2 at t = 0).
+    Cosc(Box<Expr>),
+    /// Derivative of component `1` of slot `0` with respect to the slot's
+    /// own parameter (0 while the slot is a constant), e.g. the slope of a
+    /// bend curve for arcs that stay perpendicular to it (the ladle).
+    SlotDeriv(String, usize),
 }
 
 /// Shorthands for writing hierarchies.
@@ -161,6 +198,28 @@ pub mod ops {
     }
     pub fn sqrt(e: Expr) -> Expr {
         Expr::Sqrt(Box::new(e))
+    }
+    pub fn abs(e: Expr) -> Expr {
+        Expr::Abs(Box::new(e))
+    }
+    pub fn exp(e: Expr) -> Expr {
+        Expr::Exp(Box::new(e))
+    }
+    pub fn ln(e: Expr) -> Expr {
+        Expr::Ln(Box::new(e))
+    }
+    /// sgn(x)·|x|^e.
+    pub fn spow(x: Expr, e: Expr) -> Expr {
+        Expr::SignedPow(Box::new(x), Box::new(e))
+    }
+    pub fn sinc(e: Expr) -> Expr {
+        Expr::Sinc(Box::new(e))
+    }
+    pub fn cosc(e: Expr) -> Expr {
+        Expr::Cosc(Box::new(e))
+    }
+    pub fn slot_deriv(name: &str, comp: usize) -> Expr {
+        Expr::SlotDeriv(name.into(), comp)
     }
 }
 
@@ -200,6 +259,12 @@ enum Op {
     Sin(u32),
     Cos(u32),
     Sqrt(u32),
+    Abs(u32),
+    Exp(u32),
+    Ln(u32),
+    SignedPow(u32, u32),
+    Sinc(u32),
+    Cosc(u32),
 }
 
 /// Most registers a compiled surface may use.
@@ -213,8 +278,11 @@ pub struct CompiledSurface {
     out: [u32; 3],
     /// First component index of each slot.
     pub comp_offset: Vec<usize>,
-    /// Total scalar components.
+    /// Total scalar inputs: slot components, then the derivative inputs.
     pub n_comp: usize,
+    /// (slot, component) of each derivative input; input `n_comp −
+    /// derivs.len() + j` is d(slot component)/d(its parameter).
+    pub derivs: Vec<(usize, usize)>,
 }
 
 impl CompiledSurface {
@@ -242,6 +310,12 @@ impl CompiledSurface {
                 Op::Sin(a) => r(a).sin(),
                 Op::Cos(a) => r(a).cos(),
                 Op::Sqrt(a) => r(a).sqrt(),
+                Op::Abs(a) => r(a).abs(),
+                Op::Exp(a) => r(a).exp(),
+                Op::Ln(a) => r(a).ln(),
+                Op::SignedPow(a, b) => r(a).spow(r(b)),
+                Op::Sinc(a) => r(a).sinc(),
+                Op::Cosc(a) => r(a).cosc(),
             };
             regs.push(x);
         }
@@ -307,11 +381,34 @@ impl Hierarchy {
         if axes != [0, 1, 2] || !(self.major_length > 0.0) {
             return Err(self.invalid("principal_axes must be a permutation of 0, 1, 2".into()));
         }
+        for r in &self.refinement {
+            for name in std::iter::once(&r.slot).chain(&r.after) {
+                if self.slot_index(name).is_none() {
+                    return Err(self.invalid(format!("refinement names unknown slot `{name}`")));
+                }
+            }
+        }
+        let mut derivs = Vec::new();
+        self.surface
+            .iter()
+            .for_each(|e| collect_derivs(self, e, &mut derivs));
+        let n_slot = n_comp;
+        n_comp += derivs.len();
+        if n_comp > MAX_PARTIALS {
+            return Err(self.invalid(format!(
+                "{n_comp} slot components and slopes, at most {MAX_PARTIALS} are supported"
+            )));
+        }
         let mut ops = Vec::new();
         let mut seen = std::collections::HashMap::new();
         let mut out = [0u32; 3];
+        let inputs = Inputs {
+            offs: &comp_offset,
+            derivs: &derivs,
+            n_slot,
+        };
         for (k, e) in self.surface.iter().enumerate() {
-            out[k] = self.emit(e, &comp_offset, &mut ops, &mut seen)?;
+            out[k] = self.emit(e, &inputs, &mut ops, &mut seen)?;
         }
         if ops.len() > MAX_REGISTERS {
             return Err(self.invalid("surface expression too large".into()));
@@ -321,13 +418,28 @@ impl Hierarchy {
             out,
             comp_offset,
             n_comp,
+            derivs,
         })
+    }
+
+    /// Whether slot `k` may become a curve in `m` (its refinement-tree
+    /// parents are all curves already).
+    pub fn may_refine(&self, k: usize, m: &crate::model::GenerativeModel) -> bool {
+        let name = &self.slots[k].name;
+        self.refinement
+            .iter()
+            .filter(|r| &r.slot == name)
+            .flat_map(|r| &r.after)
+            .all(|a| {
+                self.slot_index(a)
+                    .is_some_and(|i| matches!(m.slots[i], crate::model::SlotValue::Curve(_)))
+            })
     }
 
     fn emit(
         &self,
         e: &Expr,
-        offs: &[usize],
+        inp: &Inputs,
         ops: &mut Vec<Op>,
         seen: &mut std::collections::HashMap<Op, u32>,
     ) -> Result<u32, FitError> {
@@ -342,17 +454,37 @@ impl Hierarchy {
                 if *c >= self.slots[i].dim {
                     return Err(self.invalid(format!("slot `{name}` has no component {c}")));
                 }
-                Op::Comp(offs[i] + c)
+                Op::Comp(inp.offs[i] + c)
             }
-            Expr::Neg(a) => Op::Neg(self.emit(a, offs, ops, seen)?),
-            Expr::Sin(a) => Op::Sin(self.emit(a, offs, ops, seen)?),
-            Expr::Cos(a) => Op::Cos(self.emit(a, offs, ops, seen)?),
-            Expr::Sqrt(a) => Op::Sqrt(self.emit(a, offs, ops, seen)?),
+            Expr::SlotDeriv(name, c) => {
+                let i = self
+                    .slot_index(name)
+                    .ok_or_else(|| self.invalid(format!("surface uses unknown slot `{name}`")))?;
+                if *c >= self.slots[i].dim {
+                    return Err(self.invalid(format!("slot `{name}` has no component {c}")));
+                }
+                let j = inp
+                    .derivs
+                    .iter()
+                    .position(|&d| d == (i, *c))
+                    .expect("collected");
+                Op::Comp(inp.n_slot + j)
+            }
+            Expr::Neg(a) => Op::Neg(self.emit(a, inp, ops, seen)?),
+            Expr::Sin(a) => Op::Sin(self.emit(a, inp, ops, seen)?),
+            Expr::Cos(a) => Op::Cos(self.emit(a, inp, ops, seen)?),
+            Expr::Sqrt(a) => Op::Sqrt(self.emit(a, inp, ops, seen)?),
+            Expr::Abs(a) => Op::Abs(self.emit(a, inp, ops, seen)?),
+            Expr::Exp(a) => Op::Exp(self.emit(a, inp, ops, seen)?),
+            Expr::Ln(a) => Op::Ln(self.emit(a, inp, ops, seen)?),
+            Expr::Sinc(a) => Op::Sinc(self.emit(a, inp, ops, seen)?),
+            Expr::Cosc(a) => Op::Cosc(self.emit(a, inp, ops, seen)?),
+            Expr::SignedPow(a, b) => {
+                let (x, y) = (self.emit(a, inp, ops, seen)?, self.emit(b, inp, ops, seen)?);
+                Op::SignedPow(x, y)
+            }
             Expr::Add(a, b) | Expr::Sub(a, b) | Expr::Mul(a, b) | Expr::Div(a, b) => {
-                let (x, y) = (
-                    self.emit(a, offs, ops, seen)?,
-                    self.emit(b, offs, ops, seen)?,
-                );
+                let (x, y) = (self.emit(a, inp, ops, seen)?, self.emit(b, inp, ops, seen)?);
                 match e {
                     Expr::Add(..) => Op::Add(x, y),
                     Expr::Sub(..) => Op::Sub(x, y),
@@ -369,6 +501,47 @@ impl Hierarchy {
     }
 }
 
+/// Where the inputs of a compiled surface live.
+struct Inputs<'a> {
+    offs: &'a [usize],
+    derivs: &'a [(usize, usize)],
+    n_slot: usize,
+}
+
+/// The (slot, component) pairs whose derivative `e` uses, in first-use order.
+fn collect_derivs(h: &Hierarchy, e: &Expr, out: &mut Vec<(usize, usize)>) {
+    match e {
+        Expr::SlotDeriv(name, c) => {
+            if let Some(i) = h.slot_index(name) {
+                if !out.contains(&(i, *c)) {
+                    out.push((i, *c));
+                }
+            }
+        }
+        Expr::Add(a, b) | Expr::Sub(a, b) | Expr::Mul(a, b) | Expr::Div(a, b) => {
+            collect_derivs(h, a, out);
+            collect_derivs(h, b, out);
+        }
+        Expr::SignedPow(a, b) => {
+            collect_derivs(h, a, out);
+            collect_derivs(h, b, out);
+        }
+        Expr::Neg(a)
+        | Expr::Sin(a)
+        | Expr::Cos(a)
+        | Expr::Sqrt(a)
+        | Expr::Abs(a)
+        | Expr::Exp(a)
+        | Expr::Ln(a)
+        | Expr::Sinc(a)
+        | Expr::Cosc(a) => collect_derivs(h, a, out),
+        _ => {}
+    }
+}
+
+pub mod blend;
+pub mod superquadric;
+
 /// The built-in hierarchies.
 pub mod builtin {
     use super::ops::*;
@@ -377,7 +550,21 @@ pub mod builtin {
 
     /// Every built-in hierarchy, by name.
     pub fn all() -> Vec<Hierarchy> {
-        vec![spoon(), banana()]
+        // The ones shipped as files first (spoon and banana among them, so
+        // by name they come from their files); Rust-only ones after.
+        let mut v = crate::hierarchy_file::builtin_hierarchies();
+        let rust = [
+            spoon(),
+            banana(),
+            super::superquadric::superquadric(),
+            super::blend::blend(),
+        ];
+        for h in rust {
+            if !v.iter().any(|x| x.name == h.name) {
+                v.push(h);
+            }
+        }
+        v
     }
 
     /// Looks a built-in hierarchy up by name; the error lists the known ones.
@@ -449,6 +636,7 @@ pub mod builtin {
                 Constraint::EndValue { slot: "depth".into(), at: End::Both, value: 0.0 },
                 Constraint::Positive { slot: "width".into(), min: 0.0, weight: 100.0 },
             ],
+            refinement: vec![],
         }
     }
 
@@ -501,6 +689,7 @@ pub mod builtin {
                 [-1, -1, -1],
             ],
             constraints: vec![Constraint::Positive { slot: "scale".into(), min: 0.0, weight: 100.0 }],
+            refinement: vec![],
         }
     }
 }

@@ -14,10 +14,12 @@
 // Validators are written `!(x > 0.0)` on purpose: they also reject NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod composite;
 pub mod dual;
 pub mod error;
 pub mod file;
 pub mod hierarchy;
+pub mod hierarchy_file;
 pub mod mesh;
 pub mod metrics;
 pub mod model;
@@ -26,6 +28,7 @@ pub mod optimize;
 pub mod recognise;
 pub mod spline;
 pub mod truth;
+pub mod visibility;
 
 pub use dual::{Dual, Scalar};
 pub use error::FitError;
@@ -33,3 +36,4 @@ pub use hierarchy::{Hierarchy, SlotSpec};
 pub use mesh::TriangleMesh;
 pub use model::{GenerativeModel, SlotValue};
 pub use spline::BSpline;
+pub use visibility::{Sensor, VisibilityOptions};

@@ -77,6 +77,38 @@ pub fn symmetric_rms(a: &GenerativeModel, b: &GenerativeModel, n: usize) -> f64 
     ((s1 + s2) / (pa.len() + pb.len()) as f64).sqrt()
 }
 
+/// Symmetric Chamfer distance between two model surfaces: the mean
+/// distance from each surface to the other, area-weighted (the centroids
+/// of an n × n tessellation, weighted by triangle area, each measured to
+/// the other's surface, not just its samples), averaged over the two
+/// directions.
+pub fn chamfer(a: &GenerativeModel, b: &GenerativeModel, n: usize) -> f64 {
+    let one_way = |from: &GenerativeModel, to: &GenerativeModel| -> f64 {
+        let mesh = from.tessellate(n, n);
+        let (pts, uv) = samples(to, n);
+        let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&pts).expect("finite");
+        let (sum, area) = mesh
+            .triangles
+            .par_iter()
+            .map(|t| {
+                let [p, q, r] = t.map(|i| mesh.vertices[i as usize]);
+                let w = 0.5 * crate::model::norm(crate::model::cross(sub(q, p), sub(r, p)));
+                let c = [0, 1, 2].map(|k| (p[k] + q[k] + r[k]) / 3.0);
+                (w * project(to, &uv, &tree, c), w)
+            })
+            .collect::<Vec<_>>()
+            .into_iter()
+            // In order, so the sum does not depend on the thread count.
+            .fold((0.0, 0.0), |x, y| (x.0 + y.0, x.1 + y.1));
+        if area > 0.0 {
+            sum / area
+        } else {
+            0.0
+        }
+    };
+    0.5 * (one_way(a, b) + one_way(b, a))
+}
+
 /// Extent of a model's samples along their major principal axis.
 pub fn major_axis_length(m: &GenerativeModel) -> f64 {
     let p = m.sample_grid(64, 64);

@@ -147,8 +147,11 @@ impl GenerativeModel {
             .slots
             .iter()
             .map(|s| match &s.global {
-                GlobalForm::Fixed(x) => SlotValue::Global(*x),
-                GlobalForm::Free(crate::hierarchy::GlobalInit::Value(x)) => SlotValue::Global(*x),
+                GlobalForm::Fixed(x) | GlobalForm::Deferred(x) => SlotValue::Global(*x),
+                GlobalForm::Free(
+                    crate::hierarchy::GlobalInit::Value(x)
+                    | crate::hierarchy::GlobalInit::Released(x),
+                ) => SlotValue::Global(*x),
                 _ => SlotValue::Global(1.0),
             })
             .collect();
@@ -221,6 +224,67 @@ impl GenerativeModel {
             .collect()
     }
 
+    /// The child of this model in which slot `k` is refined one step (fig. 3,
+    /// step 3): a [`GlobalForm::Deferred`] slot becomes a free global
+    /// starting at its held value; any other slot becomes a curve that starts
+    /// as its current value (a planar slot as the unit circle with
+    /// `initial_control_points`, a scalar as a constant — closed or open as
+    /// the slot is — with that many control points).
+    pub fn refined_child(&self, k: usize) -> Result<GenerativeModel, FitError> {
+        let spec = self.hierarchy.slots.get(k).ok_or_else(|| {
+            FitError::InvalidModel(format!("no slot {k} in `{}`", self.hierarchy.name))
+        })?;
+        let mut m = self.clone();
+        let g = match self.slots[k] {
+            SlotValue::Global(x) => x,
+            SlotValue::Curve(_) => {
+                return Err(FitError::InvalidModel(format!(
+                    "slot `{}` is a curve already",
+                    spec.name
+                )))
+            }
+        };
+        if let GlobalForm::Deferred(x) = spec.global {
+            m.hierarchy.slots[k].global =
+                GlobalForm::Free(crate::hierarchy::GlobalInit::Released(x));
+            m.slots[k] = SlotValue::Global(x);
+        } else {
+            let n = spec.initial_control_points.max(4);
+            let curve = if spec.dim == 2 {
+                BSpline::circle(1.0, n)
+            } else if spec.closed {
+                BSpline::closed_uniform(1, vec![g; n])?
+            } else {
+                let mut c = BSpline::constant(g);
+                for i in 1..n - 3 {
+                    c.insert_knot(i as f64 / (n - 3) as f64);
+                }
+                c
+            };
+            m.slots[k] = SlotValue::Curve(curve);
+        }
+        m.validate()?;
+        Ok(m)
+    }
+
+    /// Names of the refined slots: the curves, and the deferred slots freed
+    /// as globals, written `name (global)` (a node's label).
+    pub fn node_names(&self) -> Vec<String> {
+        self.hierarchy
+            .slots
+            .iter()
+            .zip(&self.slots)
+            .filter_map(|(s, v)| match (v, &s.global) {
+                (SlotValue::Curve(_), _) => Some(s.name.clone()),
+                (
+                    SlotValue::Global(_),
+                    GlobalForm::Free(crate::hierarchy::GlobalInit::Released(_)),
+                ) => Some(format!("{} (global)", s.name)),
+                _ => None,
+            })
+            .collect()
+    }
+
     /// Number of parameters: free globals, curve control values and the 7
     /// extrinsics.
     pub fn parameter_count(&self) -> usize {
@@ -260,6 +324,24 @@ impl GenerativeModel {
                     _ => out[o] = *x,
                 },
             }
+        }
+        // Slopes of slots (Expr::SlotDeriv) follow the slot components.
+        let surf = self.surface();
+        let base = surf.n_comp - surf.derivs.len();
+        for (j, &(k, d)) in surf.derivs.iter().enumerate() {
+            let spec = &self.hierarchy.slots[k];
+            let t = match spec.param {
+                Param::U => u,
+                Param::V => v,
+            };
+            out[base + j] = match (&self.slots[k], &spec.global) {
+                (SlotValue::Curve(c), _) => c.eval_deriv(t, 1)[d],
+                (SlotValue::Global(_), GlobalForm::UnitCircle) => {
+                    let a = std::f64::consts::TAU * t;
+                    std::f64::consts::TAU * if d == 0 { -a.sin() } else { a.cos() }
+                }
+                (SlotValue::Global(_), _) => 0.0,
+            };
         }
         out
     }

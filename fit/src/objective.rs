@@ -28,6 +28,105 @@ pub enum Residual {
     PointToPlane,
 }
 
+/// An optional robust loss on the data→model half of Φ, where outliers
+/// (stray points far from any surface) live. Applied as weights decided at
+/// each correspondence renewal (iteratively reweighted least squares) and
+/// held fixed inside the inner solve, like the correspondences.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum RobustLoss {
+    /// Plain least squares (the paper).
+    #[default]
+    None,
+    /// Huber: quadratic up to `delta` (unit size), linear beyond.
+    Huber { delta: f64 },
+    /// Trimmed: the `fraction` of data points farthest from the model are
+    /// left out of the renewal.
+    Trimmed { fraction: f64 },
+}
+
+/// While the model is still far from the data (the root, coarse children),
+/// residuals of real points are large too, and cutting them would hide the
+/// very misfit recognition must see. So a residual is only treated as an
+/// outlier beyond this many robust standard deviations of all residuals
+/// (1.4826 × their median), whatever δ or the fraction say. One: the
+/// point-to-point residuals of inliers are spread by the sample spacing,
+/// and 2.5 left 5 % outliers almost untouched.
+const ROBUST_SCALE_FACTOR: f64 = 1.0;
+
+impl RobustLoss {
+    pub(crate) fn validate(&self) -> Result<(), FitError> {
+        let bad = |reason: &str| {
+            Err(FitError::InvalidOption {
+                name: "robust",
+                reason: reason.into(),
+            })
+        };
+        match *self {
+            RobustLoss::None => Ok(()),
+            RobustLoss::Huber { delta } if !(delta > 0.0 && delta.is_finite()) => {
+                bad("Huber δ must be a finite number > 0")
+            }
+            RobustLoss::Trimmed { fraction } if !(0.0..0.5).contains(&fraction) => {
+                bad("the trimmed fraction must be in [0, 0.5)")
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// Per data point: weight and robust cost, from the squared distances.
+    fn weights(&self, d2: &[f64]) -> (Vec<f64>, Vec<f64>) {
+        if *self == RobustLoss::None {
+            return (vec![1.0; d2.len()], d2.to_vec());
+        }
+        let mut sorted = d2.to_vec();
+        sorted.sort_by(f64::total_cmp);
+        let median = sorted.get(sorted.len() / 2).map_or(0.0, |q| q.sqrt());
+        let floor = ROBUST_SCALE_FACTOR * 1.4826 * median;
+        match *self {
+            RobustLoss::None => unreachable!(),
+            RobustLoss::Huber { delta } => {
+                let delta = delta.max(floor);
+                d2.iter()
+                    .map(|&q| {
+                        let r = q.sqrt();
+                        if r <= delta {
+                            (1.0, q)
+                        } else {
+                            // ρ(r) = 2δr − δ²: continuous with r² at δ, and its
+                            // IRLS weight ρ'(r)/2r = δ/r.
+                            (delta / r, 2.0 * delta * r - delta * delta)
+                        }
+                    })
+                    .unzip()
+            }
+            RobustLoss::Trimmed { fraction } => {
+                let drop = (fraction * d2.len() as f64).floor() as usize;
+                let mut order: Vec<usize> = (0..d2.len()).collect();
+                // Ties broken by index: deterministic.
+                order.sort_by(|&a, &b| d2[b].total_cmp(&d2[a]).then(a.cmp(&b)));
+                let mut w = vec![1.0; d2.len()];
+                for &i in order[..drop].iter().filter(|&&i| d2[i].sqrt() > floor) {
+                    w[i] = 0.0;
+                }
+                let cost = d2.iter().zip(&w).map(|(q, w)| q * w).collect();
+                (w, cost)
+            }
+        }
+    }
+}
+
+/// Per-renewal choices about which residuals count and how much: the
+/// sensors' visibility (model→data half) and the robust loss (data→model).
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Weighting {
+    /// Sensors in the normalised frame; empty = every sample counts.
+    pub sensors: Vec<crate::visibility::Sensor>,
+    /// With sensors, how visibility is decided; None = off.
+    pub visibility: Option<crate::visibility::VisibilityOptions>,
+    pub robust: RobustLoss,
+}
+
 /// A data point set with its kd-tree (built once).
 pub struct Cloud {
     pub points: Vec<[f64; 3]>,
@@ -54,6 +153,73 @@ impl Cloud {
         Ok(Cloud { points, tree })
     }
 
+    /// What even the true surface would score against these data: the
+    /// noise variance along the surface normal and the mean squared
+    /// distance from a surface point to the nearest data point (the data's
+    /// spacing, noise included). From a deterministic subsample of at most
+    /// `max_probe` points: each is predicted by a quadric fitted to its
+    /// nearest neighbours (itself left out); the prediction stands in for
+    /// the true surface point under it.
+    pub(crate) fn floor_estimate(&self, max_probe: usize) -> DataFloor {
+        const K: usize = 20;
+        let n = self.points.len();
+        if n <= K + 1 {
+            return DataFloor::default();
+        }
+        let step = n.div_ceil(max_probe.max(1));
+        let probes: Vec<usize> = (0..n).step_by(step).collect();
+        let k1 = std::num::NonZeroUsize::new(K + 1).expect("K + 1 > 0");
+        let two = std::num::NonZeroUsize::new(2).expect("2 > 0");
+        let out: Vec<Option<(f64, f64)>> = probes
+            .par_iter()
+            .with_min_len(64)
+            .map(|&j| {
+                let p = self.points[j];
+                let nb: Vec<[f64; 3]> = self
+                    .tree
+                    .query(&p)
+                    .nearest_n::<SquaredEuclidean<f64>>(k1)
+                    .execute()
+                    .into_iter()
+                    .filter(|r| r.item as usize != j)
+                    .take(K)
+                    .map(|r| self.points[r.item as usize])
+                    .collect();
+                let (r, foot) = quadric_residual(p, &nb)?;
+                // Nearest data point to the foot, the probe itself excluded.
+                let d2 = self
+                    .tree
+                    .query(&foot)
+                    .nearest_n::<SquaredEuclidean<f64>>(two)
+                    .execute()
+                    .into_iter()
+                    .find(|q| q.item as usize != j)
+                    .map(|q| q.distance)?;
+                Some((r, d2))
+            })
+            .collect();
+        let ok: Vec<(f64, f64)> = out.into_iter().flatten().collect();
+        if ok.is_empty() {
+            return DataFloor::default();
+        }
+        let mut abs: Vec<f64> = ok.iter().map(|o| o.0.abs()).collect();
+        abs.sort_by(f64::total_cmp);
+        let mad = abs[abs.len() / 2];
+        let noise2 = (1.4826 * mad).powi(2);
+        // Outliers (beyond 3σ) say nothing about the surface.
+        let cut = 3.0 * 1.4826 * mad;
+        let inl: Vec<f64> = ok
+            .iter()
+            .filter(|o| o.0.abs() <= cut)
+            .map(|o| o.1)
+            .collect();
+        let nn2 = inl.iter().sum::<f64>() / inl.len().max(1) as f64;
+        DataFloor {
+            noise2,
+            surface_nn2: nn2,
+        }
+    }
+
     /// Index and squared distance of the point nearest `p`.
     pub fn nearest(&self, p: &[f64; 3]) -> (usize, f64) {
         let r = self
@@ -63,6 +229,61 @@ impl Cloud {
             .execute();
         (r.item as usize, r.distance)
     }
+}
+
+/// See [`Cloud::floor_estimate`].
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) struct DataFloor {
+    /// Variance of the data's noise along the surface normal.
+    pub noise2: f64,
+    /// Mean squared distance from a surface point to its nearest datum.
+    pub surface_nn2: f64,
+}
+
+/// Residual of `p` along the normal of a quadric z = ax² + bxy + cy² + dx +
+/// ey + f fitted (in the neighbours' principal frame) to `nb`, standardised
+/// by the leave-one-out leverage, and the foot of `p` on it. None if the
+/// neighbourhood is degenerate.
+fn quadric_residual(p: [f64; 3], nb: &[[f64; 3]]) -> Option<(f64, [f64; 3])> {
+    use nalgebra::{Matrix3, SMatrix, SVector, SymmetricEigen, Vector3};
+    let n = nb.len() as f64;
+    let c = nb.iter().fold([0.0; 3], |a, q| {
+        [a[0] + q[0] / n, a[1] + q[1] / n, a[2] + q[2] / n]
+    });
+    let mut cov = Matrix3::zeros();
+    for q in nb {
+        let d = Vector3::new(q[0] - c[0], q[1] - c[1], q[2] - c[2]);
+        cov += d * d.transpose();
+    }
+    let e = SymmetricEigen::new(cov);
+    let mut idx = [0usize, 1, 2];
+    idx.sort_by(|&a, &b| e.eigenvalues[b].total_cmp(&e.eigenvalues[a]));
+    let ax: [Vector3<f64>; 3] = idx.map(|i| e.eigenvectors.column(i).into_owned());
+    let local = |q: [f64; 3]| {
+        let d = Vector3::new(q[0] - c[0], q[1] - c[1], q[2] - c[2]);
+        (d.dot(&ax[0]), d.dot(&ax[1]), d.dot(&ax[2]))
+    };
+    let row = |x: f64, y: f64| SVector::<f64, 6>::from([x * x, x * y, y * y, x, y, 1.0]);
+    let mut ata = SMatrix::<f64, 6, 6>::zeros();
+    let mut atb = SVector::<f64, 6>::zeros();
+    for q in nb {
+        let (x, y, z) = local(*q);
+        let r = row(x, y);
+        ata += r * r.transpose();
+        atb += r * z;
+    }
+    let ch = ata.cholesky()?;
+    let coef = ch.solve(&atb);
+    let (x, y, z) = local(p);
+    let x0 = row(x, y);
+    let zhat = x0.dot(&coef);
+    // Leave-one-out: Var(z − ẑ) = σ²(1 + x0ᵀ(AᵀA)⁻¹x0); standardise.
+    let lev = x0.dot(&ch.solve(&x0));
+    if !zhat.is_finite() || !lev.is_finite() {
+        return None;
+    }
+    let f = Vector3::new(c[0], c[1], c[2]) + ax[0] * x + ax[1] * y + ax[2] * zhat;
+    Some(((z - zhat) / (1.0 + lev).sqrt(), [f[0], f[1], f[2]]))
 }
 
 /// Where each optimisation parameter lives in the model.
@@ -212,7 +433,37 @@ fn slot_comps(m: &GenerativeModel, grid: &Grid, iu: usize, iv: usize) -> [f64; M
             },
         }
     }
+    slot_slopes(m, grid, iu, iv, &mut s);
     s
+}
+
+/// Fills the derivative inputs (`Expr::SlotDeriv`) after the slot
+/// components: curves through the basis' first derivatives.
+fn slot_slopes(m: &GenerativeModel, grid: &Grid, iu: usize, iv: usize, s: &mut [f64]) {
+    let surf = m.surface();
+    let base = surf.n_comp - surf.derivs.len();
+    for (j, &(k, d)) in surf.derivs.iter().enumerate() {
+        let spec = &m.hierarchy.slots[k];
+        let ti = if spec.param == Param::U { iu } else { iv };
+        s[base + j] = match (&m.slots[k], &spec.global) {
+            (SlotValue::Curve(c), _) => {
+                let b = &grid.basis[k].as_ref().expect("curve basis")[ti];
+                (0..4)
+                    .map(|i| b.n[1][i] * c.control[b.index[i] * spec.dim + d])
+                    .sum()
+            }
+            (SlotValue::Global(_), GlobalForm::UnitCircle) => {
+                let t = if spec.param == Param::U {
+                    grid.us[iu]
+                } else {
+                    grid.vs[iv]
+                };
+                let a = std::f64::consts::TAU * t;
+                std::f64::consts::TAU * if d == 0 { -a.sin() } else { a.cos() }
+            }
+            (SlotValue::Global(_), _) => 0.0,
+        };
+    }
 }
 
 /// ∂(M(q)·x0)/∂q for the four quaternion components (eq. 15), from
@@ -313,6 +564,9 @@ fn evaluate_dual<const N: usize>(m: &GenerativeModel, grid: &Grid) -> Samples {
 pub(crate) struct Correspondence {
     /// Nearest data point of each model sample (σd).
     pub model_nn: Vec<u32>,
+    /// Weight of each sample's model→data residual: 0 for samples no sensor
+    /// could have seen, else 1.
+    pub model_w: Vec<f64>,
     /// Per model sample: how many data points have it as nearest (|σm⁻¹|),
     /// their sum and sum of squared norms (point-to-point), or with the
     /// frozen sample normal n: Σ n·y and Σ (n·y)² (point-to-plane).
@@ -324,10 +578,14 @@ pub(crate) struct Correspondence {
     /// open boundary stay point-to-point, or the surface could shrink away
     /// from the data's rim without cost.
     planar: Vec<bool>,
-    /// The paper's Φ (eq. 8, point-to-point) at the time of the renewal.
+    /// The paper's Φ (eq. 8, point-to-point) at the time of the renewal,
+    /// over the visible samples and with the robust loss's cost.
     pub phi: f64,
-    /// |Sd| + |Sm|.
+    /// |Sd| + |Sm| (visible samples, data points not trimmed away).
     pub n_total: usize,
+    /// The two parts of `n_total`.
+    pub n_model: usize,
+    pub n_data: usize,
 }
 
 /// Renews the correspondences for the current model (eq. 8): the model
@@ -338,6 +596,7 @@ pub(crate) fn correspond(
     cloud: &Cloud,
     x: &[[f64; 3]],
     residual: Residual,
+    weighting: &Weighting,
 ) -> Correspondence {
     let ns = x.len();
     let mtree: ImmutableKdTree<f64, 3> =
@@ -362,11 +621,33 @@ pub(crate) fn correspond(
             (r.item, r.distance)
         })
         .collect();
-    let normal: Vec<[f64; 3]> = if residual == Residual::PointToPlane {
+    let vis_opts = weighting
+        .visibility
+        .filter(|_| !weighting.sensors.is_empty());
+    let normal: Vec<[f64; 3]> = if residual == Residual::PointToPlane || vis_opts.is_some() {
         sample_normals(m, grid)
     } else {
         vec![[0.0; 3]; ns]
     };
+    let model_w: Vec<f64> = match vis_opts {
+        Some(o) => {
+            let g = crate::visibility::GridSurface {
+                x,
+                normals: &normal,
+                nu: grid.us.len(),
+                nv: grid.vs.len(),
+                closed_u: m.hierarchy.closed_u,
+                closed_v: m.hierarchy.closed_v,
+            };
+            crate::visibility::visible_samples(&g, &weighting.sensors, &o)
+                .into_iter()
+                .map(|v| if v { 1.0 } else { 0.0 })
+                .collect()
+        }
+        None => vec![1.0; ns],
+    };
+    let back_d2: Vec<f64> = back.iter().map(|b| b.1).collect();
+    let (data_w, data_cost) = weighting.robust.weights(&back_d2);
     let planar: Vec<bool> = (0..ns)
         .map(|i| {
             let (iu, iv) = grid.uv(i);
@@ -378,30 +659,40 @@ pub(crate) fn correspond(
     let mut count = vec![0.0; ns];
     let mut sum = vec![[0.0; 3]; ns];
     let mut sumsq = vec![0.0; ns];
-    for (y, &(i, _)) in cloud.points.iter().zip(&back) {
+    for ((y, &(i, _)), &w) in cloud.points.iter().zip(&back).zip(&data_w) {
+        if w == 0.0 {
+            continue;
+        }
         let i = i as usize;
-        count[i] += 1.0;
+        count[i] += w;
         if planar[i] {
             let a = dot(normal[i], *y);
-            sum[i][0] += a;
-            sumsq[i] += a * a;
+            sum[i][0] += w * a;
+            sumsq[i] += w * a * a;
         } else {
             for k in 0..3 {
-                sum[i][k] += y[k];
+                sum[i][k] += w * y[k];
             }
-            sumsq[i] += dot(*y, *y);
+            sumsq[i] += w * dot(*y, *y);
         }
     }
-    let phi = fwd.iter().map(|f| f.1).sum::<f64>() + back.iter().map(|b| b.1).sum::<f64>();
+    let phi =
+        fwd.iter().zip(&model_w).map(|(f, w)| w * f.1).sum::<f64>() + data_cost.iter().sum::<f64>();
+    let n_model = model_w.iter().filter(|w| **w > 0.0).count();
+    let n_data = data_w.iter().filter(|w| **w > 0.0).count();
+    let n_total = n_model + n_data;
     Correspondence {
         model_nn: fwd.iter().map(|f| f.0).collect(),
+        model_w,
         count,
         sum,
         sumsq,
         normal,
         planar,
         phi,
-        n_total: ns + cloud.points.len(),
+        n_total: n_total.max(1),
+        n_model,
+        n_data,
     }
 }
 
@@ -428,7 +719,7 @@ impl Correspondence {
                     let i = c * CHUNK + k;
                     let y = cloud.points[self.model_nn[i] as usize];
                     let d = [xi[0] - y[0], xi[1] - y[1], xi[2] - y[2]];
-                    f += dot(d, d);
+                    f += self.model_w[i] * dot(d, d);
                     f += self.data_term(i, *xi);
                 }
                 f
@@ -455,7 +746,8 @@ impl Correspondence {
     /// weight W = αI + β·n·nᵀ of its Gauss–Newton block.
     fn residual_block(&self, cloud: &Cloud, i: usize, x: [f64; 3]) -> ([f64; 3], f64, f64) {
         let y = cloud.points[self.model_nn[i] as usize];
-        let mut b = [x[0] - y[0], x[1] - y[1], x[2] - y[2]];
+        let w = self.model_w[i];
+        let mut b = [w * (x[0] - y[0]), w * (x[1] - y[1]), w * (x[2] - y[2])];
         let c = self.count[i];
         if self.planar[i] {
             let n = self.normal[i];
@@ -463,12 +755,12 @@ impl Correspondence {
             for k in 0..3 {
                 b[k] += n[k] * a;
             }
-            (b, 1.0, c)
+            (b, w, c)
         } else {
             for k in 0..3 {
                 b[k] += c * x[k] - self.sum[i][k];
             }
-            (b, 1.0 + c, 0.0)
+            (b, w + c, 0.0)
         }
     }
 }
@@ -615,6 +907,22 @@ fn sample_entries(
                         ));
                     }
                 }
+                // Slopes of this curve: ∂x/∂c_j = ∂x/∂γ'(u) · N_j'(u).
+                let surf = m.surface();
+                let base = surf.n_comp - surf.derivs.len();
+                for (jd, &(sk, d)) in surf.derivs.iter().enumerate() {
+                    if sk != k {
+                        continue;
+                    }
+                    let g = dc[base + jd];
+                    for j in 0..4 {
+                        let nj = b.n[1][j];
+                        out.push((
+                            o + b.index[j] * spec.dim + d,
+                            [g[0] * nj, g[1] * nj, g[2] * nj],
+                        ));
+                    }
+                }
             }
         }
     }
@@ -655,7 +963,7 @@ pub(crate) fn linearize(
                 let x = s.x[i];
                 let y = cloud.points[corr.model_nn[i] as usize];
                 let d = [x[0] - y[0], x[1] - y[1], x[2] - y[2]];
-                f += dot(d, d) + corr.data_term(i, x);
+                f += corr.model_w[i] * dot(d, d) + corr.data_term(i, x);
                 let (b, alpha, beta) = corr.residual_block(cloud, i, x);
                 sample_entries(m, layout, grid, &s, i, &mut ent);
                 nd.clear();
@@ -784,7 +1092,11 @@ mod tests {
     /// ∂Φ/∂p (eq. 6–9 with the chain of eq. 11–17) against central
     /// differences of Φ with the correspondences frozen, for every kind of
     /// parameter: global, control point (scalar and planar), t and q.
-    fn check(mut truth: GenerativeModel, residual: Residual) {
+    fn check(truth: GenerativeModel, residual: Residual) {
+        check_weighted(truth, residual, &Weighting::default());
+    }
+
+    fn check_weighted(mut truth: GenerativeModel, residual: Residual, weighting: &Weighting) {
         // At unit size, as the fitter works (the aggregated frozen Φ loses
         // digits to cancellation at millimetre coordinates).
         let s2: f64 = truth.quaternion.iter().map(|x| x * x).sum();
@@ -806,7 +1118,7 @@ mod tests {
         let layout = Layout::new(&m);
         let grid = Grid::new(&m, 14, 18);
         let s = evaluate(&m, &grid, false);
-        let corr = correspond(&m, &grid, &cloud, &s.x, residual);
+        let corr = correspond(&m, &grid, &cloud, &s.x, residual, weighting);
         let pen = Penalties::default();
         let (lin, _) = linearize(&m, &layout, &grid, &cloud, &corr, &pen, false);
         let p0 = layout.get(&m);
@@ -830,10 +1142,42 @@ mod tests {
         }
     }
 
+    /// With visibility (a sensor seeing part of the model) and a robust
+    /// loss the frozen objective and its gradient still agree.
+    #[test]
+    fn gradient_matches_with_visibility_and_robust_weights() {
+        let w = Weighting {
+            sensors: vec![crate::visibility::Sensor::at([0.0, 0.0, 4.0])],
+            visibility: Some(Default::default()),
+            robust: RobustLoss::Huber { delta: 0.005 },
+        };
+        check_weighted(crate::truth::banana(), Residual::PointToPlane, &w);
+        let w = Weighting {
+            robust: RobustLoss::Trimmed { fraction: 0.1 },
+            ..w
+        };
+        check_weighted(crate::truth::spoon(), Residual::PointToPoint, &w);
+    }
+
     #[test]
     fn gradient_matches_central_differences_banana() {
         check(crate::truth::banana(), Residual::PointToPoint);
         check(crate::truth::banana(), Residual::PointToPlane);
+    }
+
+    #[test]
+    fn gradient_matches_central_differences_superquadric_and_blend() {
+        // Signed powers, sinc/cosc and the released deferred globals; the
+        // blend's closed scalar curve β(u).
+        check(crate::truth::superquadric(), Residual::PointToPoint);
+        check(crate::truth::superquadric(), Residual::PointToPlane);
+        check(crate::truth::blend(), Residual::PointToPoint);
+    }
+
+    #[test]
+    fn gradient_matches_central_differences_through_slopes() {
+        // The ladle's arcs turn with the bend's slope (Expr::SlotDeriv).
+        check(crate::truth::ladle(), Residual::PointToPoint);
     }
 
     #[test]
@@ -852,7 +1196,14 @@ mod tests {
         let layout = Layout::new(&m);
         let grid = Grid::new(&m, 10, 12);
         let s = evaluate(&m, &grid, false);
-        let corr = correspond(&m, &grid, &cloud, &s.x, Residual::PointToPoint);
+        let corr = correspond(
+            &m,
+            &grid,
+            &cloud,
+            &s.x,
+            Residual::PointToPoint,
+            &Weighting::default(),
+        );
         let (lin, _) = linearize(
             &m,
             &layout,

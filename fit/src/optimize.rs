@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 use crate::model::GenerativeModel;
 use crate::objective::{
     correspond, curve_errors, evaluate, linearize, objective, Cloud, Correspondence, Grid, Layout,
-    Penalties, Residual,
+    Penalties, Residual, Weighting,
 };
 
 /// Which optimiser runs the inner solves.
@@ -62,6 +62,8 @@ pub(crate) struct Problem<'a> {
     pub grid: Grid,
     pub residual: Residual,
     pub penalties: Penalties,
+    /// Visibility and robust weights, renewed with the correspondences.
+    pub weighting: Weighting,
     pub stats: SolveStats,
     nu: usize,
     nv: usize,
@@ -78,6 +80,7 @@ impl<'a> Problem<'a> {
             grid,
             residual: Residual::PointToPoint,
             penalties: Penalties::default(),
+            weighting: Weighting::default(),
             stats: SolveStats::default(),
             nu,
             nv,
@@ -99,7 +102,14 @@ impl<'a> Problem<'a> {
         let s = evaluate(&self.model, &self.grid, false);
         self.stats.evaluations += 1;
         self.stats.renewals += 1;
-        correspond(&self.model, &self.grid, self.cloud, &s.x, self.residual)
+        correspond(
+            &self.model,
+            &self.grid,
+            self.cloud,
+            &s.x,
+            self.residual,
+            &self.weighting,
+        )
     }
 
     /// The paper's Φ (eq. 8, point-to-point, fresh correspondences) and
@@ -113,8 +123,25 @@ impl<'a> Problem<'a> {
             self.cloud,
             &s.x,
             Residual::PointToPoint,
+            &self.weighting,
         );
         (c.phi, (c.phi / c.n_total as f64).sqrt())
+    }
+
+    /// Φ (as in [`Problem::phi_and_d`]) with the numbers of model samples
+    /// and data points that count in it.
+    pub fn phi_and_counts(&mut self) -> (f64, usize, usize) {
+        let s = evaluate(&self.model, &self.grid, false);
+        self.stats.evaluations += 1;
+        let c = correspond(
+            &self.model,
+            &self.grid,
+            self.cloud,
+            &s.x,
+            Residual::PointToPoint,
+            &self.weighting,
+        );
+        (c.phi, c.n_model, c.n_data)
     }
 
     fn f_at(&mut self, p: &[f64], corr: &Correspondence) -> f64 {

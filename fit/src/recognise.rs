@@ -12,12 +12,68 @@ use serde::{Deserialize, Serialize};
 use crate::error::FitError;
 use crate::hierarchy::{Constraint, End, GlobalForm, GlobalInit, Hierarchy};
 use crate::model::{quat_from_matrix, GenerativeModel, SlotValue};
-use crate::objective::{Cloud, Residual};
+use crate::objective::{Cloud, Residual, RobustLoss, Weighting};
 use crate::optimize::{Optimizer, Problem, SolveLimits, SolveStats};
 use crate::spline::BSpline;
+use crate::visibility::{Sensor, VisibilityOptions};
+
+/// How recognition walks the hierarchy (steps 3–4 of fig. 3).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case")]
+pub enum Search {
+    /// The paper's: move to the cheapest child while it beats its parent.
+    #[default]
+    Greedy,
+    /// Keep the `width` cheapest nodes of each level and expand them all;
+    /// the result is the cheapest node seen.
+    Beam { width: usize },
+    /// Every reachable set of curves (the paper's future work), level by
+    /// level, pruning nodes whose children cannot beat the best cost
+    /// (a child costs at least its level × Q, as D ≥ 0). Bounded by
+    /// [`FitOptions::max_search_nodes`].
+    Exhaustive,
+}
+
+impl std::str::FromStr for Search {
+    type Err = String;
+    /// `greedy`, `beam:K` or `exhaustive`.
+    fn from_str(s: &str) -> Result<Search, String> {
+        match s {
+            "greedy" => Ok(Search::Greedy),
+            "exhaustive" => Ok(Search::Exhaustive),
+            _ => match s.strip_prefix("beam:").map(str::parse::<usize>) {
+                Some(Ok(k)) if k >= 1 => Ok(Search::Beam { width: k }),
+                _ => Err(format!(
+                    "`{s}`: expected greedy, beam:K (K ≥ 1) or exhaustive"
+                )),
+            },
+        }
+    }
+}
+
+impl std::str::FromStr for RobustLoss {
+    type Err = String;
+    /// `none`, `huber:δ` (unit size) or `trim:f` (fraction of the points).
+    fn from_str(s: &str) -> Result<RobustLoss, String> {
+        let err = || format!("`{s}`: expected none, huber:δ (δ > 0) or trim:f (0 ≤ f < 0.5)");
+        if s == "none" {
+            return Ok(RobustLoss::None);
+        }
+        let (kind, val) = s.split_once(':').ok_or_else(err)?;
+        let x: f64 = val.parse().map_err(|_| err())?;
+        let r = match kind {
+            "huber" => RobustLoss::Huber { delta: x },
+            "trim" => RobustLoss::Trimmed { fraction: x },
+            _ => return Err(err()),
+        };
+        r.validate().map_err(|_| err())?;
+        Ok(r)
+    }
+}
 
 /// Options of the fitter (the paper's constants are the defaults).
 #[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(default)]
 pub struct FitOptions {
     /// Complexity penalty per curve, Q of eq. 1, at unit size.
     pub q: f64,
@@ -38,7 +94,11 @@ pub struct FitOptions {
     pub max_refine_points: usize,
     /// Keep the final model below this many parameters.
     pub max_parameters: usize,
-    /// K of eq. 22 (0 switches smoothing off).
+    /// K of eq. 22 (0 switches smoothing off). The paper's K = 10
+    /// over-smooths with our κ (∫|curvature| per curve, eq. 20): on the
+    /// spoon it raised the error from 0.095 % to 0.148 % on clean data and
+    /// from 0.17 % to 0.70 % with σ = 0.5 % noise; K = 1 costs
+    /// 0.01–0.02 % there and still damps wiggles.
     pub smoothness_k: f64,
     /// Data→model residual of steps 5–6 (recognition always uses eq. 8).
     pub final_residual: Residual,
@@ -48,7 +108,28 @@ pub struct FitOptions {
     /// A pass stops when a renewal improves Φ by less than this fraction
     /// (ten times looser during recognition).
     pub tolerance: f64,
+    /// How recognition searches the hierarchy.
+    pub search: Search,
+    /// Exhaustive search refuses hierarchies with more nodes than this.
+    pub max_search_nodes: usize,
+    /// With sensors given ([`Fitter::fit_with_sensors`]): leave model
+    /// samples no sensor could have seen out of the model→data half of Φ.
+    /// None switches it off.
+    pub visibility: Option<VisibilityOptions>,
+    /// Robust loss on the data→model half (δ at unit size).
+    pub robust: RobustLoss,
+    /// Compare recognition costs with D's floor (what the true surface
+    /// would score: noise, data spacing, sample spacing) taken out in
+    /// quadrature; false (the default) gives the paper's C = D + N·Q.
+    /// Sparse or noisy data need it (the floor eats the Q a curve must buy);
+    /// near the floor it also magnifies how well the coarse child fits
+    /// converged, which can add a curve a clean model does not need (the
+    /// bowl gains a rotation), hence off by default.
+    pub floor_corrected_cost: bool,
 }
+
+/// Data points probed to estimate D's floor.
+const FLOOR_PROBES: usize = 3000;
 
 impl Default for FitOptions {
     fn default() -> Self {
@@ -62,11 +143,16 @@ impl Default for FitOptions {
             tau: 1e-3,
             max_refine_points: 8,
             max_parameters: 99,
-            smoothness_k: 10.0,
+            smoothness_k: 1.0,
             final_residual: Residual::PointToPlane,
             max_renewals: 12,
             max_inner: 6,
             tolerance: 1e-4,
+            search: Search::Greedy,
+            max_search_nodes: 64,
+            visibility: Some(VisibilityOptions::default()),
+            robust: RobustLoss::None,
+            floor_corrected_cost: false,
         }
     }
 }
@@ -82,6 +168,10 @@ pub struct RecognitionNode {
     pub level: usize,
     /// D of eq. 5 at unit size.
     pub d: f64,
+    /// D's floor F (what the true surface would score with these data and
+    /// samples); the cost uses √(D² − F²). 0 when not estimated.
+    #[serde(default)]
+    pub floor: f64,
     /// C = D + N·Q (eq. 1).
     pub cost: f64,
     /// Free parameters.
@@ -139,6 +229,47 @@ pub struct FitResult {
 #[derive(Clone, Debug, Default)]
 pub struct Fitter {
     pub options: FitOptions,
+}
+
+/// The data and the per-renewal weighting every problem of one fit shares.
+struct Ctx<'a> {
+    cloud: &'a Cloud,
+    weighting: &'a Weighting,
+    /// What the true surface would score (None: the paper's plain cost).
+    floor: Option<crate::objective::DataFloor>,
+}
+
+/// Mean spacing of an nu × nv sample grid of `m` along u and v.
+fn grid_spacing(m: &GenerativeModel, nu: usize, nv: usize) -> (f64, f64) {
+    let steps = 16;
+    let len = |f: &dyn Fn(f64) -> [f64; 3]| -> f64 {
+        (0..steps)
+            .map(|i| {
+                let a = f(i as f64 / steps as f64);
+                let b = f((i + 1) as f64 / steps as f64);
+                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+            })
+            .sum()
+    };
+    let (mut lu, mut lv) = (0.0, 0.0);
+    for k in 0..5 {
+        let t = (k as f64 + 0.5) / 5.0;
+        lu += len(&|u| m.eval(u, t)) / 5.0;
+        lv += len(&|v| m.eval(t, v)) / 5.0;
+    }
+    let gaps = |n: usize, closed: bool| if closed { n } else { n.saturating_sub(1).max(1) } as f64;
+    (
+        lu / gaps(nu, m.hierarchy.closed_u),
+        lv / gaps(nv, m.hierarchy.closed_v),
+    )
+}
+
+impl<'a> Ctx<'a> {
+    fn problem(&self, m: GenerativeModel, nu: usize, nv: usize) -> Problem<'a> {
+        let mut p = Problem::new(self.cloud, m, nu, nv);
+        p.weighting = self.weighting.clone();
+        p
+    }
 }
 
 /// Similarity taking input coordinates to the unit frame: p' = (p − c)·s.
@@ -236,6 +367,13 @@ impl Fitter {
         if !(o.smoothness_k >= 0.0) {
             return bad("smoothness_k", "must be ≥ 0");
         }
+        if o.search == (Search::Beam { width: 0 }) {
+            return bad("search", "beam width must be ≥ 1");
+        }
+        if let Some(v) = &o.visibility {
+            v.validate()?;
+        }
+        o.robust.validate()?;
         Ok(())
     }
 
@@ -266,7 +404,23 @@ impl Fitter {
 
     /// Recognises and fits a model of `hierarchy` to `points` (fig. 3).
     pub fn fit(&self, points: &[[f64; 3]], hierarchy: &Hierarchy) -> Result<FitResult, FitError> {
+        self.fit_with_sensors(points, &[], hierarchy)
+    }
+
+    /// Like [`Fitter::fit`], for data taken by known sensors (in the
+    /// points' coordinates): with [`FitOptions::visibility`] on, model
+    /// samples no sensor could have seen do not count in Φ's model→data
+    /// half, so a model fitted to a partial view keeps its unseen shape.
+    pub fn fit_with_sensors(
+        &self,
+        points: &[[f64; 3]],
+        sensors: &[Sensor],
+        hierarchy: &Hierarchy,
+    ) -> Result<FitResult, FitError> {
         self.check()?;
+        for (i, s) in sensors.iter().enumerate() {
+            s.validate(i)?;
+        }
         hierarchy.compile()?;
         if points.len() < 10 {
             return Err(FitError::BadPoints(format!(
@@ -284,6 +438,21 @@ impl Fitter {
         let (norm, pts, axes, ext) = normalize(points)?;
         let cloud = Cloud::new(pts)?;
         let o = &self.options;
+        let weighting = Weighting {
+            sensors: sensors
+                .iter()
+                .map(|s| s.normalized(norm.center, norm.scale))
+                .collect(),
+            visibility: o.visibility.filter(|_| !sensors.is_empty()),
+            robust: o.robust,
+        };
+        let ctx = Ctx {
+            cloud: &cloud,
+            weighting: &weighting,
+            floor: o
+                .floor_corrected_cost
+                .then(|| cloud.floor_estimate(FLOOR_PROBES)),
+        };
         let mut stages = Vec::new();
         let mut tree: Vec<RecognitionNode> = Vec::new();
         let mut node_models: Vec<GenerativeModel> = Vec::new();
@@ -295,7 +464,7 @@ impl Fitter {
             .into_par_iter()
             .map(|m| {
                 let (nu, nv) = self.dims(&m, (24, 24));
-                let mut p = Problem::new(&cloud, m, nu, nv);
+                let mut p = ctx.problem(m, nu, nv);
                 p.solve(o.optimizer, self.coarse_limits(6));
                 let (_, d) = p.phi_and_d();
                 (d, p.model, p.stats)
@@ -310,18 +479,19 @@ impl Fitter {
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .expect("at least one root candidate");
         let (nu, nv) = self.dims(&root, o.samples);
-        let mut p = Problem::new(&cloud, root, nu, nv);
+        let mut p = ctx.problem(root, nu, nv);
         p.solve(o.optimizer, self.limits(o.max_renewals));
-        let (_, d) = p.phi_and_d();
+        let (d, floor) = self.measure(&ctx, &mut p);
         root_stats += p.stats;
-        let mut current = p.model;
+        let current = p.model;
         node_models.push(current.clone());
         tree.push(RecognitionNode {
             parent: None,
             curves: vec![],
             level: 0,
             d,
-            cost: d,
+            floor,
+            cost: self.cost(d, floor, 0),
             parameters: current.parameter_count(),
             iterations: root_stats.iterations,
             evaluations: root_stats.evaluations,
@@ -336,65 +506,10 @@ impl Fitter {
             d,
         });
 
-        // Steps 3–4: greedy descent.
+        // Steps 3–4: search the hierarchy.
         let t1 = Instant::now();
-        let mut cur_idx = 0;
-        let mut cur_cost = d;
-        let mut rec_stats = SolveStats::default();
-        loop {
-            let kids: Vec<usize> = hierarchy
-                .slots
-                .iter()
-                .enumerate()
-                .filter(|(k, s)| s.refinable && matches!(current.slots[*k], SlotValue::Global(_)))
-                .map(|(k, _)| k)
-                .collect();
-            if kids.is_empty() {
-                break;
-            }
-            let level = tree[cur_idx].level + 1;
-            // All children of a node share one grid, so their D compare fairly.
-            let dims = self.dims(&current, o.samples);
-            let results: Vec<(GenerativeModel, f64, SolveStats, f64)> = kids
-                .par_iter()
-                .map(|&k| {
-                    let tk = Instant::now();
-                    let (m, d, st) = self.fit_child(&cloud, &current, k, dims);
-                    (m, d, st, tk.elapsed().as_secs_f64())
-                })
-                .collect();
-            let mut best: Option<(usize, f64)> = None;
-            for (m, d, st, secs) in &results {
-                rec_stats += *st;
-                let cost = d + level as f64 * o.q;
-                node_models.push(m.clone());
-                tree.push(RecognitionNode {
-                    parent: Some(cur_idx),
-                    curves: m.curve_names(),
-                    level,
-                    d: *d,
-                    cost,
-                    parameters: m.parameter_count(),
-                    iterations: st.iterations,
-                    evaluations: st.evaluations,
-                    seconds: *secs,
-                    chosen: false,
-                });
-                if best.is_none_or(|b| cost < b.1) {
-                    best = Some((tree.len() - 1, cost));
-                }
-            }
-            let (bi, bc) = best.expect("children");
-            if bc < cur_cost {
-                let first = tree.len() - results.len();
-                current = results.into_iter().nth(bi - first).expect("child").0;
-                tree[bi].chosen = true;
-                cur_idx = bi;
-                cur_cost = bc;
-            } else {
-                break;
-            }
-        }
+        let (cur_idx, rec_stats) = self.search(&ctx, hierarchy, &mut tree, &mut node_models)?;
+        let current = node_models[cur_idx].clone();
         stages.push(StageStats {
             stage: "recognition".into(),
             seconds: t1.elapsed().as_secs_f64(),
@@ -406,7 +521,7 @@ impl Fitter {
         // Step 5: refine the curves, impose the constraints.
         let t2 = Instant::now();
         let (nu, nv) = self.dims(&current, o.final_samples);
-        let mut p = Problem::new(&cloud, current, nu, nv);
+        let mut p = ctx.problem(current, nu, nv);
         p.residual = o.final_residual;
         self.refine(&mut p);
         apply_constraints(&mut p, hierarchy);
@@ -490,34 +605,150 @@ impl Fitter {
         })
     }
 
+    /// Steps 3–4 from the root (tree node 0): greedy, beam or exhaustive
+    /// search by C = D + N·Q (eq. 1). Appends every fitted node to `tree`
+    /// and `models`, marks the path to the chosen node, returns its index.
+    fn search(
+        &self,
+        ctx: &Ctx,
+        h: &Hierarchy,
+        tree: &mut Vec<RecognitionNode>,
+        models: &mut Vec<GenerativeModel>,
+    ) -> Result<(usize, SolveStats), FitError> {
+        let o = &self.options;
+        let refinable = h.slots.iter().filter(|s| s.refinable).count();
+        if o.search == Search::Exhaustive
+            && (refinable >= 63 || (1usize << refinable) > o.max_search_nodes)
+        {
+            return Err(FitError::InvalidOption {
+                name: "search",
+                reason: format!(
+                    "exhaustive search over {refinable} refinable slots of `{}` could visit 2^{refinable} nodes, more than max_search_nodes = {}; use beam:K",
+                    h.name, o.max_search_nodes
+                ),
+            });
+        }
+        let width = match o.search {
+            Search::Greedy => 1,
+            Search::Beam { width } => width,
+            Search::Exhaustive => usize::MAX,
+        };
+        // Node labels: curves and released deferred globals (`taper (global)`).
+        let curve_set = |m: &GenerativeModel| {
+            let mut c = m.node_names();
+            c.sort();
+            c
+        };
+        let mut seen: std::collections::HashSet<Vec<String>> = std::collections::HashSet::new();
+        seen.insert(curve_set(&models[0]));
+        let mut stats = SolveStats::default();
+        let mut best = 0usize;
+        let mut frontier = vec![0usize];
+        loop {
+            // Children of the frontier (cheapest parent first); a set of
+            // curves reached from two parents is fitted once, from the
+            // cheaper. A parent whose children cost at least (level+1)·Q
+            // cannot beat the best node: pruned (not for greedy, which
+            // compares with the parent only).
+            let best_cost = tree[best].cost;
+            let mut jobs: Vec<(usize, usize)> = Vec::new();
+            for &pi in &frontier {
+                let level = tree[pi].level + 1;
+                if o.search != Search::Greedy && level as f64 * o.q >= best_cost {
+                    continue;
+                }
+                let pm = &models[pi];
+                for (k, spec) in h.slots.iter().enumerate() {
+                    if !spec.refinable
+                        || !matches!(pm.slots[k], SlotValue::Global(_))
+                        || !h.may_refine(k, pm)
+                    {
+                        continue;
+                    }
+                    let Ok(child) = pm.refined_child(k) else {
+                        continue;
+                    };
+                    if seen.insert(curve_set(&child)) {
+                        jobs.push((pi, k));
+                    }
+                }
+            }
+            if jobs.is_empty() {
+                break;
+            }
+            // Children of one parent share one grid, so their D compare fairly.
+            let dims: Vec<(usize, usize)> = jobs
+                .iter()
+                .map(|&(pi, _)| self.dims(&models[pi], o.samples))
+                .collect();
+            let results: Vec<(GenerativeModel, (f64, f64), SolveStats, f64)> = jobs
+                .par_iter()
+                .zip(dims.par_iter())
+                .map(|(&(pi, k), &d)| {
+                    let tk = Instant::now();
+                    let (m, dd, st) = self.fit_child(ctx, &models[pi], k, d);
+                    (m, dd, st, tk.elapsed().as_secs_f64())
+                })
+                .collect();
+            let mut level_nodes = Vec::new();
+            for ((m, (d, floor), st, secs), &(pi, _)) in results.into_iter().zip(&jobs) {
+                stats += st;
+                let level = tree[pi].level + 1;
+                tree.push(RecognitionNode {
+                    parent: Some(pi),
+                    curves: m.node_names(),
+                    level,
+                    d,
+                    floor,
+                    cost: self.cost(d, floor, level),
+                    parameters: m.parameter_count(),
+                    iterations: st.iterations,
+                    evaluations: st.evaluations,
+                    seconds: secs,
+                    chosen: false,
+                });
+                models.push(m);
+                level_nodes.push(tree.len() - 1);
+            }
+            // Cheapest first; ties by order of creation (deterministic).
+            level_nodes.sort_by(|&a, &b| tree[a].cost.total_cmp(&tree[b].cost).then(a.cmp(&b)));
+            let cheapest = level_nodes[0];
+            if o.search == Search::Greedy {
+                if tree[cheapest].cost < tree[best].cost {
+                    best = cheapest;
+                    frontier = vec![cheapest];
+                    continue;
+                }
+                break;
+            }
+            if tree[cheapest].cost < tree[best].cost {
+                best = cheapest;
+            }
+            level_nodes.truncate(width);
+            frontier = level_nodes;
+        }
+        let mut i = Some(best);
+        while let Some(k) = i {
+            tree[k].chosen = true;
+            i = tree[k].parent;
+        }
+        Ok((best, stats))
+    }
+
     /// Step 3 for one child: the new curve starts as the parent's constant,
     /// a coarse pass, interior control points where |E_u| is large, a pass.
     fn fit_child(
         &self,
-        cloud: &Cloud,
+        ctx: &Ctx,
         parent: &GenerativeModel,
         k: usize,
         dims: (usize, usize),
-    ) -> (GenerativeModel, f64, SolveStats) {
+    ) -> (GenerativeModel, (f64, f64), SolveStats) {
         let o = &self.options;
         let spec = &parent.hierarchy.slots[k];
-        let mut m = parent.clone();
-        let g = match m.slots[k] {
-            SlotValue::Global(x) => x,
-            _ => 0.0,
-        };
-        let curve = if spec.dim == 2 {
-            BSpline::circle(1.0, spec.initial_control_points)
-        } else {
-            let mut c = BSpline::constant(g);
-            for i in 1..spec.initial_control_points.saturating_sub(3) {
-                c.insert_knot(i as f64 / (spec.initial_control_points - 3) as f64);
-            }
-            c
-        };
-        m.slots[k] = SlotValue::Curve(curve);
-        m.validate().expect("child of a valid model");
-        let mut p = Problem::new(cloud, m, dims.0, dims.1);
+        // A curve (or a released deferred global: then no knots are added).
+        let m = parent.refined_child(k).expect("child of a valid model");
+        let mut p = ctx.problem(m, dims.0, dims.1);
         p.solve(o.optimizer, self.coarse_limits(o.max_renewals / 2));
         let (eu, _) = p.curve_errors();
         if let (Some(e), SlotValue::Curve(c)) = (&eu[k], &mut p.model.slots[k]) {
@@ -530,8 +761,34 @@ impl Fitter {
         }
         p.rebuild();
         p.solve(o.optimizer, self.coarse_limits(o.max_renewals));
-        let (_, d) = p.phi_and_d();
-        (p.model, d, p.stats)
+        let m = self.measure(ctx, &mut p);
+        (p.model, m, p.stats)
+    }
+
+    /// D of eq. 5 at the current model and its floor F: the D the true
+    /// surface itself would score with these data and this sample grid
+    /// (noise along the normal and the data's spacing for the model→data
+    /// half; noise and the grid's spacing for the data→model half).
+    fn measure(&self, ctx: &Ctx, p: &mut Problem) -> (f64, f64) {
+        let (phi, n_model, n_data) = p.phi_and_counts();
+        let n = (n_model + n_data).max(1) as f64;
+        let d = (phi / n).sqrt();
+        let Some(fl) = ctx.floor else {
+            return (d, 0.0);
+        };
+        let (hu, hv) = grid_spacing(&p.model, p.grid.us.len(), p.grid.vs.len());
+        let f2 = (n_model as f64 * fl.surface_nn2
+            + n_data as f64 * (fl.noise2 + (hu * hu + hv * hv) / 12.0))
+            / n;
+        (d, f2.sqrt())
+    }
+
+    /// C of eq. 1 with D's floor taken out in quadrature: errors add in
+    /// squares, so a floor F (noise, sparse data, outliers) shrinks the drop
+    /// a curve buys in D from e to √(F² + e²) − F, and the paper's Q would
+    /// refuse curves the data clearly need.
+    fn cost(&self, d: f64, floor: f64, level: usize) -> f64 {
+        (d * d - floor * floor).max(0.0).sqrt() + level as f64 * self.options.q
     }
 
     /// Step 5's refinement: Nc = E/τ new control points per curve (eq. 18–19),

@@ -117,16 +117,44 @@ fn banana_noisy_data_within_0_4_percent_of_the_true_surface() {
     noisy_case(truth::banana(), builtin::banana());
 }
 
-#[test]
-#[ignore = "known failure: 1.28 % (recognition drops a curve on sparse spoon data)"]
-fn spoon_sparse_data_within_1_percent() {
-    sparse_case(truth::spoon(), builtin::spoon());
+/// The spoon's depth curve buys less D than Q = 0.01 once the data's own
+/// floor (noise, or the spacing of 1 500 points) is in D: with the paper's
+/// cost recognition drops it (1.28 % sparse, 1.18 % noisy). The
+/// floor-corrected cost (FitOptions::floor_corrected_cost) keeps it.
+fn floor_corrected() -> Fitter {
+    Fitter::new(genscan_fit::recognise::FitOptions {
+        floor_corrected_cost: true,
+        ..Default::default()
+    })
 }
 
 #[test]
-#[ignore = "known failure: 1.18 % (recognition drops a curve on noisy spoon data)"]
+fn spoon_sparse_data_within_1_percent() {
+    let t = truth::spoon();
+    let r = floor_corrected()
+        .fit(&sparse(&t), &builtin::spoon())
+        .expect("fit");
+    let e = error_percent(&t, &r.model);
+    eprintln!(
+        "spoon with 90 % removed: {:?}, error {e:.3} %",
+        r.model.curve_names()
+    );
+    assert!(e <= 1.0, "spoon: {e:.3} %");
+    assert!(r.stats.parameters < 100);
+}
+
+#[test]
 fn spoon_noisy_data_within_0_4_percent_of_the_true_surface() {
-    noisy_case(truth::spoon(), builtin::spoon());
+    let t = truth::spoon();
+    let r = floor_corrected()
+        .fit(&noisy(&t, 15_000, 0.005), &builtin::spoon())
+        .expect("fit");
+    let e = error_percent(&t, &r.model);
+    eprintln!(
+        "spoon with σ = 0.5 %: {:?}, error {e:.3} %",
+        r.model.curve_names()
+    );
+    assert!(e <= 0.4, "spoon: {e:.3} %");
 }
 
 #[test]

@@ -51,7 +51,7 @@ pub fn run(c: CalibCommand) -> CliResult {
                 projector_size,
             };
             let calib = read_calibration_with(&file, &opts)?;
-            print!("{}", describe(&file, &calib));
+            crate::out!("{}", describe(&file, &calib));
             Ok(())
         }
         CalibCommand::Convert {
@@ -79,7 +79,7 @@ pub fn run(c: CalibCommand) -> CliResult {
                     calib.views.len()
                 );
             }
-            println!("wrote {}", output.display());
+            crate::outln!("wrote {}", output.display());
             Ok(())
         }
     }

@@ -219,13 +219,13 @@ fn lamp(a: LampArgs) -> CliResult {
         .map_err(|e| format!("{}: {e}", a.pencil.display()))?;
     let u = &calib.unit;
     let p = r.position;
-    println!(
+    crate::outln!(
         "lamp from {} pencil shots ({} {u} pencil) on plane `{}`:",
         pencil.shots.len(),
         pencil.height,
         a.plane
     );
-    println!(
+    crate::outln!(
         "  position ({:.2} ± {:.2}, {:.2} ± {:.2}, {:.2} ± {:.2}) {u} in the camera frame, {:.1} {u} from the camera, {:.1} {u} above the plane",
         p.x,
         r.std.x,
@@ -236,7 +236,7 @@ fn lamp(a: LampArgs) -> CliResult {
         p.coords.norm(),
         desk.signed_distance(&p).abs()
     );
-    println!(
+    crate::outln!(
         "  RMS distance of the lamp from the shadow lines {:.3} {u}",
         r.rms_distance
     );
@@ -245,14 +245,14 @@ fn lamp(a: LampArgs) -> CliResult {
             .image
             .clone()
             .unwrap_or_else(|| format!("shot {i}"));
-        println!("  {name:<20} line distance {d:.3} {u}");
+        crate::outln!("  {name:<20} line distance {d:.3} {u}");
     }
     calib.lamp = Some(genscan_calibration::Lamp {
         position: p,
         std: Some(r.std),
     });
     write_calibration(&a.output, &calib)?;
-    println!("wrote {}", a.output.display());
+    crate::outln!("wrote {}", a.output.display());
     Ok(())
 }
 
@@ -289,7 +289,7 @@ fn plane(a: PlaneArgs) -> CliResult {
             &name,
             a.thickness,
         )?;
-        println!(
+        crate::outln!(
             "plane `{name}` from the board in {}: corner RMS {:.4} px, board {:.1} {} away",
             img.display(),
             r.rms,
@@ -304,7 +304,7 @@ fn plane(a: PlaneArgs) -> CliResult {
             let fit = rect
                 .solve(&calib.camera)
                 .map_err(|e| format!("{}: {e}", f.display()))?;
-            println!(
+            crate::outln!(
                 "plane `{}` from fiducials in {}: corner RMS {:.3} px",
                 fit.plane_name,
                 f.display(),
@@ -315,7 +315,7 @@ fn plane(a: PlaneArgs) -> CliResult {
     }
     for p in new_planes {
         let n = p.plane.normal;
-        println!(
+        crate::outln!(
             "  normal ({:.4}, {:.4}, {:.4}), {:.2} {} from the camera",
             n.x,
             n.y,
@@ -324,14 +324,14 @@ fn plane(a: PlaneArgs) -> CliResult {
             calib.unit
         );
         if let Some(old) = calib.planes.iter_mut().find(|q| q.name == p.name) {
-            println!("  (replaces the earlier plane `{}`)", p.name);
+            crate::outln!("  (replaces the earlier plane `{}`)", p.name);
             *old = p;
         } else {
             calib.planes.push(p);
         }
     }
     write_calibration(&a.output, &calib)?;
-    println!("wrote {}", a.output.display());
+    crate::outln!("wrote {}", a.output.display());
     Ok(())
 }
 
@@ -486,7 +486,7 @@ fn procam(a: ProcamArgs) -> CliResult {
     for p in &skipped {
         let _ = writeln!(s, "skipped (board not found): {}", p.display());
     }
-    print!("{s}");
+    crate::out!("{s}");
     if let Some(dir) = &a.board.preview_dir {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         for (i, v) in views.iter().enumerate() {
@@ -512,12 +512,12 @@ fn procam(a: ProcamArgs) -> CliResult {
                 )?;
             }
         }
-        println!("previews in {}", dir.display());
+        crate::outln!("previews in {}", dir.display());
     }
     let mut calib = r.to_calibration();
     calib.unit = u.clone();
     write_calibration(&a.output, &calib)?;
-    println!("wrote {}", a.output.display());
+    crate::outln!("wrote {}", a.output.display());
     Ok(())
 }
 
@@ -547,7 +547,7 @@ fn camera(a: CameraArgs) -> CliResult {
         .into());
     }
     let r = a.board.calibrator().calibrate(&det.views, det.size)?;
-    print!(
+    crate::out!(
         "{}",
         summary(
             &r,
@@ -568,12 +568,12 @@ fn camera(a: CameraArgs) -> CliResult {
                 &reproject(&r.camera, &r.poses[i], &board),
             )?;
         }
-        println!("previews in {}", dir.display());
+        crate::outln!("previews in {}", dir.display());
     }
     let mut calib = r.to_calibration();
     calib.unit = a.board.unit.clone();
     write_calibration(&a.output, &calib)?;
-    println!("wrote {}", a.output.display());
+    crate::outln!("wrote {}", a.output.display());
     Ok(())
 }
 

@@ -173,7 +173,7 @@ pub fn decode_capture(
     let t0 = std::time::Instant::now();
     let codes = d.decode(&layout, &frames)?;
     let s = codes.stats;
-    println!(
+    crate::outln!(
         "decoded {} of {} pixels ({:.1} %; {} passed the contrast threshold), {}-bit frames, \
          {} column{} refined to sub-pixel, {:.2} s",
         s.decoded,
@@ -196,7 +196,7 @@ fn graycode(a: GraycodeArgs) -> CliResult {
     let (layout, frames, codes) = decode_capture(&a.input, &a.decoder)?;
     check_not_input(&a.output, &frames)?;
     write_codes_exr(&a.output, &codes)?;
-    println!("wrote {}", a.output.display());
+    crate::outln!("wrote {}", a.output.display());
     if !a.no_png {
         let stem = a.output.with_extension("");
         let mut maps = vec![("col", &codes.column, layout.projector_width)];
@@ -207,7 +207,7 @@ fn graycode(a: GraycodeArgs) -> CliResult {
             let p = PathBuf::from(format!("{}.{name}.png", stem.display()));
             check_not_input(&p, &frames)?;
             write_false_colour(&p, codes.width, codes.height, map, extent)?;
-            println!("wrote {}", p.display());
+            crate::outln!("wrote {}", p.display());
         }
     }
     Ok(())

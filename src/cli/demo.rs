@@ -1,9 +1,10 @@
 //! `genscan demo [--out DIR]`: the whole job on built-in data. Renders two
 //! synthetic scenes — the fit crate's truth spoon on a desk under Gray-code
-//! structured light, and its truth banana on a desk under a desk lamp's
-//! shadow sweep — runs the scan pipeline on each, prints the recognition
-//! trees and the accuracy against the known truth, and says where the
-//! reports are.
+//! structured light, seen from four turntable views, and its truth banana
+//! on a desk under a desk lamp's shadow sweep, swept, turned over and swept
+//! again — runs the scan pipeline on each (the views merged by their known
+//! poses), prints the recognition trees and the accuracy against the known
+//! truth, and says where the reports are.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -28,8 +29,32 @@ type BoxError = Box<dyn std::error::Error + Send + Sync>;
 
 type CaseFn = fn(&Path, (u32, u32)) -> Result<DemoCase, BoxError>;
 
+/// Complexity penalty of the demo's fits (unit size). The paper's 0.01
+/// asks a curve to lower D by 0.5 % of the object's size; the merged spoon
+/// views lower D by 0.006 with the `bend` curve (0.0172 → 0.0110), so at
+/// 0.01 the spoon stops at width + depth (2.4 % from the truth). The data
+/// are far finer than that (0.13 mm RMS on a 137 mm spoon, 0.1 %), so the
+/// demo asks for a quarter-percent step instead (`genscan scan --q`).
+pub const DEMO_Q: f64 = 0.005;
+
+/// Object points given to the fitter: the voxel-averaged cloud's spacing
+/// is part of D's floor, which shrinks the gain of each curve.
+pub const DEMO_FIT_POINTS: usize = 6000;
+
+/// Voxel size (mm) fusing overlapping views: one averaged point per cell
+/// about a camera pixel's footprint on the object (≈ 1 mm), which keeps the
+/// density even where views overlap and quarters the desk's points.
+pub const DEMO_VOXEL: f64 = 1.0;
+
 /// The marker a demo folder holds, so a later demo may replace it.
 const MARKER: &str = "demo.json";
+
+/// With --render-only, each case folder holds the `genscan scan` arguments
+/// for it as a JSON list of strings.
+pub const SCAN_ARGS: &str = "scan-args.json";
+
+/// The poses file of a case scanned several times with the object moved.
+pub const POSES: &str = "poses.json";
 
 #[derive(Args, Debug)]
 pub struct DemoArgs {
@@ -47,7 +72,8 @@ pub struct DemoArgs {
     #[arg(long, value_parser = ["spoon", "banana"])]
     pub case: Option<String>,
     /// Only render the captures (and truth model files) and print the
-    /// `genscan scan` command for each, to run the pipeline yourself.
+    /// `genscan scan` command for each, to run the pipeline yourself (also
+    /// written to each case folder as scan-args.json).
     #[arg(long)]
     pub render_only: bool,
 }
@@ -55,6 +81,8 @@ pub struct DemoArgs {
 /// One demo case: a scene, the true model (camera frame) and the hierarchy.
 pub struct DemoCase {
     pub name: &'static str,
+    /// Graycode or Shadow for one view; Turntable for several Gray-code
+    /// views of the object turned on a turntable (`scene.turntable`).
     pub kind: Kind,
     pub scene: Scene,
     /// The true model in the camera frame.
@@ -62,6 +90,9 @@ pub struct DemoCase {
     pub hierarchy: &'static str,
     /// The node the truth was built at.
     pub truth_node: Vec<String>,
+    /// For several scans of one kind: the object's rigid motion (world
+    /// frame) before each (the first is the identity); empty for one scan.
+    pub moves: Vec<Pose>,
 }
 
 /// The model rotated by `axis_angle_deg` about its own origin and placed so
@@ -110,14 +141,34 @@ fn mesh_object(
     })
 }
 
+/// Turntable views of the demo spoon: one view from 47° elevation leaves
+/// about a quarter of its surface unseen (the bowl's far wall hides part
+/// of its inside from the camera, the near wall shades part from the
+/// projector), so, as a person with a turntable would, the demo scans it
+/// from this many directions and merges them.
+pub const SPOON_VIEWS: u32 = 4;
+
 /// The spoon on a desk under Gray-code structured light, camera closer
-/// than the preset's so the spoon fills a good part of a small image.
+/// than the preset's so the spoon fills a good part of a small image,
+/// turned on a turntable through [`SPOON_VIEWS`] views.
 pub fn spoon_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
     let mut s = presets::scene("sphere-on-desk")?;
     s.objects.clear();
     s.camera.eye = [0.0, -230.0, 250.0];
     s.camera.target = [0.0, 0.0, 0.0];
-    let s = s.with_size(size.0, size.1);
+    let mut s = s.with_size(size.0, size.1);
+    // A projector matched to the camera: about one projector column per
+    // camera pixel on the spoon (a 1280-wide projector would put four
+    // stripes of the finest code into each pixel of a 320-wide image).
+    if let Some(p) = &mut s.projector {
+        let w = (2 * size.0).clamp(64, 4096);
+        p.size = [w, (w * 5 / 8).max(2)];
+    }
+    s.turntable = Some(genscan_datasets::scene::TurntableSpec {
+        views: SPOON_VIEWS,
+        center: [0.0, 0.0],
+        step_deg: 360.0 / SPOON_VIEWS as f64,
+    });
     // Bowl up (the truth's arcs bulge toward +z), turned on the desk.
     let world = on_desk(
         &genscan_fit::truth::spoon(),
@@ -130,22 +181,25 @@ pub fn spoon_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
         &world,
         &Pose::from_axis_angle(Vector3::new(0.0, 0.0, 25f64.to_radians()), Vector3::zeros()),
     );
-    let mut s = s;
     s.objects.push(mesh_object("spoon", &world, dir, 0.8)?);
     let truth = transform_model(&world, &s.camera.pose()?);
     Ok(DemoCase {
         name: "spoon-structured-light",
-        kind: Kind::Graycode,
+        kind: Kind::Turntable,
         scene: s,
         truth,
         hierarchy: "spoon",
         truth_node: vec!["width".into(), "depth".into(), "bend".into()],
+        moves: vec![],
     })
 }
 
 /// The banana (Snyder's rotating generalized cylinder) lying on a desk,
-/// scanned by the shadow of a stick under a desk lamp: the camera sees its
-/// upper side only, as in a real single-view scan.
+/// scanned by the shadow of a stick under a desk lamp. The lamp shines from
+/// above, so a banana lying on the desk never shows its lower half lit (a
+/// turntable does not help). As a person would, the demo scans it, turns
+/// it over about its length, and scans it again; the second scan's pose is
+/// written to a poses file.
 pub fn banana_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
     let mut s = presets::scene("desk-lamp-shadow")?;
     s.objects.clear();
@@ -163,6 +217,7 @@ pub fn banana_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
         0.5,
     );
     s.objects.push(mesh_object("banana", &world, dir, 0.8)?);
+    let flip = turned_over(&world, 0.5);
     let truth = transform_model(&world, &s.camera.pose()?);
     Ok(DemoCase {
         name: "banana-shadow-sweep",
@@ -171,42 +226,230 @@ pub fn banana_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
         truth,
         hierarchy: "banana",
         truth_node: vec!["rotation".into(), "scale".into(), "cross_section".into()],
+        moves: vec![Pose::identity(), flip],
     })
+}
+
+/// The rigid motion (world frame) that turns `m` over about the desk's x
+/// axis through its centre and sets it back on the desk, lowest point
+/// `lift` above it.
+fn turned_over(m: &GenerativeModel, lift: f64) -> Pose {
+    let pts = m.sample_grid(120, 120);
+    let n = pts.len() as f64;
+    let c = pts.iter().fold(Vector3::zeros(), |a, p| {
+        a + Vector3::new(p[0], p[1], p[2]) / n
+    });
+    let r = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
+    let turn = Pose::new(*r.matrix(), c - r * c);
+    let lo = pts
+        .iter()
+        .map(|p| turn.apply(&nalgebra::Point3::new(p[0], p[1], p[2])).z)
+        .fold(f64::INFINITY, f64::min);
+    Pose::new(
+        turn.rotation,
+        turn.translation + Vector3::new(0.0, 0.0, lift - lo),
+    )
+}
+
+/// What `genscan scan` is given for a case rendered into `capture`.
+pub struct ScanPlan {
+    pub captures: Vec<PathBuf>,
+    pub calib: PathBuf,
+    pub placement: Placement,
+    /// Voxel fusion of several views ([`DEMO_VOXEL`]); None for one view.
+    pub voxel: Option<f64>,
+}
+
+impl ScanPlan {
+    pub fn of(case: &DemoCase, capture: &Path) -> Result<ScanPlan, BoxError> {
+        let calib_name = genscan_datasets::capture::RIG_CALIB;
+        Ok(match &case.scene.turntable {
+            Some(t) => {
+                // The renderer's turntable turns the objects about the world's
+                // vertical through `center`; the scan wants that axis in the
+                // first view's camera frame (the camera stays put).
+                let cam = case.scene.camera.pose()?;
+                let axis = cam.apply_vector(&Vector3::z());
+                let centre = cam.apply(&nalgebra::Point3::new(t.center[0], t.center[1], 0.0));
+                let captures: Vec<PathBuf> = (0..t.views)
+                    .map(|i| capture.join(format!("view_{i:02}")))
+                    .collect();
+                ScanPlan {
+                    calib: captures[0].join(calib_name),
+                    captures,
+                    placement: Placement::Turntable {
+                        axis,
+                        centre,
+                        angles: (0..t.views).map(|i| t.step_deg * i as f64).collect(),
+                    },
+                    voxel: (t.views > 1).then_some(DEMO_VOXEL),
+                }
+            }
+            None if case.moves.len() > 1 => {
+                let captures: Vec<PathBuf> = (0..case.moves.len())
+                    .map(|i| capture.join(format!("view_{i:02}")))
+                    .collect();
+                ScanPlan {
+                    calib: captures[0].join(calib_name),
+                    captures,
+                    placement: Placement::File(capture.join(POSES)),
+                    voxel: Some(DEMO_VOXEL),
+                }
+            }
+            None => ScanPlan {
+                captures: vec![capture.to_path_buf()],
+                calib: capture.join(calib_name),
+                placement: Placement::Identity,
+                voxel: None,
+            },
+        })
+    }
+
+    /// The `genscan scan` arguments (without the output folder).
+    pub fn args(&self, hierarchy: &str, truth: &Path) -> Vec<String> {
+        let mut a: Vec<String> = vec!["scan".into()];
+        a.extend(self.captures.iter().map(|c| c.display().to_string()));
+        a.push(format!("--calib={}", self.calib.display()));
+        a.push(format!("--hierarchy={hierarchy}"));
+        if let Placement::File(f) = &self.placement {
+            a.push(format!("--poses={}", f.display()));
+        }
+        if let Placement::Turntable {
+            axis,
+            centre,
+            angles,
+        } = &self.placement
+        {
+            a.push(format!("--turntable={},{},{}", axis.x, axis.y, axis.z));
+            a.push(format!("--center={},{},{}", centre.x, centre.y, centre.z));
+            a.push(format!(
+                "--angles={}",
+                angles
+                    .iter()
+                    .map(|x| x.to_string())
+                    .collect::<Vec<_>>()
+                    .join(",")
+            ));
+        }
+        if let Some(v) = self.voxel {
+            a.push(format!("--voxel={v}"));
+        }
+        a.push(format!("--q={DEMO_Q}"));
+        a.push(format!("--max-fit-points={DEMO_FIT_POINTS}"));
+        a.push(format!("--truth={}", truth.display()));
+        a
+    }
+}
+
+/// Renders a case's capture(s) into `capture`; returns the image count.
+/// Gray-code turntables use the datasets renderer; other kinds with a
+/// turntable are rendered view by view with the objects turned the same
+/// way (about the world's vertical through the centre; desk, camera and
+/// lights stay put), into `view_00`, `view_01`, ….
+pub fn render_case(case: &DemoCase, capture: &Path) -> Result<usize, BoxError> {
+    if case.moves.len() > 1 {
+        return render_moves(case, capture);
+    }
+    let t = match (&case.kind, &case.scene.turntable) {
+        (Kind::Turntable, _) | (_, None) => {
+            return Ok(render_kind(case.kind, &case.scene, capture)?.images)
+        }
+        (_, Some(t)) => t,
+    };
+    std::fs::create_dir_all(capture)?;
+    let centre = Vector3::new(t.center[0], t.center[1], 0.0);
+    let mut images = 0;
+    for i in 0..t.views {
+        let rz = nalgebra::Rotation3::from_axis_angle(
+            &Vector3::z_axis(),
+            (t.step_deg * i as f64).to_radians(),
+        );
+        let mut s = case.scene.clone();
+        s.turntable = None;
+        for o in &mut s.objects {
+            let r =
+                rz * nalgebra::Rotation3::new(Vector3::from(o.rotation_deg).map(f64::to_radians));
+            o.rotation_deg = r.scaled_axis().map(f64::to_degrees).into();
+            o.position = (centre + rz * (Vector3::from(o.position) - centre)).into();
+        }
+        images += render_kind(case.kind, &s, &capture.join(format!("view_{i:02}")))?.images;
+    }
+    Ok(images)
+}
+
+/// One capture per rigid motion of the objects (`view_00`, …) and the
+/// poses file placing every view in the first one's camera frame: a point
+/// of view k maps by C·M_k⁻¹·C⁻¹ (C the camera's T_cam_world, M_k the
+/// motion in the world).
+fn render_moves(case: &DemoCase, capture: &Path) -> Result<usize, BoxError> {
+    use genscan_reconstruct::poses::{write_poses, ViewPose};
+    std::fs::create_dir_all(capture)?;
+    let cam = case.scene.camera.pose()?;
+    let mut images = 0;
+    let mut poses = Vec::new();
+    for (i, m) in case.moves.iter().enumerate() {
+        let mut s = case.scene.clone();
+        for o in &mut s.objects {
+            let r = m.rotation
+                * nalgebra::Rotation3::new(Vector3::from(o.rotation_deg).map(f64::to_radians))
+                    .matrix();
+            // Through a quaternion: a half turn's axis is lost by the
+            // rotation matrix's skew part but kept by the quaternion.
+            let r = nalgebra::UnitQuaternion::from_matrix(&r);
+            o.rotation_deg = r.scaled_axis().map(f64::to_degrees).into();
+            o.position = m
+                .apply(&nalgebra::Point3::from(Vector3::from(o.position)))
+                .coords
+                .into();
+        }
+        let name = format!("view_{i:02}");
+        images += render_kind(case.kind, &s, &capture.join(&name))?.images;
+        poses.push(ViewPose {
+            scan: PathBuf::from(&name),
+            pose: cam.compose(&m.inverse()).compose(&cam.inverse()),
+        });
+    }
+    write_poses(capture.join(POSES), &poses, "mm")?;
+    Ok(images)
 }
 
 /// Renders a case and scans it into `dir/scan`; returns the outcome.
 pub fn run_case(case: &DemoCase, dir: &Path, log: bool) -> Result<pipeline::ScanOutcome, BoxError> {
     let capture = dir.join("capture");
     let t0 = Instant::now();
-    let summary = render_kind(case.kind, &case.scene, &capture)?;
+    let images = render_case(case, &capture)?;
     if log {
-        println!(
+        crate::outln!(
             "{:<26} {:>7.2} s  {} images, {}x{}",
             "render (synthetic)",
             t0.elapsed().as_secs_f64(),
-            summary.images,
+            images,
             case.scene.camera.size[0],
             case.scene.camera.size[1]
         );
     }
     ModelFile::from_model(case.truth.clone(), Some("mm".into()))
         .write(&dir.join("truth.model.json"))?;
+    let plan = ScanPlan::of(case, &capture)?;
     let cfg = ScanConfig {
-        captures: vec![capture.clone()],
-        calib: capture.join(genscan_datasets::capture::RIG_CALIB),
+        captures: plan.captures,
+        calib: plan.calib,
         hierarchy: builtin::by_name(case.hierarchy)?,
         out: dir.join("scan"),
         force: false,
-        placement: Placement::Identity,
+        placement: plan.placement,
         icp: false,
-        voxel: None,
+        voxel: plan.voxel,
         decoder: super::scan::default_decoder(),
         shadow: Default::default(),
         discontinuity: Some(Default::default()),
         segmenter: Segmenter::default(),
         outliers: Some(Default::default()),
-        max_fit_points: 3000,
-        fit: FitOptions::default(),
+        max_fit_points: DEMO_FIT_POINTS,
+        fit: FitOptions {
+            q: DEMO_Q,
+            ..FitOptions::default()
+        },
         truth: Some(case.truth.clone()),
         title: format!("genscan demo: {}", case.name),
         log,
@@ -241,29 +484,31 @@ pub fn run(a: DemoArgs) -> CliResult {
         let case = make(&dir, a.size)?;
         if a.render_only {
             let capture = dir.join("capture");
-            render_kind(case.kind, &case.scene, &capture)?;
+            render_case(&case, &capture)?;
             ModelFile::from_model(case.truth.clone(), Some("mm".into()))
                 .write(&dir.join("truth.model.json"))?;
+            // The command (and its arguments as JSON, for scripts and the
+            // end-to-end tests) with the folder's final paths.
             let final_dir = a.out.join(name);
-            println!(
-                "{name}: genscan scan {c} --calib {c}/{} --hierarchy {} --truth {} -o {}",
-                genscan_datasets::capture::RIG_CALIB,
-                case.hierarchy,
-                final_dir.join("truth.model.json").display(),
-                final_dir.join("scan").display(),
-                c = final_dir.join("capture").display(),
-            );
+            let plan = ScanPlan::of(&case, &final_dir.join("capture"))?;
+            let mut args = plan.args(case.hierarchy, &final_dir.join("truth.model.json"));
+            args.push(format!("--output={}", final_dir.join("scan").display()));
+            super::util::write_atomic(
+                &dir.join(SCAN_ARGS),
+                serde_json::to_string_pretty(&args)?.as_bytes(),
+            )?;
+            crate::outln!("{name}: genscan {}", args.join(" "));
             continue;
         }
-        println!("== {} ({} hierarchy) ==", case.name, case.hierarchy);
+        crate::outln!("== {} ({} hierarchy) ==", case.name, case.hierarchy);
         let o = run_case(&case, &dir, true)?;
-        print!("{}", tree_text(&o.model));
+        crate::out!("{}", tree_text(&o.model));
         let node = if o.model.node.is_empty() {
             "root".to_string()
         } else {
             o.model.node.join(" + ")
         };
-        println!(
+        crate::outln!(
             "chosen node: {node} (truth: {}); accuracy vs truth: {:.3} % of the major axis",
             case.truth_node.join(" + "),
             o.error_percent.unwrap_or(f64::NAN)
@@ -295,9 +540,9 @@ pub fn run(a: DemoArgs) -> CliResult {
         serde_json::to_string_pretty(&marker)?.as_bytes(),
     )?;
     let out = staging.commit()?;
-    println!("== done in {:.1} s ==", t0.elapsed().as_secs_f64());
+    crate::outln!("== done in {:.1} s ==", t0.elapsed().as_secs_f64());
     for (c, o) in &results {
-        println!(
+        crate::outln!(
             "{}: {:.3} % error; report {}",
             c.name,
             o.error_percent.unwrap_or(f64::NAN),

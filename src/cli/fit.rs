@@ -6,8 +6,10 @@ use std::path::{Path, PathBuf};
 use clap::{Args, Subcommand, ValueEnum};
 use genscan_fit::file::ModelFile;
 use genscan_fit::hierarchy::builtin;
+use genscan_fit::objective::RobustLoss;
 use genscan_fit::optimize::Optimizer;
-use genscan_fit::recognise::{FitOptions, Fitter};
+use genscan_fit::recognise::{FitOptions, Fitter, Search};
+use genscan_fit::Sensor;
 
 use super::CliResult;
 
@@ -19,12 +21,41 @@ pub enum OptimizerArg {
     Lm,
 }
 
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum CostArg {
+    /// The paper's C = D + N·Q.
+    Paper,
+    /// D's floor (noise, data and sample spacing) taken out in quadrature:
+    /// for sparse or noisy data.
+    Floor,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum OnOff {
+    On,
+    Off,
+}
+
+/// `x,y,z` in the input's coordinates.
+fn parse_sensor(s: &str) -> Result<[f64; 3], String> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|t| t.trim().parse::<f64>())
+        .collect::<Result<_, _>>()
+        .map_err(|_| format!("`{s}`: expected x,y,z (three numbers)"))?;
+    match v[..] {
+        [x, y, z] if v.iter().all(|a| a.is_finite()) => Ok([x, y, z]),
+        _ => Err(format!("`{s}`: expected x,y,z (three finite numbers)")),
+    }
+}
+
 #[derive(Args, Debug)]
 pub struct FitArgs {
     /// Point clouds (.ply) or range images (.exr), merged into one cloud.
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
-    /// Model hierarchy (see `genscan hierarchies`).
+    /// Model hierarchy: a built-in name (see `genscan hierarchies`) or a
+    /// hierarchy file (.toml, format genscan-hierarchy; or .json).
     #[arg(long)]
     pub hierarchy: String,
     /// Complexity penalty Q per curve at unit size (eq. 1).
@@ -39,9 +70,31 @@ pub struct FitArgs {
     /// Also write the tessellated model (.obj or .ply).
     #[arg(long)]
     pub mesh: Option<PathBuf>,
+    /// For a composite hierarchy (e.g. cup): the part of each input point,
+    /// one per line (index or name), instead of the split by initial guess.
+    #[arg(long)]
+    pub segmentation: Option<PathBuf>,
     /// Tessellation of --mesh, u × v.
     #[arg(long, default_value_t = 64)]
     pub mesh_resolution: usize,
+    /// Search of the hierarchy: greedy (the paper's), beam:K or exhaustive.
+    #[arg(long, default_value = "greedy")]
+    pub search: Search,
+    /// Robust loss on the data→model error: none, huber:δ or trim:f
+    /// (δ at unit size, where the data's major axis spans 2).
+    #[arg(long, default_value = "none")]
+    pub robust: RobustLoss,
+    /// Leave model surface no sensor could have seen out of the error
+    /// (sensors: the cameras of EXR range images and every --sensor).
+    #[arg(long, value_enum, default_value = "on")]
+    pub visibility: OnOff,
+    /// Position x,y,z of a sensor that took the data, in the input's
+    /// coordinates (repeatable; PLY clouds carry none).
+    #[arg(long, value_parser = parse_sensor)]
+    pub sensor: Vec<[f64; 3]>,
+    /// Recognition cost.
+    #[arg(long, value_enum, default_value = "paper")]
+    pub cost: CostArg,
 }
 
 #[derive(Args, Debug)]
@@ -56,17 +109,33 @@ pub enum ModelCommand {
     },
 }
 
-/// Points of one input and its length unit.
-type Points = (Vec<[f64; 3]>, String);
+/// Points of one input, its length unit and the sensor that took it.
+type Points = (Vec<[f64; 3]>, String, Option<Sensor>);
 
 fn read_points(path: &Path) -> Result<Points, Box<dyn std::error::Error + Send + Sync>> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(|e| e.to_ascii_lowercase());
+    let mut sensor = None;
     let cloud = match ext.as_deref() {
         Some("ply") => genscan_reconstruct::io::read_ply(path)?,
-        Some("exr") => genscan_reconstruct::io::read_range_exr(path)?.to_cloud(),
+        Some("exr") => {
+            let r = genscan_reconstruct::io::read_range_exr(path)?;
+            // Range-image points are in their camera's frame: the camera
+            // sits at the origin looking along +z.
+            sensor = Some(Sensor {
+                origin: [0.0; 3],
+                direction: Some([0.0, 0.0, 1.0]),
+                half_fov_deg: r.camera.as_ref().map(|c| {
+                    let w = c.cx.max(c.width as f64 - c.cx) / c.fx;
+                    let h = c.cy.max(c.height as f64 - c.cy) / c.fy;
+                    // Half the diagonal field of view, with a little margin.
+                    (w.hypot(h).atan().to_degrees() * 1.05).min(179.0)
+                }),
+            });
+            r.to_cloud()
+        }
         _ => {
             return Err(format!(
                 "{}: expected a .ply point cloud or an .exr range image",
@@ -81,20 +150,38 @@ fn read_points(path: &Path) -> Result<Points, Box<dyn std::error::Error + Send +
         .map(|p| [p.x, p.y, p.z])
         .filter(|p| p.iter().all(|x| x.is_finite()))
         .collect();
-    Ok((pts, cloud.unit))
+    Ok((pts, cloud.unit, sensor))
 }
 
 pub fn run_fit(a: FitArgs) -> CliResult {
-    let hierarchy = builtin::by_name(&a.hierarchy)?;
+    let composite = genscan_fit::composite::CompositeHierarchy::is_composite(&a.hierarchy);
+    if a.segmentation.is_some() && !composite {
+        return Err(format!(
+            "--segmentation needs a composite hierarchy (e.g. cup); `{}` is a single one",
+            a.hierarchy
+        )
+        .into());
+    }
+    let hierarchy = if composite {
+        None
+    } else {
+        Some(genscan_fit::Hierarchy::load(&a.hierarchy)?)
+    };
     let mut points = Vec::new();
     let mut unit = None;
+    let mut sensors: Vec<Sensor> = a.sensor.iter().map(|&o| Sensor::at(o)).collect();
     for p in &a.inputs {
-        let (pts, u) = read_points(p)?;
+        let (pts, u, s) = read_points(p)?;
         if pts.is_empty() {
             return Err(format!("{}: no valid points", p.display()).into());
         }
         points.extend(pts);
         unit.get_or_insert(u);
+        if let Some(s) = s {
+            if !sensors.contains(&s) {
+                sensors.push(s);
+            }
+        }
     }
     let options = FitOptions {
         q: a.q,
@@ -102,28 +189,87 @@ pub fn run_fit(a: FitArgs) -> CliResult {
             OptimizerArg::Cg => Optimizer::ConjugateGradient,
             OptimizerArg::Lm => Optimizer::LevenbergMarquardt,
         },
+        search: a.search,
+        floor_corrected_cost: matches!(a.cost, CostArg::Floor),
+        robust: a.robust,
+        visibility: match a.visibility {
+            OnOff::On => Some(Default::default()),
+            OnOff::Off => None,
+        },
         ..FitOptions::default()
     };
-    let result = Fitter::new(options).fit(&points, &hierarchy)?;
+    let Some(hierarchy) = hierarchy else {
+        return run_composite(&a, &points, unit, options);
+    };
+    let result = Fitter::new(options).fit_with_sensors(&points, &sensors, &hierarchy)?;
     let file = ModelFile::from_fit(&result, unit.filter(|u| !u.is_empty()));
     file.write(&a.output)?;
     if let Some(mesh) = &a.mesh {
         let n = a.mesh_resolution.max(4);
         result.model.tessellate(n, n).write(mesh)?;
     }
-    print!("{}", file.describe());
-    println!("wrote {}", a.output.display());
+    crate::out!("{}", file.describe());
+    crate::outln!("wrote {}", a.output.display());
+    Ok(())
+}
+
+/// `genscan fit --hierarchy cup`: a composite model, split by the initial
+/// guess or by `--segmentation`.
+fn run_composite(
+    a: &FitArgs,
+    points: &[[f64; 3]],
+    unit: Option<String>,
+    options: FitOptions,
+) -> CliResult {
+    use genscan_fit::composite::{
+        read_segmentation, CompositeFitter, CompositeHierarchy, CompositeModelFile,
+    };
+    let h = CompositeHierarchy::load(&a.hierarchy)?;
+    let seg = a
+        .segmentation
+        .as_deref()
+        .map(|p| read_segmentation(p, &h))
+        .transpose()?;
+    let fitter = CompositeFitter {
+        fitter: Fitter::new(options),
+    };
+    let fit = fitter.fit(points, &h, seg.as_deref())?;
+    let file = CompositeModelFile::from_fit(&fit, unit.filter(|u| !u.is_empty()));
+    file.write(&a.output)?;
+    if let Some(mesh) = &a.mesh {
+        let n = a.mesh_resolution.max(4);
+        fit.model.tessellate(n, n).write(mesh)?;
+    }
+    crate::out!("{}", file.describe());
+    crate::outln!("wrote {}", a.output.display());
     Ok(())
 }
 
 pub fn run_hierarchies(_: HierarchiesArgs) -> CliResult {
     for h in builtin::all() {
         let slots: Vec<&str> = h.slots.iter().map(|s| s.name.as_str()).collect();
-        println!(
-            "{:<8} {} [slots: {}]",
+        let source = genscan_fit::hierarchy_file::builtin_file(&h.name)
+            .map(|f| format!(" (file {f})"))
+            .unwrap_or_default();
+        crate::outln!(
+            "{:<8} {} [slots: {}]{source}",
             h.name,
             h.description,
             slots.join(", ")
+        );
+    }
+    for c in genscan_fit::hierarchy_file::builtin_composites() {
+        let parts: Vec<String> = c
+            .parts
+            .iter()
+            .map(|p| format!("{} = {}", p.name, p.hierarchy.name))
+            .collect();
+        crate::outln!(
+            "{:<8} {} [parts: {}] (composite, file {}.toml)",
+            c.name,
+            c.description,
+            parts.join(", "),
+            c.name
         );
     }
     Ok(())
@@ -132,8 +278,21 @@ pub fn run_hierarchies(_: HierarchiesArgs) -> CliResult {
 pub fn run_model(c: ModelCommand) -> CliResult {
     match c {
         ModelCommand::Show { file } => {
-            let f = ModelFile::read(&file)?;
-            print!("{}", f.describe());
+            let f = match ModelFile::read(&file) {
+                Ok(f) => f,
+                Err(e) => {
+                    // A composite model file (`genscan fit --hierarchy cup`)?
+                    use genscan_fit::composite::CompositeModelFile;
+                    return match CompositeModelFile::read(&file) {
+                        Ok(c) => {
+                            crate::out!("{}", c.describe());
+                            Ok(())
+                        }
+                        Err(_) => Err(e.into()),
+                    };
+                }
+            };
+            crate::out!("{}", f.describe());
             Ok(())
         }
     }

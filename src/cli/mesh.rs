@@ -79,7 +79,7 @@ pub fn run(args: MeshArgs) -> CliResult {
     } else {
         write_mesh_ply(&args.output, &mesh, args.format)?;
     }
-    println!(
+    crate::outln!(
         "{} vertices, {} triangles -> {}",
         mesh.vertices.len(),
         mesh.triangles.len(),

@@ -88,7 +88,7 @@ pub fn run(a: PatternsArgs) -> CliResult {
     };
     let mpath = a.out.join("capture.toml");
     write_manifest(&mpath, &manifest)?;
-    println!(
+    crate::outln!(
         "wrote {} patterns ({} column bits{}{}) and {} to {}",
         roles.len(),
         layout.bits(Axis::Column),

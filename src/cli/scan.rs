@@ -3,16 +3,17 @@
 //! output folder holding range images, the merged cloud, the object's
 //! points, the model file, the model mesh and an HTML report.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use clap::{Args, Parser};
 use genscan_fit::file::ModelFile;
-use genscan_fit::hierarchy::builtin;
-use genscan_fit::recognise::FitOptions;
+use genscan_fit::objective::RobustLoss;
+use genscan_fit::recognise::{FitOptions, Search};
 use genscan_fit::Hierarchy;
 use nalgebra::Point3;
 
 use super::decode::DecoderArgs;
+use super::fit::OnOff;
 use super::shadow::ShadowTriangulateArgs;
 use super::CliResult;
 use crate::pipeline::segment::Segmenter;
@@ -27,7 +28,8 @@ pub struct ScanArgs {
     /// Calibration: a genscan .calib.json or an OpenCV .yml/.xml file.
     #[arg(long)]
     pub calib: PathBuf,
-    /// Hierarchy: a built-in name (spoon, banana) or a hierarchy file (JSON).
+    /// Hierarchy: a built-in name (see `genscan hierarchies`) or a hierarchy
+    /// file (.toml genscan-hierarchy, or .json).
     #[arg(long)]
     pub hierarchy: String,
     /// Output folder (must not exist or be empty, unless --force).
@@ -69,6 +71,21 @@ pub struct ScanArgs {
     /// the report then states the accuracy.
     #[arg(long, value_name = "MODEL")]
     pub truth: Option<PathBuf>,
+    /// Complexity penalty Q per curve at unit size (eq. 1).
+    #[arg(long, default_value_t = 0.01)]
+    pub q: f64,
+    /// Search of the hierarchy: greedy (the paper's), beam:K or exhaustive.
+    #[arg(long, default_value = "greedy")]
+    pub search: Search,
+    /// Robust loss on the data→model error: none, huber:δ or trim:f
+    /// (δ at unit size, where the object's major axis spans 2). (`--robust`
+    /// is the Gray-code decoder's robust bit classification.)
+    #[arg(long, default_value = "none")]
+    pub robust_loss: RobustLoss,
+    /// Leave model surface none of the cameras could have seen out of the
+    /// error of fit (the underside of an object on a desk).
+    #[arg(long, value_enum, default_value = "on")]
+    pub visibility: OnOff,
     #[command(flatten)]
     pub decoder: DecoderArgs,
 }
@@ -86,17 +103,10 @@ fn parse_point(s: &str) -> Result<Point3<f64>, String> {
     }
 }
 
-/// A built-in hierarchy by name, or one read from a JSON file.
+/// A built-in hierarchy by name, or one read from a hierarchy file
+/// (TOML genscan-hierarchy, or JSON).
 pub fn load_hierarchy(spec: &str) -> Result<Hierarchy, String> {
-    let p = Path::new(spec);
-    if p.is_file() {
-        let text = std::fs::read_to_string(p).map_err(|e| format!("{}: {e}", p.display()))?;
-        let h: Hierarchy = serde_json::from_str(&text)
-            .map_err(|e| format!("{}: not a hierarchy file: {e}", p.display()))?;
-        h.compile().map_err(|e| format!("{}: {e}", p.display()))?;
-        return Ok(h);
-    }
-    builtin::by_name(spec).map_err(|e| format!("--hierarchy {spec}: not a file, and {e}"))
+    Hierarchy::load(spec).map_err(|e| format!("--hierarchy {spec}: {e}"))
 }
 
 /// The decoder options at their command-line defaults.
@@ -111,6 +121,9 @@ pub fn default_decoder() -> DecoderArgs {
 
 pub fn run(a: ScanArgs) -> CliResult {
     let hierarchy = load_hierarchy(&a.hierarchy)?;
+    if !(a.q >= 0.0 && a.q.is_finite()) {
+        return Err(format!("--q {}: must be a finite number ≥ 0", a.q).into());
+    }
     let placement = if let Some(p) = &a.poses {
         Placement::File(p.clone())
     } else if let Some(axis) = &a.turntable {
@@ -161,7 +174,16 @@ pub fn run(a: ScanArgs) -> CliResult {
         segmenter: Segmenter::default(),
         outliers: Some(Default::default()),
         max_fit_points: a.max_fit_points,
-        fit: FitOptions::default(),
+        fit: FitOptions {
+            q: a.q,
+            search: a.search,
+            robust: a.robust_loss,
+            visibility: match a.visibility {
+                OnOff::On => Some(Default::default()),
+                OnOff::Off => None,
+            },
+            ..FitOptions::default()
+        },
         truth,
         title,
         log: true,
@@ -172,10 +194,10 @@ pub fn run(a: ScanArgs) -> CliResult {
     } else {
         o.model.node.join(" + ")
     };
-    println!("model: hierarchy {}, node {node}", o.model.hierarchy);
+    crate::outln!("model: hierarchy {}, node {node}", o.model.hierarchy);
     if let Some(e) = o.error_percent {
-        println!("accuracy vs truth: {e:.3} % of the major axis");
+        crate::outln!("accuracy vs truth: {e:.3} % of the major axis");
     }
-    println!("wrote {} (report: {})", o.out.display(), o.report.display());
+    crate::outln!("wrote {} (report: {})", o.out.display(), o.report.display());
     Ok(())
 }

@@ -47,9 +47,14 @@ pub struct ShadowTriangulateArgs {
     #[arg(long)]
     pub fiducials: Option<PathBuf>,
     /// Shadow: reject a pixel whose entering and leaving points are farther
-    /// apart than this (calibration units; default: manifest, else 5).
+    /// apart than this (calibration units; default: manifest, else 2).
     #[arg(long)]
     pub max_enter_leave: Option<f64>,
+    /// Shadow: drop pixels whose intensity dips twice, each time by more
+    /// than this fraction of their contrast (two shadow passages: a pixel
+    /// straddling a depth edge); 0 keeps them (default 0.15).
+    #[arg(long)]
+    pub second_dip: Option<f32>,
     /// Shadow: use the lamp only where the edges alone do not fix a plane
     /// (default: every plane passes through the calibrated or estimated lamp).
     #[arg(long)]
@@ -167,7 +172,7 @@ pub fn decode(a: ShadowDecodeArgs) -> CliResult {
     out.times.first_frame = sc.first_frame;
     write_times_exr(&a.output, &out.times)?;
     let (e, l, any) = out.times.counts();
-    println!(
+    crate::outln!(
         "{} frames; {} pixels timed ({} entering, {} leaving) of {}",
         out.times.frames,
         any,
@@ -176,26 +181,26 @@ pub fn decode(a: ShadowDecodeArgs) -> CliResult {
         out.times.width * out.times.height
     );
     print_regions(&out.regions);
-    println!("wrote {}", a.output.display());
+    crate::outln!("wrote {}", a.output.display());
     if !a.no_png {
         let stem = a.output.with_extension("");
         let tp = PathBuf::from(format!("{}-time.png", stem.display()));
         let cp = PathBuf::from(format!("{}-contrast.png", stem.display()));
         write_time_png(&tp, &out.times)?;
         write_contrast_png(&cp, &out.times, decoder.contrast_threshold)?;
-        println!("wrote {} and {}", tp.display(), cp.display());
+        crate::outln!("wrote {} and {}", tp.display(), cp.display());
     }
     if let Some(p) = &a.edges {
         let json = serde_json::to_vec_pretty(&out.regions)?;
         super::util::write_atomic(p, &json).map_err(|e| format!("{}: {e}", p.display()))?;
-        println!("wrote {}", p.display());
+        crate::outln!("wrote {}", p.display());
     }
     Ok(())
 }
 
 fn print_regions(regions: &[RegionEdges]) {
     for r in regions {
-        println!(
+        crate::outln!(
             "region `{}`: entering edge in {} of {} frames, leaving edge in {}; scanned along {:?}, shadow moving {}",
             r.name,
             r.enter_count(),
@@ -259,7 +264,7 @@ pub fn triangulate(
     let (calib, fits) = calibration_with_fiducials(calib_path, &sc, opts.fiducials.as_deref())?;
     for f in &fits {
         let n = f.plane.normal;
-        println!(
+        crate::outln!(
             "fiducial `{}`: plane normal ({:.4}, {:.4}, {:.4}), {:.1} {} from the camera, corner RMS {:.2} px",
             f.plane_name,
             n.x,
@@ -271,7 +276,7 @@ pub fn triangulate(
         );
     }
     if fits.len() >= 2 {
-        println!(
+        crate::outln!(
             "angle between `{}` and `{}`: {:.2}° (the dihedral angle on the camera's side)",
             fits[0].plane_name,
             fits[1].plane_name,
@@ -333,6 +338,14 @@ pub(crate) fn configure_scanner(
     if opts.lamp_when_needed {
         scanner.planes.lamp_use = LampUse::WhenNeeded;
     }
+    match opts.second_dip {
+        Some(0.0) => scanner.decoder.second_dip = None,
+        Some(f) if (0.0..1.0).contains(&f) => scanner.decoder.second_dip = Some(f),
+        Some(f) => {
+            return Err(format!("--second-dip {f}: expected a fraction in 0–1 (0 = off)").into())
+        }
+        None => {}
+    }
     Ok(scanner)
 }
 
@@ -344,7 +357,7 @@ fn finish_outputs(
     scan: &ShadowScan,
 ) -> CliResult {
     genscan_reconstruct::io::write_range_exr(output, &scan.range)?;
-    println!("wrote {}", output.display());
+    crate::outln!("wrote {}", output.display());
     if let Some(p) = ply {
         check_not_input(p, sc)?;
         genscan_reconstruct::io::write_ply(
@@ -352,12 +365,12 @@ fn finish_outputs(
             &scan.range.to_cloud(),
             genscan_reconstruct::io::PlyFormat::BinaryLittleEndian,
         )?;
-        println!("wrote {}", p.display());
+        crate::outln!("wrote {}", p.display());
     }
     if let Some(p) = &opts.preview {
         check_not_input(p, sc)?;
         write_preview_png(p, &scan.range)?;
-        println!("wrote {}", p.display());
+        crate::outln!("wrote {}", p.display());
     }
     Ok(())
 }
@@ -378,8 +391,8 @@ fn apply_depth_range(r: &mut RangeImage, lo: Option<f64>, hi: Option<f64>) {
 
 fn report(scan: &ShadowScan, calib: &Calibration, regions: &[ShadowRegion]) {
     let s = &scan.stats;
-    println!(
-        "{} frames; {} points from {} timed pixels ({} from both edges, {} from one; rejected: {} entering/leaving disagree, {} clipped, {} outside the planes' frames)",
+    crate::outln!(
+        "{} frames; {} points from {} timed pixels ({} from both edges, {} from one; rejected: {} entering/leaving disagree, {} clipped, {} outside the planes' frames, {} time outliers; {} pixels untimed for seeing two shadow passages)",
         scan.decoding.times.frames,
         scan.range.valid_count(),
         s.timed,
@@ -387,24 +400,26 @@ fn report(scan: &ShadowScan, calib: &Calibration, regions: &[ShadowRegion]) {
         s.single,
         s.disagree,
         s.clipped,
-        s.no_plane
+        s.no_plane,
+        s.outlier,
+        scan.decoding.ambiguous
     );
     print_regions(&scan.decoding.regions);
     let planes = scan.planes.enter.iter().filter(|p| p.is_some()).count();
-    println!(
+    crate::outln!(
         "shadow planes: {planes} entering, {} leaving ({} bridged across gaps)",
         scan.planes.leave.iter().filter(|p| p.is_some()).count(),
         scan.planes.filled
     );
     if let Some(e) = scan.planes.lamp_estimate.filter(|e| !e.determined) {
-        println!(
+        crate::outln!(
             "lamp not determined by this sweep: the shadow planes share one line (normals spread {:.2}° at most; tilt the stick while sweeping)",
             e.spread.to_degrees()
         );
     }
     if let Some(e) = scan.planes.lamp_estimate.filter(|e| e.determined) {
         let p = e.position;
-        println!(
+        crate::outln!(
             "lamp estimated from {} of {} two-plane shadow planes: ({:.1}, {:.1}, {:.1}) {u}, {:.1} {u} from the camera, planes pass it at {:.2} {u} RMS (normal spread {:.1}°)",
             e.planes,
             e.offered,
@@ -419,9 +434,12 @@ fn report(scan: &ShadowScan, calib: &Calibration, regions: &[ShadowRegion]) {
     }
     if let Some(l) = &calib.lamp {
         let p = l.position;
-        println!(
+        crate::outln!(
             "calibrated lamp: ({:.1}, {:.1}, {:.1}) {}",
-            p.x, p.y, p.z, calib.unit
+            p.x,
+            p.y,
+            p.z,
+            calib.unit
         );
     }
     // Flatness of the reconstructed reference regions: a check on the whole
@@ -443,7 +461,7 @@ fn report(scan: &ShadowScan, calib: &Calibration, regions: &[ShadowRegion]) {
                 .sum::<f64>()
                 / pts.len() as f64)
                 .sqrt();
-            println!(
+            crate::outln!(
                 "region `{}`: {} points, RMS {:.3} {} to their best-fit plane",
                 r.name,
                 pts.len(),

@@ -107,6 +107,6 @@ pub fn run(a: ShowArgs) -> CliResult {
     };
     super::util::write_atomic(&a.output, &render::png_bytes(&img))
         .map_err(|e| format!("{}: {e}", a.output.display()))?;
-    println!("rendered {what} → {}", a.output.display());
+    crate::outln!("rendered {what} → {}", a.output.display());
     Ok(())
 }

@@ -44,7 +44,8 @@ pub struct SynthArgs {
     #[arg(value_enum)]
     pub kind: SynthKind,
     /// A built-in scene: plane, sphere-on-desk (graycode); desk-lamp-shadow,
-    /// two-plane-shadow (shadow); checkerboard-12-views; procam-board-5-views;
+    /// two-plane-shadow (shadow); checkerboard-12-views,
+    /// checkerboard-coverage-24-views; procam-board-5-views;
     /// pencil-8-shots; turntable-6.
     #[arg(long)]
     pub preset: Option<String>,
@@ -116,7 +117,7 @@ pub fn run(args: SynthArgs) -> CliResult {
         super::util::write_atomic(&args.out.join("scene.toml"), scene.to_toml()?.as_bytes())
             .map_err(|e| format!("{}: {e}", args.out.join("scene.toml").display()))?;
     }
-    println!(
+    crate::outln!(
         "wrote {} images in {} capture folder(s) to {} ({}x{}, seed {})",
         summary.images,
         summary.captures.len(),

@@ -137,7 +137,7 @@ fn graycode(a: TriangulateArgs) -> CliResult {
     let (range, st) = t
         .triangulate(&calib, &codes)
         .map_err(|e| format!("{}: {e}", a.calib.display()))?;
-    println!(
+    crate::outln!(
         "{} points from {} decoded pixels ({}; median ray gap {:.3} {u}; rejected: {} by ray \
          gap > {:.3} {u}{}, {} by depth, {} by geometry)",
         st.points,
@@ -167,11 +167,11 @@ fn graycode(a: TriangulateArgs) -> CliResult {
         .into());
     }
     write_range_exr(&a.output, &range)?;
-    println!("wrote {}", a.output.display());
+    crate::outln!("wrote {}", a.output.display());
     if let Some(p) = &a.ply {
         super::decode::check_not_input(p, &frames)?;
         write_ply(p, &range.to_cloud(), PlyFormat::BinaryLittleEndian)?;
-        println!("wrote {}", p.display());
+        crate::outln!("wrote {}", p.display());
     }
     Ok(())
 }

@@ -15,7 +15,7 @@ use genscan_acquire::{Capture, CaptureKind};
 use genscan_calibration::{Calibration, Pose};
 use genscan_fit::file::ModelFile;
 use genscan_fit::recognise::{FitOptions, FitResult, Fitter};
-use genscan_fit::{GenerativeModel, Hierarchy};
+use genscan_fit::{GenerativeModel, Hierarchy, Sensor};
 use genscan_reconstruct::icp::MultiViewIcp;
 use genscan_reconstruct::io::{write_ply, write_range_exr, PlyFormat};
 use genscan_reconstruct::merge::{load_view, Merger};
@@ -128,7 +128,7 @@ impl Stages {
         }
         let s = t0.elapsed().as_secs_f64();
         if self.log {
-            println!("{name:<26} {s:>7.2} s  {detail}");
+            crate::outln!("{name:<26} {s:>7.2} s  {detail}");
         }
         self.list.push((name.to_string(), s, detail));
     }
@@ -372,7 +372,7 @@ fn shadow_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxErr
     for f in [0.15, 0.5, 0.85] {
         let i = ((k - 1) as f64 * f).round() as usize;
         thumbs.push(Figure::new(
-            format!("frame {i}"),
+            format!("frame {i} (frames 0…{})", k - 1),
             thumbnail(&sc.files[i], 200)?,
             folder_name(&sc.files[i]),
         ));
@@ -464,6 +464,60 @@ fn poses_for(cfg: &ScanConfig, ranges: &[PathBuf]) -> Result<Vec<Pose>, BoxError
     }
 }
 
+/// Whether the views' poses move a support plane of the calibration (the
+/// object was moved on the desk, not turned about the desk's normal). With
+/// no reference plane known, poses from a file are taken to.
+fn moves_support(
+    poses: &[Pose],
+    planes: &[genscan_calibration::ReferencePlane],
+    p: &Placement,
+) -> bool {
+    if poses.len() < 2 {
+        return false;
+    }
+    if planes.is_empty() {
+        return matches!(p, Placement::File(_));
+    }
+    poses.iter().any(|pose| {
+        planes.iter().any(|r| {
+            let n = r.plane.normal.normalize();
+            // n·x = d in the view maps to (R n)·x = d + (R n)·t in the first frame.
+            let rn = pose.rotation * n;
+            let angle = rn.dot(&n).clamp(-1.0, 1.0).acos().to_degrees();
+            let shift = rn.dot(&pose.translation);
+            angle > 0.5 || shift.abs() > 2e-3 * r.plane.offset.abs().max(1.0)
+        })
+    })
+}
+
+/// The cameras that took the views, in the merged cloud's frame, so the
+/// fitter's error leaves out model surface no camera could have seen (the
+/// underside of an object on a desk). Only cameras: a point must be seen by
+/// the camera *and* lit by the projector or lamp, and the fitter counts a
+/// sample seen by any one sensor, so adding the light would count samples
+/// in the camera's blind spots.
+fn sensors_of(outcomes: &[CaptureOutcome], poses: &[Pose]) -> Vec<Sensor> {
+    outcomes
+        .iter()
+        .zip(poses)
+        .map(|(o, pose)| {
+            let c = &o.calib.camera;
+            let origin = pose.apply(&Point3::origin());
+            let axis = pose.apply_vector(&Vector3::z());
+            // Half-angle of the cone through the image corners.
+            let half = (0.5 * c.width as f64 / c.fx)
+                .hypot(0.5 * c.height as f64 / c.fy)
+                .atan()
+                .to_degrees();
+            Sensor {
+                origin: [origin.x, origin.y, origin.z],
+                direction: Some([axis.x, axis.y, axis.z]),
+                half_fov_deg: (half.is_finite() && half > 0.0).then_some(half.min(89.0)),
+            }
+        })
+        .collect()
+}
+
 /// The object's points at an even density for the fitter: the paper's Φ
 /// (eq. 4) weighs every data point alike, so a perspective scan's denser
 /// near side would otherwise pull the fit. A voxel grid (one averaged point
@@ -539,6 +593,33 @@ fn distances_to_model(model: &GenerativeModel, pts: &[Point3<f64>]) -> Vec<f64> 
             (along * along + (tangential - h).max(0.0).powi(2)).sqrt()
         })
         .collect()
+}
+
+/// How the views were placed, in words.
+fn placement_text(p: &Placement, views: usize, unit: &str) -> String {
+    match p {
+        Placement::Identity if views == 1 => "one view: the camera's own frame".into(),
+        Placement::Identity => format!("{views} views taken as sharing the first camera's frame"),
+        Placement::File(f) => format!("poses from {}", f.display()),
+        Placement::Turntable {
+            axis,
+            centre,
+            angles,
+        } => format!(
+            "turntable: axis ({:.3}, {:.3}, {:.3}) through ({:.1}, {:.1}, {:.1}) {unit} in the first camera's frame; angles {}",
+            axis.x,
+            axis.y,
+            axis.z,
+            centre.x,
+            centre.y,
+            centre.z,
+            angles
+                .iter()
+                .map(|a| format!("{a}°"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    }
 }
 
 /// `path` as seen from the folder `from` (relative, so a report that moves
@@ -638,6 +719,25 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
     for f in &range_files {
         views.push(load_view(f)?);
     }
+    // When the object was moved on the desk between views (turned over, not
+    // turned on a turntable), the poses that bring the object together
+    // scatter the desk into several planes: remove it in every view's own
+    // frame first, where it is the calibration's desk.
+    let per_view = moves_support(&poses, &calib.planes, &cfg.placement);
+    let mut removed_per_view = 0;
+    if per_view {
+        for v in &mut views {
+            let seg = cfg
+                .segmenter
+                .segment(&v.cloud.points, &calib.planes)
+                .map_err(|e| format!("{}: {e}", v.name))?;
+            let keep: Vec<usize> = (0..seg.label.len())
+                .filter(|&i| seg.label[i] == 0 || seg.label[i] == 3)
+                .collect();
+            removed_per_view += v.cloud.len() - keep.len();
+            v.cloud = v.cloud.select(&keep);
+        }
+    }
     let merger = Merger {
         icp: (cfg.icp && views.len() > 1).then(MultiViewIcp::default),
         anchor: 0,
@@ -669,7 +769,18 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
 
     // Segment.
     let t0 = st.begin("segment", false);
-    let seg: Segmentation = cfg.segmenter.segment(&merged.cloud.points, &calib.planes)?;
+    let segmenter = if per_view {
+        // The support is gone already; only the clusters are left to find,
+        // and views seeing opposite sides may leave the object in pieces.
+        Segmenter {
+            max_planes: 0,
+            also_keep: Some(0.2),
+            ..cfg.segmenter.clone()
+        }
+    } else {
+        cfg.segmenter.clone()
+    };
+    let seg: Segmentation = segmenter.segment(&merged.cloud.points, &calib.planes)?;
     let keep: Vec<usize> = (0..seg.keep.len()).filter(|&i| seg.keep[i]).collect();
     let object = merged.cloud.select(&keep);
     // Isolated stray points on the object would pull the nearest-neighbour
@@ -694,6 +805,11 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
         PlyFormat::BinaryLittleEndian,
     )?;
     let mut seg_line = seg.summary(&unit);
+    if per_view {
+        seg_line = format!(
+            "the object moved on the desk between views, so the support planes were removed in each view's own frame before merging ({removed_per_view} points); {seg_line}"
+        );
+    }
     if let Some(f) = cfg.outliers {
         seg_line += &format!(
             "; {dropped_outliers} statistical outliers dropped (k = {}, {}σ)",
@@ -721,8 +837,9 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
     let t0 = st.begin(&format!("fit hierarchy {}", cfg.hierarchy.name), true);
     let (fit_cloud, voxel) = even_sample(&object, cfg.max_fit_points)?;
     let pts: Vec<[f64; 3]> = fit_cloud.points.iter().map(|p| [p.x, p.y, p.z]).collect();
+    let sensors = sensors_of(&outcomes, &merged.poses);
     let fit: FitResult = Fitter::new(cfg.fit.clone())
-        .fit(&pts, &cfg.hierarchy)
+        .fit_with_sensors(&pts, &sensors, &cfg.hierarchy)
         .map_err(|e| format!("fit: {e}"))?;
     let mf = ModelFile::from_fit(&fit, Some(unit.clone()));
     mf.write(&dir.join("model.json"))?;
@@ -768,6 +885,7 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
         total.elapsed().as_secs_f64(),
         &unit,
         pts.len(),
+        sensors.len(),
     )?;
     let html = report::to_html(&rep);
     crate::cli::util::write_atomic(&dir.join("report.html"), html.as_bytes())?;
@@ -796,6 +914,7 @@ fn build_report(
     seconds: f64,
     unit: &str,
     fit_points: usize,
+    sensors: usize,
 ) -> Result<ScanReport, BoxError> {
     let view3 = |w, h| View::camera_frame(35.0, 25.0, w, h);
     // Frame the object and its surroundings, not the whole desk.
@@ -808,8 +927,13 @@ fn build_report(
         "merged cloud",
         render::render_points_framed(&cloud.points, normals, &shade_cols, &view3(480, 360), frame)?,
         format!(
-            "{} points, around the object, seen from 35° azimuth, 25° elevation",
-            cloud.len()
+            "{} points, around the object, seen from 35° azimuth, 25° elevation{}",
+            cloud.len(),
+            if matches!(cfg.placement, Placement::Turntable { .. }) && outcomes.len() > 1 {
+                "; the desk stood still while the object turned, so each view's desk appears turned by its angle (still one plane)"
+            } else {
+                ""
+            }
         ),
     );
     let seg_cols: Vec<[f64; 3]> = seg
@@ -877,11 +1001,14 @@ fn build_report(
         ),
     ];
     if let Some(t) = &cfg.truth {
-        model_figs.push(Figure::new(
-            "ground truth",
-            render::render_model(t, &view3(420, 315), TRUTH_COLOUR)?,
-            "the synthetic scene's true model, same view".into(),
-        ));
+        model_figs.insert(
+            1,
+            Figure::new(
+                "ground truth",
+                render::render_model(t, &view3(420, 315), TRUTH_COLOUR)?,
+                "the synthetic scene's true model, same view".into(),
+            ),
+        );
     }
     let curves = crate::report::plot::plot_model_curves(&fit.model)?
         .into_iter()
@@ -960,6 +1087,14 @@ fn build_report(
                 fit_points
             ),
         ),
+        (
+            "views".into(),
+            format!(
+                "{} capture(s): {}",
+                outcomes.len(),
+                placement_text(&cfg.placement, outcomes.len(), unit)
+            ),
+        ),
         ("total time".into(), format!("{seconds:.1} s")),
     ];
     if let Some(t) = &cfg.truth {
@@ -992,7 +1127,7 @@ fn build_report(
             cfg.captures.iter().map(|c| relative_to(&cfg.out, c)).collect::<Vec<_>>().join(", "),
         ),
         ("calibration".into(), relative_to(&cfg.out, &cfg.calib)),
-        ("placement".into(), format!("{:?}", cfg.placement)),
+        ("placement".into(), placement_text(&cfg.placement, outcomes.len(), unit)),
         ("ICP".into(), cfg.icp.to_string()),
         (
             "discontinuity filter".into(),
@@ -1030,8 +1165,12 @@ fn build_report(
         (
             "fitter".into(),
             format!(
-                "Q = {}, optimiser {:?}, samples {:?} → {:?}, τ = {}, K = {}, final residual {:?}",
-                o.q, o.optimizer, o.samples, o.final_samples, o.tau, o.smoothness_k, o.final_residual
+                "Q = {}, search {:?}, optimiser {:?}, samples {:?} → {:?}, τ = {}, K = {}, final residual {:?}, robust loss {:?}; visibility {}",
+                o.q, o.search, o.optimizer, o.samples, o.final_samples, o.tau, o.smoothness_k, o.final_residual, o.robust,
+                match &o.visibility {
+                    Some(_) => format!("on: model surface none of the {} camera(s) could see is left out of the model→data half of Φ", sensors),
+                    None => "off (the paper's Φ)".into(),
+                }
             ),
         ),
     ];
@@ -1046,7 +1185,7 @@ fn build_report(
     let files = vec![
         ("model.json".into(), "the generative model (genscan-model v1): curves, extrinsics, fit statistics, recognition tree".into()),
         ("model.ply".into(), "the model tessellated (64 × 64)".into()),
-        ("cloud.ply".into(), "the merged point cloud (all views, with the desk)".into()),
+        ("cloud.ply".into(), "the merged point cloud (all views; with the desk unless it was removed in each view before merging)".into()),
         ("object.ply".into(), "the object's points after segmentation".into()),
     ];
     let mut files: Vec<(String, String)> = files;

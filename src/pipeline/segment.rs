@@ -30,6 +30,10 @@ pub struct Segmenter {
     pub cluster_spacing_factor: f64,
     /// Seed of the RANSAC samples (the result is deterministic).
     pub seed: u64,
+    /// Also keep every cluster at least this fraction of the largest (the
+    /// pieces of an object seen from views that do not overlap); None keeps
+    /// the largest only.
+    pub also_keep: Option<f64>,
 }
 
 impl Default for Segmenter {
@@ -41,6 +45,7 @@ impl Default for Segmenter {
             plane_sigma_factor: 4.0,
             cluster_spacing_factor: 3.0,
             seed: 1,
+            also_keep: None,
         }
     }
 }
@@ -78,6 +83,8 @@ pub struct Segmentation {
     pub clusters: Vec<usize>,
     pub cluster_radius: f64,
     pub kept: usize,
+    /// How many of `clusters` (the first ones) were kept.
+    pub kept_clusters: usize,
 }
 
 impl Segmentation {
@@ -100,15 +107,27 @@ impl Segmentation {
             })
             .collect();
         format!(
-            "kept {} of {} points: removed {}; {} behind; largest of {} clusters (link {:.2} {unit}){}",
+            "kept {} of {} points: removed {}; {} behind; {} of {} clusters (link {:.2} {unit}){}",
             self.kept,
             self.points,
-            if planes.is_empty() { "no support plane".to_string() } else { planes.join(", ") },
+            if planes.is_empty() {
+                "no support plane".to_string()
+            } else {
+                planes.join(", ")
+            },
             self.behind_planes,
+            if self.kept_clusters > 1 {
+                format!("the {} largest", self.kept_clusters)
+            } else {
+                "largest".to_string()
+            },
             self.clusters.len(),
             self.cluster_radius,
-            if self.clusters.len() > 1 {
-                format!(", dropped {} points in the others", self.clusters[1..].iter().sum::<usize>())
+            if self.clusters.len() > self.kept_clusters {
+                format!(
+                    ", dropped {} points in the others",
+                    self.clusters[self.kept_clusters..].iter().sum::<usize>()
+                )
             } else {
                 String::new()
             }
@@ -326,9 +345,16 @@ impl Segmenter {
         // Largest first; ties by first member so the order is deterministic.
         clusters.sort_by(|a, b| b.len().cmp(&a.len()).then(a[0].cmp(&b[0])));
         let mut keep = vec![false; n];
+        let largest = clusters.first().map_or(0, Vec::len) as f64;
+        let mut kept_clusters = 0;
         for (c, members) in clusters.iter().enumerate() {
+            let kept = c == 0
+                || self
+                    .also_keep
+                    .is_some_and(|f| members.len() as f64 >= f * largest);
+            kept_clusters += kept as usize;
             for &j in members {
-                if c == 0 {
+                if kept {
                     keep[rest[j]] = true;
                 } else {
                     label[rest[j]] = 3;
@@ -345,6 +371,7 @@ impl Segmenter {
             clusters: clusters.iter().map(Vec::len).collect(),
             cluster_radius: radius,
             kept,
+            kept_clusters,
         })
     }
 }

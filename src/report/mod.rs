@@ -178,7 +178,7 @@ figcaption { font-size: 12.5px; color: #3a4350; margin-top: 4px; max-width: 480p
 table.kv { border-collapse: collapse; font-size: 14px; background: #fff; }
 table.kv th { text-align: left; padding: 4px 14px 4px 8px; vertical-align: top; color: #3a4350; white-space: nowrap; border-bottom: 1px solid #eceff3; }
 table.kv td { padding: 4px 8px; border-bottom: 1px solid #eceff3; }
-table.times td.s { text-align: right; font-variant-numeric: tabular-nums; }
+table.times td.s { text-align: right; font-variant-numeric: tabular-nums; white-space: nowrap; }
 .headline { display: flex; gap: 18px; flex-wrap: wrap; margin: 10px 0 4px; }
 .headline div { background: #fff; border: 1px solid #dde2e8; border-radius: 6px; padding: 8px 14px; }
 .headline b { display: block; font-size: 20px; }
@@ -220,17 +220,33 @@ pub fn to_html(r: &ScanReport) -> String {
         s += &format!("<div>{}<b>{}</b></div>", esc(k), esc(short));
     }
     s += "</div>\n";
-    s += &table(&r.summary);
+    // The table holds the long forms; rows the headline already shows in
+    // full are left out.
+    let rest: Vec<(String, String)> = r
+        .summary
+        .iter()
+        .filter(|(k, _)| k != "parameters" && k != "total time")
+        .cloned()
+        .collect();
+    s += &table(&rest);
     s += "<p class=\"note\">Contents: <a href=\"#inputs\">inputs and decoding</a> · <a href=\"#cloud\">cloud and segmentation</a> · <a href=\"#tree\">recognition tree</a> · <a href=\"#model\">model and curves</a> · <a href=\"#distance\">fit quality</a> · <a href=\"#times\">timings and parameters</a></p>\n";
 
     s += "<h2 id=\"inputs\">Inputs and decoding</h2>\n";
-    for c in &r.captures {
+    for (i, c) in r.captures.iter().enumerate() {
         s += &format!(
             "<h3>{} — {}</h3>\n<p class=\"note\">{}</p>\n",
             esc(&c.name),
             esc(&c.kind),
             esc(&c.summary)
         );
+        if i > 0 && c.kind == r.captures[0].kind {
+            // Further views of the same kind look like the first: one
+            // input frame and the range image are enough to tell them apart.
+            let mut few: Vec<Figure> = c.frames.iter().take(1).cloned().collect();
+            few.push(c.range.clone());
+            s += &figures(&few);
+            continue;
+        }
         s += "<div class=\"row\">";
         for f in &c.frames {
             s += &figure(f);
@@ -245,7 +261,7 @@ pub fn to_html(r: &ScanReport) -> String {
     s += &format!(
         "<p class=\"note\">The object is separated from its support: the dominant planes (RANSAC, refined by least squares; \
          points within a few noise σ removed, σ from the MAD of the plane's inliers), then the largest connected cluster \
-         above them is kept. {}</p>\n",
+         above them is kept. This scan: {}</p>\n",
         esc(&r.segmentation)
     );
     s += &figures(&r.cloud);

@@ -15,13 +15,13 @@ fn render(kind: &'static str, preset: &'static str) -> PathBuf {
         OnceLock::new();
     let m = DIRS.get_or_init(|| std::sync::Mutex::new(Vec::new()));
     let mut g = m.lock().unwrap();
-    if let Some((_, p, _)) = g.iter().find(|(k, _, _)| k == kind) {
+    if let Some((_, p, _)) = g.iter().find(|(k, _, _)| k == preset) {
         return p.clone();
     }
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join(kind);
     ok(&["synth", kind, "--preset", preset, "--out", &s(&out)]);
-    g.push((kind.to_string(), out.clone(), d));
+    g.push((preset.to_string(), out.clone(), d));
     out
 }
 
@@ -50,9 +50,11 @@ fn displacement_diff(a: &Camera, b: &Camera, area: (u32, u32, u32, u32)) -> f64 
         let n = c.undistort(px).unwrap();
         px - Point2::new(c.fx * n.x + c.skew * n.y + c.cx, c.fy * n.y + c.cy)
     };
+    // Every 4th pixel and the last row and column.
+    let steps = |a: u32, b: u32| (a..=b).step_by(4).chain(std::iter::once(b));
     let mut worst: f64 = 0.0;
-    for v in (area.1..=area.3).step_by(4) {
-        for u in (area.0..=area.2).step_by(4) {
+    for v in steps(area.1, area.3) {
+        for u in steps(area.0, area.2) {
             let px = Point2::new(u as f64, v as f64);
             worst = worst.max((disp(a, px) - disp(b, px)).norm());
         }
@@ -115,10 +117,10 @@ fn camera_from_synthetic_checkerboards_matches_truth() {
         (c.cx - truth.cx).abs() < 1.0 && (c.cy - truth.cy).abs() < 1.0,
         "{c:?}"
     );
-    // Where the boards were the distortion is pinned down; outside their
-    // corners' bounding box (the preset leaves the image borders empty) it
-    // is extrapolated and can be off by a pixel at the image corners, so
-    // the 0.1 px whole-image bar needs boards that reach the borders.
+    // This preset keeps its boards in the middle: outside their corners'
+    // bounding box the distortion is extrapolated (over a pixel off at the
+    // image corners). The whole image is checked on the coverage preset
+    // (`distortion_over_the_whole_image_from_coverage_views`).
     let t: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
     let (mut x0, mut y0, mut x1, mut y1) = (f64::MAX, f64::MAX, f64::MIN, f64::MIN);
@@ -135,6 +137,13 @@ fn camera_from_synthetic_checkerboards_matches_truth() {
         y1.floor() as u32,
     );
     let seen = displacement_diff(&truth, &c, area);
+    eprintln!(
+        "12 views: fx {:+.3} %, fy {:+.3} %, cx {:+.2} px, cy {:+.2} px, distortion {seen:.3} px inside the boards' area",
+        100.0 * (c.fx / truth.fx - 1.0),
+        100.0 * (c.fy / truth.fy - 1.0),
+        c.cx - truth.cx,
+        c.cy - truth.cy
+    );
     assert!(
         seen < 0.3,
         "distortion displacement differs by {seen} px inside the boards' area {area:?}"
@@ -144,6 +153,105 @@ fn camera_from_synthetic_checkerboards_matches_truth() {
     assert!(rms > 0.01 && rms < 0.15, "rms {rms}");
     assert_eq!(got.views.len(), 12);
     assert_eq!(std::fs::read_dir(&prev).unwrap().count(), 12);
+}
+
+/// The views a user is told to take (boards into the image corners,
+/// tilted): the distortion over the whole image, and the RMS against the
+/// corner noise the renders really carry.
+#[test]
+fn distortion_over_the_whole_image_from_coverage_views() {
+    let dir = render("checkerboard", "checkerboard-coverage-24-views");
+    let truth = read_calibration(&dir.join("rig.calib.json"))
+        .unwrap()
+        .camera;
+    let imgs = images(&dir, "view_");
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("cam.calib.json");
+    let mut args: Vec<&str> = vec!["calibrate", "camera"];
+    args.extend(imgs.iter().map(String::as_str));
+    let o = s(&out);
+    args.extend_from_slice(&["--board", "21x15", "--square", "10", "--fix-k3", "-o", &o]);
+    let stdout = ok(&args);
+    assert!(stdout.contains("from 24 of 24 images"), "{stdout}");
+    let got = read_calibration(&out).unwrap();
+    let c = got.camera;
+    assert!(
+        (c.fx / truth.fx - 1.0).abs() < 0.002,
+        "fx {} vs {}",
+        c.fx,
+        truth.fx
+    );
+    assert!(
+        (c.fy / truth.fy - 1.0).abs() < 0.002,
+        "fy {} vs {}",
+        c.fy,
+        truth.fy
+    );
+    assert!(
+        (c.cx - truth.cx).abs() < 1.0 && (c.cy - truth.cy).abs() < 1.0,
+        "{c:?}"
+    );
+    let whole = displacement_diff(&truth, &c, (0, 0, truth.width - 1, truth.height - 1));
+    // Interior: 64 px in from the borders, about where the outermost
+    // corners of the views reach.
+    let inner = displacement_diff(&truth, &c, (64, 64, truth.width - 65, truth.height - 65));
+    eprintln!(
+        "coverage views: fx {:+.3} %, fy {:+.3} %, cx {:+.2} px, cy {:+.2} px; distortion displacement vs truth: whole image {whole:.4} px, 64 px in {inner:.4} px",
+        100.0 * (c.fx / truth.fx - 1.0),
+        100.0 * (c.fy / truth.fy - 1.0),
+        c.cx - truth.cx,
+        c.cy - truth.cy
+    );
+    // The bar, 0.1 px over every pixel, image corners included
+    // (measured 0.026 px, 0.011 px 64 px in; seeds 2–5 give 0.057, 0.070,
+    // 0.038, 0.048 px). The extreme image corners lie 35–55 px beyond the nearest
+    // board corner of any view, so they are extrapolated; the dense board
+    // (315 corners a view) keeps that extrapolation steady, where a 15x11
+    // board of 15 mm squares left 0.12–0.18 px.
+    assert!(
+        inner < 0.05,
+        "distortion off by {inner} px 64 px in from the borders"
+    );
+    assert!(
+        whole < 0.1,
+        "distortion off by {whole} px over the whole image"
+    );
+
+    // The rendered corner noise: our detected corners against the true
+    // ones (matched by nearest, as the orders may differ by a half turn).
+    let tj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    let board = genscan_calibration::camera_calib::BoardSpec::new(21, 15, 10.0).unwrap();
+    let det = genscan_calibration::checkerboard::CheckerboardDetector::default();
+    let (mut sum, mut n) = (0.0, 0usize);
+    for v in tj["views"].as_array().unwrap() {
+        let name = v["image"].as_str().unwrap();
+        let frame = genscan_acquire::frames::load_frame(&dir.join(name)).unwrap();
+        let found = det.detect(&frame, &board, name).unwrap();
+        let truth_px: Vec<Point2<f64>> = v["corners_px"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|c| Point2::new(c[0].as_f64().unwrap(), c[1].as_f64().unwrap()))
+            .collect();
+        for p in &found.corners {
+            let d = truth_px
+                .iter()
+                .map(|q| (p - q).norm())
+                .fold(f64::MAX, f64::min);
+            sum += d * d;
+            n += 1;
+        }
+    }
+    let noise = (sum / n as f64).sqrt();
+    let rms = got.rms.unwrap();
+    eprintln!("calibration RMS {rms:.4} px, detected corners vs truth {noise:.4} px RMS");
+    // The fit absorbs a little of the noise (2·n observations, 8 + 6·24
+    // parameters) and nothing more: a model error would push it above.
+    assert!(
+        rms > 0.85 * noise && rms < 1.02 * noise,
+        "rms {rms} vs noise {noise}"
+    );
 }
 
 #[test]
@@ -291,6 +399,14 @@ fn procam_from_synthetic_captures_matches_truth() {
     assert!((p.intrinsics.cx - tp.intrinsics.cx).abs() < 0.005 * tp.intrinsics.fx);
     assert!((p.intrinsics.cy - tp.intrinsics.cy).abs() < 0.005 * tp.intrinsics.fy);
     let dt = (p.pose.translation - tp.pose.translation).norm();
+    eprintln!(
+        "procam synthetic: projector fx {:+.3} %, fy {:+.3} %, cx {:+.2} px, cy {:+.2} px; translation off by {dt:.3} mm; rms {:.4}",
+        100.0 * (p.intrinsics.fx / tp.intrinsics.fx - 1.0),
+        100.0 * (p.intrinsics.fy / tp.intrinsics.fy - 1.0),
+        p.intrinsics.cx - tp.intrinsics.cx,
+        p.intrinsics.cy - tp.intrinsics.cy,
+        got.rms.unwrap()
+    );
     assert!(dt < 0.5, "camera–projector translation off by {dt} mm");
     assert!(got.rms.unwrap() < 0.5);
 }
@@ -320,8 +436,75 @@ fn lamp_from_synthetic_pencil_shots() {
     ]);
     let got = read_calibration(&o).unwrap().lamp.unwrap();
     let err = (got.position - lamp).norm();
+    eprintln!(
+        "lamp off by {err:.2} mm = {:.3} % of its distance {:.1} mm (σ {:?})",
+        100.0 * err / lamp.coords.norm(),
+        lamp.coords.norm(),
+        got.std
+    );
     assert!(err < 0.01 * lamp.coords.norm(), "lamp off by {err} mm");
     assert!(got.std.is_some());
+    // The file holds exact pixels; a detector or careful clicking is off
+    // by a fraction of a pixel: seeded noise of 0.25 px RMS per axis (with
+    // 0.5 px this rig's 8 shots put the lamp 1.7 % off, 1.8 σ).
+    let mut seed = 0x9E37_79B9_7F4A_7C15u64;
+    let mut gauss = || {
+        // Sum of 12 uniforms − 6: unit variance, deterministic.
+        (0..12)
+            .map(|_| {
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
+                (seed >> 11) as f64 / (1u64 << 53) as f64
+            })
+            .sum::<f64>()
+            - 6.0
+    };
+    let noisy: String = std::fs::read_to_string(dir.join("pencil.toml"))
+        .unwrap()
+        .lines()
+        .map(|l| match l.split_once(" = [") {
+            Some((k @ ("base" | "tip"), rest)) => {
+                let v: Vec<f64> = rest
+                    .trim_end_matches(']')
+                    .split(',')
+                    .map(|x| x.trim().parse::<f64>().unwrap() + 0.25 * gauss())
+                    .collect();
+                format!("{k} = [{}, {}]\n", v[0], v[1])
+            }
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    let noisy_file = t.path().join("noisy.toml");
+    std::fs::write(&noisy_file, noisy).unwrap();
+    let o2 = t.path().join("noisy.calib.json");
+    ok(&[
+        "calibrate",
+        "lamp",
+        "--calib",
+        &s(&input),
+        "--pencil",
+        &s(&noisy_file),
+        "-o",
+        &s(&o2),
+    ]);
+    let got = read_calibration(&o2).unwrap().lamp.unwrap();
+    let err = (got.position - lamp).norm();
+    eprintln!(
+        "with 0.25 px pixel noise: lamp off by {err:.2} mm = {:.3} % (σ {:?})",
+        100.0 * err / lamp.coords.norm(),
+        got.std
+    );
+    assert!(
+        err < 0.01 * lamp.coords.norm(),
+        "noisy: lamp off by {err} mm"
+    );
+    // The stated uncertainty is honest.
+    let sigma = got.std.unwrap().norm();
+    assert!(
+        err < 3.0 * sigma && sigma < 0.01 * lamp.coords.norm(),
+        "σ {sigma} mm, error {err} mm"
+    );
     // Overwriting the input is refused; too few shots are an error.
     let e = fails(&[
         "calibrate",

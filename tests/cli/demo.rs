@@ -38,3 +38,24 @@ fn demo_runs_and_writes_both_reports() {
     assert!(e.contains("mine") && e.contains("--force"), "{e}");
     assert!(other.join("thesis.tex").is_file());
 }
+
+/// `genscan hierarchies | head -1`: a reader that stops early closes the
+/// pipe; genscan ends quietly instead of panicking in `println!`.
+#[test]
+fn a_closed_stdout_ends_quietly() {
+    use std::process::Stdio;
+    for args in [&["hierarchies"][..], &["demo", "--help"][..]] {
+        let mut child = crate::util::genscan()
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // Close the read end before genscan writes (it is still starting).
+        drop(child.stdout.take());
+        let out = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!stderr.contains("panicked"), "{args:?}: {stderr}");
+        assert!(out.status.success(), "{args:?}: {:?} {stderr}", out.status);
+    }
+}

@@ -89,3 +89,199 @@ fn fit_refuses_bad_input() {
     let e = fails(&["model", "show", newer.to_str().unwrap()]);
     assert!(e.contains("newer") && e.contains("new.model.json"), "{e}");
 }
+
+#[test]
+fn fit_with_a_hierarchy_file_recovers_the_cup_handle() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = genscan_fit::truth::cup_handle();
+    let ply = dir.path().join("handle.ply");
+    write_ascii_ply(&ply, &genscan_fit::metrics::sample_random(&truth, 8000, 1));
+    // The shipped file, copied: loaded as a file, not by name.
+    let file = dir.path().join("my_handle.toml");
+    std::fs::write(
+        &file,
+        genscan_fit::hierarchy_file::BUILTIN_FILES
+            .iter()
+            .find(|(f, _)| *f == "cup_handle.toml")
+            .unwrap()
+            .1,
+    )
+    .unwrap();
+    let model = dir.path().join("handle.model.json");
+    ok(&[
+        "fit",
+        ply.to_str().unwrap(),
+        "--hierarchy",
+        file.to_str().unwrap(),
+        "-o",
+        model.to_str().unwrap(),
+    ]);
+    let f = genscan_fit::file::ModelFile::read(&model).unwrap();
+    assert_eq!(f.hierarchy, "cup_handle");
+    let err = genscan_fit::metrics::error_percent(&truth, &f.model);
+    eprintln!("cup handle through the CLI: {err:.3} %");
+    assert!(err <= 0.5, "error {err} %");
+    // A broken file: the error names the file, line and key.
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(
+        &bad,
+        std::fs::read_to_string(&file)
+            .unwrap()
+            .replace("section.rectangle", "section.hexagon"),
+    )
+    .unwrap();
+    let e = fails(&[
+        "fit",
+        ply.to_str().unwrap(),
+        "--hierarchy",
+        bad.to_str().unwrap(),
+        "-o",
+        model.to_str().unwrap(),
+    ]);
+    assert!(e.contains("bad.toml:") && e.contains("hexagon"), "{e}");
+    let listed = ok(&["hierarchies"]);
+    for name in ["ladle", "cup_handle", "spoon"] {
+        assert!(listed.lines().any(|l| l.starts_with(name)), "{listed}");
+    }
+    assert!(listed.contains("(file ladle.toml)"), "{listed}");
+}
+
+#[test]
+fn fit_recovers_a_deformed_superquadric() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = genscan_fit::truth::superquadric();
+    let ply = dir.path().join("sq.ply");
+    write_ascii_ply(&ply, &genscan_fit::metrics::sample_random(&truth, 3000, 2));
+    let model = dir.path().join("sq.model.json");
+    let out = ok(&[
+        "fit",
+        ply.to_str().unwrap(),
+        "--hierarchy",
+        "superquadric",
+        "-o",
+        model.to_str().unwrap(),
+    ]);
+    assert!(out.contains("recognition tree"), "{out}");
+    let f = genscan_fit::file::ModelFile::read(&model).unwrap();
+    assert_eq!(f.hierarchy, "superquadric");
+    // Chamfer distance over the truth's mean semi-axis (40 mm × 2/3).
+    let ratio = genscan_fit::metrics::chamfer(&truth, &f.model, 48) / (40.0 * 2.0 / 3.0);
+    eprintln!("superquadric through the CLI: Chamfer / mean semi-axis {ratio:.4}");
+    assert!(ratio < 0.05, "Chamfer ratio {ratio}");
+}
+
+#[test]
+fn fit_a_composite_cup_with_a_segmentation() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = genscan_fit::truth::cup();
+    let mut pts = genscan_fit::metrics::sample_random(&truth.parts[0].1, 6000, 2);
+    let n_body = pts.len();
+    pts.extend(genscan_fit::metrics::sample_random(
+        &truth.parts[1].1,
+        4000,
+        3,
+    ));
+    let ply = dir.path().join("cup.ply");
+    write_ascii_ply(&ply, &pts);
+    let seg = dir.path().join("cup.labels");
+    let labels: String = (0..pts.len())
+        .map(|i| if i < n_body { "body\n" } else { "handle\n" })
+        .collect();
+    std::fs::write(&seg, labels).unwrap();
+    let model = dir.path().join("cup.model.json");
+    let mesh = dir.path().join("cup.obj");
+    let out = ok(&[
+        "fit",
+        ply.to_str().unwrap(),
+        "--hierarchy",
+        "cup",
+        "--segmentation",
+        seg.to_str().unwrap(),
+        "-o",
+        model.to_str().unwrap(),
+        "--mesh",
+        mesh.to_str().unwrap(),
+    ]);
+    assert!(out.contains("part handle"), "{out}");
+    let f = genscan_fit::composite::CompositeModelFile::read(&model).unwrap();
+    let e = genscan_fit::composite::part_errors_percent(&truth, &f.model());
+    eprintln!(
+        "cup through the CLI: body {:.3} %, handle {:.3} %",
+        e[0], e[1]
+    );
+    assert!(e[0] <= 0.5 && e[1] <= 0.5, "{e:?}");
+    assert!(mesh.exists());
+    let shown = ok(&["model", "show", model.to_str().unwrap()]);
+    assert!(shown.contains("composite cup"), "{shown}");
+    // A label that names no part.
+    std::fs::write(&seg, "body\nspout\n").unwrap();
+    let e = fails(&[
+        "fit",
+        ply.to_str().unwrap(),
+        "--hierarchy",
+        "cup",
+        "--segmentation",
+        seg.to_str().unwrap(),
+        "-o",
+        model.to_str().unwrap(),
+    ]);
+    assert!(e.contains("cup.labels") && e.contains("spout"), "{e}");
+}
+
+#[test]
+fn fit_takes_search_robust_visibility_and_cost_options() {
+    let dir = tempfile::tempdir().unwrap();
+    let truth = genscan_fit::truth::banana();
+    let ply = dir.path().join("banana.ply");
+    write_ascii_ply(&ply, &genscan_fit::metrics::sample_random(&truth, 2000, 2));
+    let model = dir.path().join("b.model.json");
+    let out = ok(&[
+        "fit",
+        ply.to_str().unwrap(),
+        "--hierarchy",
+        "banana",
+        "-o",
+        model.to_str().unwrap(),
+        "--search",
+        "beam:2",
+        "--robust",
+        "trim:0.05",
+        // The cloud covers the banana all round: sensors on four sides.
+        "--sensor",
+        "0,0,500",
+        "--sensor",
+        "0,0,-500",
+        "--sensor",
+        "0,500,0",
+        "--sensor",
+        "0,-500,0",
+        "--visibility",
+        "on",
+        "--cost",
+        "floor",
+    ]);
+    assert!(out.contains("recognition tree"), "{out}");
+    let f = genscan_fit::file::ModelFile::read(&model).unwrap();
+    let err = genscan_fit::metrics::error_percent(&truth, &f.model);
+    // 2 000 points: beam search with the floor-corrected cost settles for
+    // scale + cross-section here (a lower C than greedy's three curves).
+    assert!(err < 5.0, "error {err} %");
+    for (flag, bad, says) in [
+        ("--search", "beam:0", "beam:K"),
+        ("--robust", "huber:-1", "huber"),
+        ("--sensor", "1,2", "x,y,z"),
+        ("--visibility", "maybe", "maybe"),
+    ] {
+        let e = fails(&[
+            "fit",
+            ply.to_str().unwrap(),
+            "--hierarchy",
+            "banana",
+            "-o",
+            model.to_str().unwrap(),
+            flag,
+            bad,
+        ]);
+        assert!(e.contains(says), "{flag} {bad}: {e}");
+    }
+}

@@ -21,13 +21,29 @@ fn rendered() -> &'static Path {
     })
 }
 
+/// A case's first capture folder, its calibration and the truth model.
 fn case(name: &str) -> (PathBuf, PathBuf, PathBuf) {
     let c = rendered().join(name);
+    let first = if c.join("capture/view_00").is_dir() {
+        c.join("capture/view_00")
+    } else {
+        c.join("capture")
+    };
     (
-        c.join("capture"),
-        c.join("capture/rig.calib.json"),
+        first.clone(),
+        first.join("rig.calib.json"),
         c.join("truth.model.json"),
     )
+}
+
+/// The demo's `genscan scan` arguments for a case (every view, the
+/// turntable placement, the demo's fit settings), output folder left out.
+fn scan_args(name: &str) -> Vec<String> {
+    let text = std::fs::read_to_string(rendered().join(name).join("scan-args.json")).unwrap();
+    let args: Vec<String> = serde_json::from_str(&text).unwrap();
+    args.into_iter()
+        .filter(|a| !a.starts_with("--output"))
+        .collect()
 }
 
 /// Tags that must be closed (void elements such as img, br, meta are not).
@@ -141,14 +157,29 @@ fn check_outputs(out: &Path) -> ModelFile {
     ] {
         assert!(out.join(f).is_file(), "{f} missing in {}", out.display());
     }
+    // One range image per view, each readable.
+    for i in 1.. {
+        let f = out.join(format!("range-{i:02}.exr"));
+        if !f.exists() {
+            break;
+        }
+        assert!(
+            genscan_reconstruct::io::read_range_exr(&f)
+                .unwrap()
+                .valid_count()
+                > 1000
+        );
+    }
     let model = ModelFile::read(&out.join("model.json")).unwrap();
     let mesh = genscan_reconstruct::io::read_ply_mesh(out.join("model.ply")).unwrap();
     assert_eq!(mesh.vertices.len(), 64 * 64);
     assert!(!mesh.triangles.is_empty());
     let cloud = genscan_reconstruct::io::read_ply(out.join("cloud.ply")).unwrap();
     let object = genscan_reconstruct::io::read_ply(out.join("object.ply")).unwrap();
+    // (A scan whose object was moved between views has its desk removed
+    // per view before merging, so the cloud is then mostly object.)
     assert!(
-        object.len() > 500 && object.len() < cloud.len() / 2,
+        object.len() > 500 && object.len() <= cloud.len(),
         "{} of {}",
         object.len(),
         cloud.len()
@@ -168,19 +199,17 @@ fn check_outputs(out: &Path) -> ModelFile {
 }
 
 fn scan_case(name: &str, hierarchy: &str) -> (ModelFile, f64, String) {
-    let (capture, calib, truth) = case(name);
+    let (_, _, truth) = case(name);
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("out");
-    let stdout = ok(&[
-        "scan",
-        capture.to_str().unwrap(),
-        "--calib",
-        calib.to_str().unwrap(),
-        "--hierarchy",
-        hierarchy,
-        "-o",
-        out.to_str().unwrap(),
-    ]);
+    let mut args = scan_args(name);
+    assert!(
+        args.contains(&format!("--hierarchy={hierarchy}")),
+        "{args:?}"
+    );
+    args.push(format!("--output={}", out.display()));
+    let args: Vec<&str> = args.iter().map(String::as_str).collect();
+    let stdout = ok(&args);
     // One line per stage with its time.
     for stage in ["capture 0", "merge", "segment", "fit", "report"] {
         assert!(
@@ -197,20 +226,6 @@ fn scan_case(name: &str, hierarchy: &str) -> (ModelFile, f64, String) {
 }
 
 #[test]
-fn structured_light_scan_writes_every_output_and_a_spoon_model() {
-    let (model, err, out) = scan_case("spoon-structured-light", "spoon");
-    assert_eq!(model.hierarchy, "spoon");
-    assert!(
-        model.tree.len() >= 4,
-        "root and its three children at least"
-    );
-    assert!(
-        err.is_finite() && err < 20.0,
-        "error {err:.3} %; stdout:\n{out}"
-    );
-}
-
-#[test]
 fn shadow_scan_writes_every_output_and_a_banana_model() {
     let (model, err, out) = scan_case("banana-shadow-sweep", "banana");
     assert_eq!(model.hierarchy, "banana");
@@ -218,22 +233,32 @@ fn shadow_scan_writes_every_output_and_a_banana_model() {
         model.tree.len() >= 4,
         "root and its three children at least"
     );
+    // Two sweeps, the banana turned over between them: the desk is removed
+    // in each view's own frame, and the merged halves give 1.36 % (one view
+    // alone: 6.9 %, its lower half never lit).
+    assert!(out.lines().any(|l| l.starts_with("capture 1")), "{out}");
+    assert!(out.contains("removed in each view's own frame"), "{out}");
     assert!(
-        err.is_finite() && err < 20.0,
+        err.is_finite() && err < 2.0,
         "error {err:.3} %; stdout:\n{out}"
     );
 }
 
-// The data reaching the fitter is within 0.15 mm RMS of the truth (the
-// scan's `segment` line states it), but the recognition stage still stops
-// at a node short of the truth's on these single-view scans (spoon: `bend`
-// or `width + bend`, 3–5 %; banana: `scale + cross_section`, ~7 %). These
-// two stay in the suite, run with `cargo test -- --ignored`, until it does.
+/// The demo's spoon: four turntable views under Gray-code light, merged
+/// (object points 0.13 mm RMS from the truth), fitted at the demo's Q.
+/// Every output file is checked by `scan_case`.
 #[test]
-#[ignore = "the fit stage's recognition does not yet reach the true node on single-view scans (see comment)"]
 fn structured_light_spoon_is_recovered_within_one_percent() {
     let (model, err, out) = scan_case("spoon-structured-light", "spoon");
     assert_eq!(model.hierarchy, "spoon");
+    assert!(
+        model.tree.len() >= 4,
+        "root and its three children at least"
+    );
+    // Four views → four range images and four capture stage lines.
+    for stage in ["capture 1", "capture 2", "capture 3"] {
+        assert!(out.lines().any(|l| l.starts_with(stage)), "{stage}:\n{out}");
+    }
     assert!(
         model.node == ["width", "depth", "bend"] && err <= 1.0,
         "chosen node {:?} (truth: width + depth + bend), error {err:.3} % of the major axis (≤ 1 % wanted); stdout:\n{out}",
@@ -241,8 +266,14 @@ fn structured_light_spoon_is_recovered_within_one_percent() {
     );
 }
 
+// The demo scans the banana twice, turned over between the sweeps (the
+// desk lamp never lights the lower half of a banana lying on the desk), and
+// merges the two with the known pose: object points 0.14 mm RMS from the
+// truth, error 1.36 % at node scale + cross_section (the rotation child
+// lowers D by only 0.0009, below any sensible Q). Stays in the suite for
+// `cargo test -- --ignored` until the fitter's last child gets closer.
 #[test]
-#[ignore = "the fit stage's recognition does not yet reach the true node on single-view scans (see above)"]
+#[ignore = "1.36 % at node scale + cross_section (see above)"]
 fn shadow_sweep_banana_is_recovered_within_one_percent() {
     let (model, err, out) = scan_case("banana-shadow-sweep", "banana");
     assert_eq!(model.hierarchy, "banana");

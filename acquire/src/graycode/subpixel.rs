@@ -236,7 +236,13 @@ impl SubpixelRefinement {
             .map(|p| (eval(&sol, p) - p.2 as f64).powi(2))
             .sum();
         let rms = (ss / pts.len() as f64).sqrt();
-        if (v - code).abs() <= 0.5 + self.tolerance && rms <= self.max_rms as f64 {
+        // Where stripes are finer than camera pixels (code gradient g > 1
+        // projector pixel per camera pixel) a pixel's footprint spans g
+        // codes, so its integer code may sit anywhere within ±g/2 of the
+        // value at its centre, and the anchors' camera-pixel-scale position
+        // errors grow by g in projector pixels: both limits scale with g.
+        let g = (sol[1].hypot(sol[2]) as f32).max(1.0);
+        if (v - code).abs() <= 0.5 * g + self.tolerance && rms <= (self.max_rms * g) as f64 {
             Fit::Value(v)
         } else {
             Fit::Inconsistent

@@ -405,3 +405,40 @@ fn decoding_is_deterministic_across_thread_counts() {
     assert_eq!(format!("{:?}", a.column), format!("{:?}", b.column));
     assert_eq!(format!("{:?}", a.row), format!("{:?}", b.row));
 }
+
+/// Stripes finer than camera pixels (a 640-wide camera under a 1280-wide
+/// projector, or a small render): each pixel spans ~2.5 projector columns,
+/// so its integer code may lie ±1.25 from the value at its centre. The
+/// sub-pixel fit's consistency limits scale with the local code gradient;
+/// with fixed limits a quarter of such pixels were rejected.
+#[test]
+fn stripes_finer_than_pixels_still_decode() {
+    let fine = |x: f64, y: f64| (2.5 * x + 0.1 * y + 3.0, 0.1 * x + 2.2 * y + 2.0);
+    let l = GrayCodeLayout::opencv(420, 280);
+    let mut frames = MemoryFrames::render(&l, W, H, 4, fine);
+    add_noise(&mut frames, 0.01);
+    let c = GrayCodeDecoder::default().decode(&l, &frames).unwrap();
+    let (mut n, mut dec, mut gross, mut s2) = (0, 0, 0, 0.0);
+    for y in 2..H - 2 {
+        for x in 2..W - 2 {
+            let (u, v) = fine(x as f64, y as f64);
+            n += 1;
+            let (Some(cu), Some(cv)) = (c.column_at(x, y), c.row_at(x, y)) else {
+                continue;
+            };
+            dec += 1;
+            let (eu, ev) = (cu as f64 - u, cv as f64 - v);
+            if eu.abs() > 3.0 || ev.abs() > 3.0 {
+                gross += 1;
+            } else {
+                s2 += eu * eu + ev * ev;
+            }
+        }
+    }
+    let (decoded, rms) = (dec as f64 / n as f64, (s2 / (2 * dec) as f64).sqrt());
+    eprintln!("fine stripes: decoded {decoded:.4}, gross {gross}, RMS {rms:.3} projector px");
+    assert!(decoded >= 0.97, "decoded {decoded}");
+    assert!(gross as f64 <= 0.001 * dec as f64, "{gross} gross errors");
+    // Well under the pixel's own footprint of 2.5 columns.
+    assert!(rms <= 0.5, "RMS {rms} projector pixels");
+}

@@ -30,6 +30,15 @@ pub struct ShadowDecoder {
     pub spatial_times: bool,
     /// How far (pixels) to look for the edge on each side of a pixel.
     pub spatial_search: usize,
+    /// A pixel whose intensity drops twice during the sweep, each time by
+    /// more than `max(second_dip · contrast, second_dip_floor)` below the
+    /// level before, saw two shadow passages: it straddles a depth edge
+    /// (part of it on an object, part on what is behind) or blur mixes two
+    /// surfaces, and whichever dip it is timed on, its point may belong to
+    /// the other surface. Such pixels get no times. `None` keeps them.
+    pub second_dip: Option<f32>,
+    /// Smallest drop (0–1 scale) counted as a dip, above the noise.
+    pub second_dip_floor: f32,
 }
 
 impl Default for ShadowDecoder {
@@ -40,6 +49,8 @@ impl Default for ShadowDecoder {
             prefetch: 4,
             spatial_times: true,
             spatial_search: 8,
+            second_dip: Some(0.15),
+            second_dip_floor: 0.08,
         }
     }
 }
@@ -49,6 +60,9 @@ impl Default for ShadowDecoder {
 pub struct ShadowDecoding {
     pub times: ShadowTimes,
     pub regions: Vec<RegionEdges>,
+    /// Pixels left without times because they saw two shadow passages
+    /// (see [`ShadowDecoder::second_dip`]).
+    pub ambiguous: usize,
 }
 
 /// Per-pixel running state of pass 2.
@@ -59,6 +73,11 @@ struct PixelState {
     drop_enter: f32,
     t_leave: f32,
     rise_leave: f32,
+    /// Dip counting with hysteresis: the running extreme (maximum while
+    /// rising, minimum while falling), the direction, and the dips so far.
+    extreme: f32,
+    falling: bool,
+    dips: u8,
 }
 
 /// The four candidate lines of a region in one frame, fitted before the
@@ -73,6 +92,13 @@ impl ShadowDecoder {
             return Err(AcquireError::Layout(format!(
                 "contrast threshold {t} must be in 0..1 (a fraction of full scale)"
             )));
+        }
+        if let Some(f) = self.second_dip {
+            if !(f.is_finite() && f > 0.0 && f < 1.0) {
+                return Err(AcquireError::Layout(format!(
+                    "second-dip fraction {f} must be in (0, 1)"
+                )));
+            }
         }
         let e = &self.edges;
         if !(e.inlier_distance.is_finite() && e.inlier_distance > 0.0) {
@@ -205,12 +231,16 @@ impl ShadowDecoder {
                     drop_enter: 0.0,
                     t_leave: f32::NAN,
                     rise_leave: 0.0,
+                    extreme: f32::NAN,
+                    falling: false,
+                    dips: 0,
                 }
                 .with_valid(hi - lo >= thr)
             })
             .collect();
         let mut cands: Vec<Vec<Candidates>> = vec![Vec::with_capacity(n); regions.len()];
         let h = height as usize;
+        let (dip, dip_floor) = (self.second_dip, self.second_dip_floor);
         let mut prev_frame: Option<Frame> = None;
         for start in (0..n).step_by(chunk) {
             let frames = load_chunk(start)?;
@@ -244,6 +274,9 @@ impl ShadowDecoder {
                             }
                             let i = base + x;
                             let d = v - 0.5 * (imin[i] + imax[i]);
+                            if let Some(f) = dip {
+                                s.count_dips(v, (f * (imax[i] - imin[i])).max(dip_floor));
+                            }
                             if k > 0 {
                                 let p = s.prev;
                                 // Sub-frame crossing by linear interpolation
@@ -286,9 +319,16 @@ impl ShadowDecoder {
         drop(prev_frame);
         let mut t_enter = Vec::with_capacity(state.len());
         let mut t_leave = Vec::with_capacity(state.len());
+        let mut ambiguous = 0;
         for s in &state {
-            t_enter.push(s.t_enter);
-            t_leave.push(s.t_leave);
+            if s.dips >= 2 && (s.t_enter.is_finite() || s.t_leave.is_finite()) {
+                ambiguous += 1;
+                t_enter.push(f32::NAN);
+                t_leave.push(f32::NAN);
+            } else {
+                t_enter.push(s.t_enter);
+                t_leave.push(s.t_leave);
+            }
         }
         drop(state);
         let times = ShadowTimes {
@@ -306,7 +346,11 @@ impl ShadowDecoder {
             .zip(cands)
             .map(|(r, c)| choose_direction(&times, r, c, thr, n))
             .collect::<Result<Vec<_>, _>>()?;
-        Ok(ShadowDecoding { times, regions })
+        Ok(ShadowDecoding {
+            times,
+            regions,
+            ambiguous,
+        })
     }
 
     /// The four candidate edge lines of a region in one frame.
@@ -347,7 +391,10 @@ impl ShadowDecoder {
                     }
                 }
             }
-            out[slot] = self.edges.fit_line(&pts, seed ^ slot as u64);
+            out[slot] = self
+                .edges
+                .fit_line(&pts, seed ^ slot as u64)
+                .filter(|l| self.edges.spans(l, &a, ScanOrder::Rows));
             let mut pts = Vec::new();
             for x in a.x0..=a.x1 {
                 buf.clear();
@@ -358,7 +405,10 @@ impl ShadowDecoder {
                     }
                 }
             }
-            out[slot + 2] = self.edges.fit_line(&pts, seed ^ (slot + 2) as u64);
+            out[slot + 2] = self
+                .edges
+                .fit_line(&pts, seed ^ (slot + 2) as u64)
+                .filter(|l| self.edges.spans(l, &a, ScanOrder::Columns));
         }
         out
     }
@@ -461,6 +511,28 @@ impl Spatial<'_> {
 }
 
 impl PixelState {
+    /// Zig-zag dip counter: a fall of more than `step` below the running
+    /// maximum is a dip; a rise of more than `step` above the running
+    /// minimum ends it. Noise smaller than `step` never counts.
+    fn count_dips(&mut self, v: f32, step: f32) {
+        if self.extreme.is_nan() {
+            self.extreme = v;
+        } else if self.falling {
+            if v < self.extreme {
+                self.extreme = v;
+            } else if v > self.extreme + step {
+                self.falling = false;
+                self.extreme = v;
+            }
+        } else if v > self.extreme {
+            self.extreme = v;
+        } else if v < self.extreme - step {
+            self.falling = true;
+            self.extreme = v;
+            self.dips = self.dips.saturating_add(1);
+        }
+    }
+
     /// Marks a pixel below the contrast threshold (`prev = ∞` is the flag).
     fn with_valid(mut self, valid: bool) -> Self {
         if !valid {
@@ -736,6 +808,42 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("frame 3"), "{e}");
+    }
+
+    #[test]
+    fn pixels_that_see_two_shadow_passages_get_no_time() {
+        // The band's passage for every pixel, and for 15 ≤ x < 20 a second,
+        // shallower dip early on (a pixel straddling a depth edge sees the
+        // shadow pass on both surfaces).
+        let (w, h, n) = (30u32, 10u32, 40usize);
+        let load = |k: usize| {
+            let mut f = band_frame(w, h, k, 1.0, 0.0, 4.0);
+            if (2..5).contains(&k) {
+                for y in 0..h {
+                    for x in 15..20 {
+                        f.data[(y * w + x) as usize] *= 0.7;
+                    }
+                }
+            }
+            Ok(f)
+        };
+        let out = ShadowDecoder::default()
+            .decode(n, load, &[], &ident)
+            .unwrap();
+        for y in 0..h {
+            assert!(out.times.t_enter[(y * w + 8) as usize].is_finite());
+            assert!(out.times.t_enter[(y * w + 17) as usize].is_nan());
+        }
+        assert_eq!(out.ambiguous, (h * 5) as usize);
+        // Switched off, the pixels keep their (largest-drop) times.
+        let keep = ShadowDecoder {
+            second_dip: None,
+            ..Default::default()
+        }
+        .decode(n, load, &[], &ident)
+        .unwrap();
+        assert_eq!(keep.ambiguous, 0);
+        assert!(keep.times.t_enter[17].is_finite());
     }
 
     #[test]

@@ -89,6 +89,16 @@ pub struct EdgeFinder {
     /// threshold; 2 fits a line to the four nearest samples, which averages
     /// noise along the edge profile.
     pub half_window: usize,
+    /// Smallest fraction of a region's scan lines whose crossings must agree
+    /// with the line: a line seen over a short stretch only (the shadow just
+    /// entering or leaving the region) fixes its direction poorly, and a
+    /// shadow plane through it would tilt.
+    pub min_scan_fraction: f64,
+    /// Fewest inliers of a line in a region with at least
+    /// `min_span / min_scan_fraction` scan lines: even where a line leaves
+    /// the box early, a stretch this short (pixels) would tilt its plane
+    /// (direction error ~ crossing noise / length).
+    pub min_span: usize,
 }
 
 impl Default for EdgeFinder {
@@ -99,6 +109,8 @@ impl Default for EdgeFinder {
             min_inliers: 5,
             min_inlier_fraction: 0.5,
             half_window: 2,
+            min_scan_fraction: 0.5,
+            min_span: 12,
         }
     }
 }
@@ -243,6 +255,32 @@ fn tls_line(pts: &[[f64; 2]], w: &[f64]) -> Option<([f64; 2], f64)> {
 }
 
 impl EdgeFinder {
+    /// Whether a line's inliers cover enough of the scan lines of `area`
+    /// that it crosses inside the box (see
+    /// [`EdgeFinder::min_scan_fraction`]). The line is in mapped
+    /// (undistorted) coordinates and the box in pixels; the difference of a
+    /// few pixels at most does not matter for this test.
+    pub fn spans(&self, line: &EdgeLine, area: &PixelBox, scan: ScanOrder) -> bool {
+        let [nx, ny] = line.normal;
+        // Along rows: x at row y; along columns: y at column x.
+        let (a, b, lo, hi, from, to) = match scan {
+            ScanOrder::Rows => (nx, ny, area.x0, area.x1, area.y0, area.y1),
+            ScanOrder::Columns => (ny, nx, area.y0, area.y1, area.x0, area.x1),
+        };
+        let total = (to - from + 1) as f64;
+        let floor = (self.min_scan_fraction * total).min(self.min_span as f64);
+        if a.abs() < 1e-9 {
+            return line.inliers as f64 >= floor;
+        }
+        let crossed = (from..=to)
+            .filter(|&v| {
+                let u = (line.offset - b * v as f64) / a;
+                u >= lo as f64 && u <= hi as f64
+            })
+            .count();
+        line.inliers as f64 >= floor.max(self.min_scan_fraction * crossed as f64)
+    }
+
     /// Fits a line to crossing points robustly. `seed` makes the RANSAC
     /// samples reproducible (the decoder uses the frame and region index).
     pub fn fit_line(&self, pts: &[[f64; 2]], seed: u64) -> Option<EdgeLine> {
@@ -399,6 +437,32 @@ mod tests {
             assert!(l.distance(p).abs() < 1e-9, "{}", l.distance(p));
         }
         assert!(l.rms < 1e-9);
+    }
+
+    #[test]
+    fn a_line_seen_over_a_short_stretch_is_not_trusted() {
+        let f = EdgeFinder::default();
+        let area = PixelBox {
+            x0: 0,
+            y0: 0,
+            x1: 59,
+            y1: 19,
+        };
+        let line = |rows: std::ops::Range<u32>| {
+            let pts: Vec<[f64; 2]> = rows.map(|v| [10.0 + 0.2 * v as f64, v as f64]).collect();
+            f.fit_line(&pts, 3).unwrap()
+        };
+        // Crossing all 20 rows of the box: seen in all, or in 8 only.
+        assert!(f.spans(&line(0..20), &area, ScanOrder::Rows));
+        assert!(!f.spans(&line(6..14), &area, ScanOrder::Rows));
+        // A line that leaves the box after 10 rows, seen in those 10: fine
+        // (half the region's 20 rows); seen in 6 of them: too short.
+        let steep = |rows: std::ops::Range<u32>| {
+            let pts: Vec<[f64; 2]> = rows.map(|v| [50.0 + v as f64, v as f64]).collect();
+            f.fit_line(&pts, 3).unwrap()
+        };
+        assert!(f.spans(&steep(0..10), &area, ScanOrder::Rows));
+        assert!(!f.spans(&steep(0..6), &area, ScanOrder::Rows));
     }
 
     #[test]

@@ -11,22 +11,31 @@
 //! linear in t. So each lamp point shadows X during one exact interval
 //! [t₋, t₊] where |d| < ρ, and a frame exposed over [i − e/2, i + e/2]
 //! receives the lamp point's light for the exposure minus the overlap: the
-//! motion blur is integrated exactly, not sampled.
+//! motion blur is integrated exactly, not sampled. A stick that also turns
+//! (û(t) rotating uniformly) makes d(t) slightly non-linear; the interval's
+//! ends are then found by Newton's method from the linear solution.
 
 use nalgebra::{Point3, Vector3};
 use rayon::prelude::*;
 
-use super::trace_samples;
 use crate::scene::StickSpec;
-use crate::sensor::Sensor;
+use crate::sensor::{subpixel_offsets, Sensor};
 use crate::world::{SurfaceHit, World};
 use crate::DatasetError;
 
 /// The stick's motion.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StickSweep {
-    /// Unit axis direction.
+    /// Unit axis direction at t = 0.
     pub axis: Vector3<f64>,
+    /// Unit rotation axis and total angle of the stick's turning (zero for
+    /// a stick kept parallel to itself). The angle grows as (t / T)², T the
+    /// last frame's time: a steadily increasing tilt. (A uniform turn with
+    /// the uniform translation would make every position of the axis pass,
+    /// to first order, through one point, and the shadow planes would all
+    /// share the line through the lamp and that point.)
+    pub turn_axis: Vector3<f64>,
+    pub turn_angle: f64,
     /// Axis centre at t = 0 (world).
     pub start: Point3<f64>,
     /// Displacement per frame.
@@ -42,8 +51,24 @@ impl StickSweep {
     pub fn from_spec(s: &StickSpec) -> Self {
         let start = Point3::from(s.start);
         let end = Point3::from(s.end);
+        let axis = Vector3::from(s.direction).normalize();
+        let (turn_axis, turn_angle) = match s.end_direction {
+            Some(e) => {
+                let e = Vector3::from(e).normalize();
+                let k = axis.cross(&e);
+                let sin = k.norm();
+                if sin < 1e-12 {
+                    (Vector3::z(), 0.0)
+                } else {
+                    (k / sin, sin.atan2(axis.dot(&e)))
+                }
+            }
+            None => (Vector3::z(), 0.0),
+        };
         Self {
-            axis: Vector3::from(s.direction).normalize(),
+            axis,
+            turn_axis,
+            turn_angle,
             start,
             velocity: (end - start) / (s.frames.max(2) - 1) as f64,
             radius: s.radius,
@@ -56,6 +81,47 @@ impl StickSweep {
     /// The axis centre at time t (frame units).
     pub fn centre(&self, t: f64) -> Point3<f64> {
         self.start + self.velocity * t
+    }
+
+    /// The unit axis direction at time t.
+    pub fn axis_at(&self, t: f64) -> Vector3<f64> {
+        if self.turn_angle == 0.0 {
+            return self.axis;
+        }
+        let f = t / (self.frames.max(2) - 1) as f64;
+        nalgebra::Rotation3::from_axis_angle(
+            &nalgebra::Unit::new_unchecked(self.turn_axis),
+            self.turn_angle * f * f,
+        ) * self.axis
+    }
+
+    /// Signed distance at time t between the line through `l` along `rh`
+    /// and the stick's axis (`None` when they are parallel).
+    fn line_distance(&self, l: &Point3<f64>, rh: &Vector3<f64>, t: f64) -> Option<f64> {
+        let m = rh.cross(&self.axis_at(t));
+        let mn = m.norm();
+        (mn >= 1e-9).then(|| m.dot(&(self.centre(t) - l)) / mn)
+    }
+
+    /// The time at which the line distance reaches `target`, by Newton's
+    /// method from `t0` (exact in one step for a stick that does not turn).
+    fn solve(&self, l: &Point3<f64>, rh: &Vector3<f64>, target: f64, t0: f64) -> Option<f64> {
+        let mut t = t0;
+        for _ in 0..8 {
+            let d = self.line_distance(l, rh, t)? - target;
+            if d.abs() < 1e-9 {
+                return Some(t);
+            }
+            let h = 1e-3;
+            let slope =
+                (self.line_distance(l, rh, t + h)? - self.line_distance(l, rh, t - h)?) / (2.0 * h);
+            if slope.abs() < 1e-12 {
+                return None;
+            }
+            t -= d / slope;
+        }
+        let d = self.line_distance(l, rh, t)? - target;
+        (d.abs() < 1e-6).then_some(t)
     }
 
     /// The interval of t during which the stick hides lamp point `l` from
@@ -77,19 +143,24 @@ impl StickSweep {
         if d1.abs() < 1e-12 {
             return None;
         }
-        let tc = -d0 / d1;
+        let mut tc = -d0 / d1;
+        let (mut ta, mut tb) = ((self.radius - d0) / d1, (-self.radius - d0) / d1);
+        if self.turn_angle != 0.0 {
+            tc = self.solve(l, &rh, 0.0, tc)?;
+            ta = self.solve(l, &rh, self.radius, ta)?;
+            tb = self.solve(l, &rh, -self.radius, tb)?;
+        }
+        let axis = self.axis_at(tc);
         // Where the two lines meet at tc: L + s·r̂ = C(tc) + w·û.
         let dvec = self.centre(tc) - l;
-        let c = rh.dot(&self.axis);
-        let (a, b) = (rh.dot(&dvec), self.axis.dot(&dvec));
+        let c = rh.dot(&axis);
+        let (a, b) = (rh.dot(&dvec), axis.dot(&dvec));
         let den = 1.0 - c * c;
         let s = (a - c * b) / den;
         let w = (c * a - b) / den;
         if !(s > self.radius && s < len - self.radius) || w.abs() > self.half_length {
             return None;
         }
-        let ta = (self.radius - d0) / d1;
-        let tb = (-self.radius - d0) / d1;
         Some((ta.min(tb), ta.max(tb), tc))
     }
 
@@ -125,6 +196,41 @@ fn lit_fraction(a: f64, b: f64, lo: f64, hi: f64) -> f64 {
     1.0 - overlap / (hi - lo)
 }
 
+/// Like [`super::trace_samples`] (stratified jittered rays, `n × n` per
+/// pixel), but with each pixel's offsets shifted so their mean is the pixel
+/// centre. A pixel integrates the light over its whole square, whose
+/// centroid is the centre; four jittered rays whose centroid strays by
+/// ~0.07 px would move every pixel's apparent shadow crossing by as much —
+/// a rendering error, not a property of the scene — and the truth (taken
+/// at pixel centres) would not describe the frames. Centred, a shadow edge
+/// crosses the pixel's samples on average when it crosses the centre.
+fn trace_centred<T, F>(world: &World, n: u32, seed: u64, f: F) -> Vec<T>
+where
+    T: Send + Sync + Copy + Default,
+    F: Fn(Option<&SurfaceHit>) -> T + Sync,
+{
+    let (w, h) = (world.camera.width as usize, world.camera.height as usize);
+    let s = (n * n) as usize;
+    let mut out: Vec<T> = vec![T::default(); w * h * s];
+    out.par_chunks_mut(w * s).enumerate().for_each(|(y, row)| {
+        let mut offs = Vec::with_capacity(s);
+        for x in 0..w {
+            subpixel_offsets(n, seed, (y * w + x) as u64, &mut offs);
+            let m = offs
+                .iter()
+                .fold([0.0, 0.0], |a, o| [a[0] + o[0], a[1] + o[1]]);
+            let m = [m[0] / s as f64, m[1] / s as f64];
+            for (k, o) in offs.iter().enumerate() {
+                let hit = world
+                    .camera_ray(x as f64 + o[0] - m[0], y as f64 + o[1] - m[1])
+                    .and_then(|r| world.intersect(&r, f64::INFINITY));
+                row[x * s + k] = f(hit.as_ref());
+            }
+        }
+    });
+    out
+}
+
 /// Renders the sweep's frames in order, handing each (index, values) to
 /// `sink` before the next is made.
 pub fn render_shadow<F>(
@@ -142,7 +248,7 @@ where
         what: "a [lamp]",
     })?;
     let bg = world.background as f32;
-    let samples = trace_samples(world, supersampling, sensor.seed, |hit| match hit {
+    let samples = trace_centred(world, supersampling, sensor.seed, |hit| match hit {
         None => ShadowSample {
             x: [f32::NAN; 3],
             fixed: bg,
@@ -276,6 +382,8 @@ mod tests {
             half_length: 200.0,
             frames: 100,
             exposure: 1.0,
+            turn_axis: Vector3::z(),
+            turn_angle: 0.0,
         };
         let l = Point3::new(0.0, 0.0, 200.0);
         let x = Point3::new(0.0, 10.0, 0.0);
@@ -287,5 +395,33 @@ mod tests {
         assert!(sweep
             .interval(&Point3::new(0.0, 0.0, 150.0), &Point3::new(0.0, 0.0, 140.0))
             .is_none());
+    }
+
+    #[test]
+    fn a_turning_stick_shadows_where_its_tangent_plane_passes() {
+        let spec = StickSpec {
+            radius: 3.0,
+            length: 300.0,
+            direction: [0.2, 0.0, 1.0],
+            start: [-100.0, 0.0, 100.0],
+            end: [100.0, 0.0, 100.0],
+            frames: 101,
+            exposure: 0.9,
+            end_direction: Some([-0.2, 0.1, 1.0]),
+        };
+        let sweep = StickSweep::from_spec(&spec);
+        let l = Point3::new(0.0, -50.0, 400.0);
+        for x in [Point3::new(5.0, 10.0, 0.0), Point3::new(-40.0, 30.0, -20.0)] {
+            let (a, b, c) = sweep.interval(&x, &l).unwrap();
+            assert!(a < c && c < b);
+            let rh = (x - l).normalize();
+            for (t, want) in [(a, 3.0), (b, 3.0), (c, 0.0)] {
+                let d = sweep.line_distance(&l, &rh, t).unwrap().abs();
+                assert!((d - want).abs() < 1e-6, "{t}: {d}");
+            }
+        }
+        let end = sweep.axis_at(100.0);
+        let want = Vector3::new(-0.2, 0.1, 1.0).normalize();
+        assert!((end - want).norm() < 1e-12, "{end:?}");
     }
 }

@@ -63,7 +63,7 @@ pub struct ShadowTriangulator {
 impl Default for ShadowTriangulator {
     fn default() -> Self {
         Self {
-            max_enter_leave_distance: 5.0,
+            max_enter_leave_distance: 2.0,
             accept_single: true,
             contrast_threshold: 0.1,
             clip: None,

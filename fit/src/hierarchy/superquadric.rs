@@ -1,0 +1,169 @@
+//! Globally deformed superquadrics (paper §4; Barr 1981, "Superquadrics and
+//! angle-preserving transformations"; Barr 1984, "Global and local
+//! deformations of solid primitives"; Solina & Bajcsy 1990).
+//!
+//! Root: the superquadric with exponents ε1 (latitude) and ε2 (longitude)
+//! and semi-axes a1, a2, a3,
+//!
+//!   x0 = (a1·c(η)^ε1·c(ω)^ε2, a2·c(η)^ε1·s(ω)^ε2, a3·s(η)^ε1),
+//!
+//! with c^ε = sgn(cos)|cos|^ε ([`Expr::SignedPow`]), η = π(v − ½),
+//! ω = 2πu. Deeper levels add Barr's deformations along z, each first as a
+//! global scalar ([`GlobalForm::Deferred`]) and then as a curve over v:
+//!
+//! - taper t: x and y scale by 1 + t·z/a3;
+//! - bend (bx, by): a circular bend of curvature k = |(bx, by)| in the plane
+//!   through z and (bx, by), γ = k·z,
+//!   X = x + bx·w·z²·cosc(γ), Y = y + by·w·z²·cosc(γ), Z = w·z·sinc(γ),
+//!   w = 1 − (bx·x + by·y). This is Barr's bend, R − r = (1/k − r)(1 − cos γ),
+//!   Z = (1/k − r)·sin γ, rewritten with sinc and cosc so k = 0 is regular.
+//!
+//! As curves, t(v) and b(v) let the taper and the curvature vary along the
+//! axis (z is monotone in v).
+
+use std::f64::consts::PI;
+
+use super::ops::*;
+use super::{Expr, GlobalForm, GlobalInit, Hierarchy, Param, SlotSpec};
+
+fn scalar(name: &str, doc: &str, global: GlobalForm, refinable: bool) -> SlotSpec {
+    SlotSpec {
+        name: name.into(),
+        doc: doc.into(),
+        param: Param::V,
+        dim: 1,
+        closed: false,
+        global,
+        refinable,
+        initial_control_points: 4,
+    }
+}
+
+/// The superquadric surface with taper and bend as expressions of the
+/// slot components (for the hierarchy and for tests).
+pub fn surface() -> [Expr; 3] {
+    let eta = c(PI) * (v() - c(0.5));
+    let omega = c(2.0 * PI) * u();
+    let e1 = || slot("eps1", 0);
+    let e2 = || slot("eps2", 0);
+    let f1 = || spow(cos(eta.clone()), e1());
+    let zn = spow(sin(eta.clone()), e1());
+    let x0 = slot("a1", 0) * f1() * spow(cos(omega.clone()), e2());
+    let y0 = slot("a2", 0) * f1() * spow(sin(omega), e2());
+    let z = || slot("a3", 0) * zn.clone();
+    // Barr's linear taper along z (z/a3 = zn, no division by a3).
+    let s = || c(1.0) + slot("taper", 0) * zn.clone();
+    let x1 = || s() * x0.clone();
+    let y1 = || s() * y0.clone();
+    let bx = || slot("bend_x", 0);
+    let by = || slot("bend_y", 0);
+    let k = sqrt(bx() * bx() + by() * by());
+    let gamma = || k.clone() * z();
+    let w = || c(1.0) - (bx() * x1() + by() * y1());
+    let lift = || w() * z() * z() * cosc(gamma());
+    [
+        x1() + bx() * lift(),
+        y1() + by() * lift(),
+        w() * z() * sinc(gamma()),
+    ]
+}
+
+/// The globally deformed superquadric hierarchy: exponents and semi-axes at
+/// the root; taper and bend (x and y components) as globals one level down,
+/// their curves below that.
+pub fn superquadric() -> Hierarchy {
+    // An ellipsoid's RMS spread along an axis is a/√3 (a sphere's: r/√3).
+    let spread = |axes: Vec<usize>| {
+        GlobalForm::Free(GlobalInit::Spread {
+            axes,
+            factor: 3f64.sqrt(),
+        })
+    };
+    Hierarchy {
+        name: "superquadric".into(),
+        description: "globally deformed superquadric: exponents ε1, ε2 and semi-axes a1..a3 at the root; Barr's taper and bend along z as globals, then as curves along the axis".into(),
+        slots: vec![
+            scalar("eps1", "latitude exponent ε1 (1: ellipsoid, → 0: box-like, 2: diamond)", GlobalForm::Free(GlobalInit::Value(1.0)), false),
+            scalar("eps2", "longitude exponent ε2 (cross-section squareness)", GlobalForm::Free(GlobalInit::Value(1.0)), false),
+            scalar("a1", "semi-axis along x", spread(vec![0]), false),
+            // Seen from one side the minor spread is the view's depth, far
+            // less than the object's: start from the mean of x and y.
+            scalar("a2", "semi-axis along y", spread(vec![0, 1]), false),
+            // z carries the data's major axis, scaled to span [−1, 1].
+            scalar("a3", "semi-axis along z", GlobalForm::Free(GlobalInit::Value(1.0)), false),
+            scalar("taper", "linear taper along z: x and y scale by 1 + t·z/a3", GlobalForm::Deferred(0.0), true),
+            scalar("bend_x", "bend curvature toward x (per canonical unit)", GlobalForm::Deferred(0.0), true),
+            scalar("bend_y", "bend curvature toward y (per canonical unit)", GlobalForm::Deferred(0.0), true),
+        ],
+        surface: surface(),
+        closed_u: true,
+        closed_v: false,
+        principal_axes: [2, 0, 1],
+        major_length: 2.0,
+        try_every_axis: true,
+        // The undeformed root is symmetric under every axis flip.
+        symmetries: vec![
+            [-1, 1, 1],
+            [1, -1, 1],
+            [1, 1, -1],
+            [-1, -1, 1],
+            [-1, 1, -1],
+            [1, -1, -1],
+            [-1, -1, -1],
+        ],
+        constraints: vec![],
+        refinement: vec![],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::dual::Scalar;
+    use crate::truth::{superquadric_with, SuperquadricShape};
+
+    /// ∂x/∂(slot component) from the duals matches central differences,
+    /// also with no taper and no bend (k = 0, where sinc, cosc and the
+    /// guarded √ meet) and at the poles and seams of the parametrisation.
+    #[test]
+    fn surface_partials_match_central_differences() {
+        for (taper, bend) in [(0.0, [0.0, 0.0]), (0.3, [0.2, -0.15]), (-0.2, [0.0, 0.3])] {
+            let s = SuperquadricShape {
+                eps: [0.6, 1.3],
+                axes: [0.7, 0.5, 1.0],
+                taper,
+                bend,
+            };
+            let m = superquadric_with(&s, [0.0; 3], [1.0, 0.0, 0.0, 0.0]);
+            for &(u, v) in &[
+                (0.1, 0.3),
+                (0.25, 0.5),
+                (0.6, 0.02),
+                (0.0, 0.0),
+                (0.37, 1.0),
+                (0.9, 0.77),
+            ] {
+                let (x, j) = m.canonical_partials(u, v);
+                let surf = m.surface();
+                let comps = m.slot_components(u, v);
+                let n = surf.n_comp;
+                for k in 0..n {
+                    let h = 1e-6;
+                    let mut a = comps[..n].to_vec();
+                    let mut b = a.clone();
+                    a[k] += h;
+                    b[k] -= h;
+                    let (pa, pb) = (surf.eval(u, v, &a), surf.eval(u, v, &b));
+                    for c in 0..3 {
+                        let fd = (pa[c] - pb[c]) / (2.0 * h);
+                        assert!(
+                            (j[k][c] - fd).abs() <= 1e-6 * (1.0 + fd.abs()),
+                            "slot {k} coord {c} at ({u}, {v}), taper {taper}, bend {bend:?}: {} vs {fd}",
+                            j[k][c]
+                        );
+                        assert!(x[c].re().is_finite());
+                    }
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,145 @@
+//! Hierarchies written as files (issue 9): the spoon file reproduces the
+//! Rust spoon, and each new hierarchy recovers its own synthetic truth.
+//! Errors are symmetric RMS distances between truth and fit as % of the
+//! truth's major axis (metrics::error_percent), as in recognition.rs.
+
+use genscan_fit::composite::{
+    part_errors_percent, CompositeFit, CompositeFitter, CompositeHierarchy,
+};
+use genscan_fit::hierarchy::builtin;
+use genscan_fit::metrics::{error_percent, sample_random};
+use genscan_fit::recognise::{FitResult, Fitter};
+use genscan_fit::{truth, GenerativeModel, Hierarchy, SlotValue};
+
+fn fit(points: &[[f64; 3]], h: &Hierarchy) -> FitResult {
+    Fitter::default().fit(points, h).expect("fit succeeds")
+}
+
+fn chosen(m: &GenerativeModel) -> Vec<String> {
+    let mut c = m.curve_names();
+    c.sort();
+    c
+}
+
+#[test]
+fn spoon_file_fits_like_the_rust_spoon() {
+    let t = truth::spoon();
+    let pts = sample_random(&t, 6000, 4);
+    let file = Hierarchy::load("spoon").unwrap();
+    let a = fit(&pts, &file);
+    let b = fit(&pts, &builtin::spoon());
+    assert_eq!(chosen(&a.model), chosen(&b.model));
+    let mut worst = 0.0f64;
+    for (x, y) in a.model.slots.iter().zip(&b.model.slots) {
+        match (x, y) {
+            (SlotValue::Curve(p), SlotValue::Curve(q)) => {
+                assert_eq!(p.knots.len(), q.knots.len());
+                for (c, d) in p.control.iter().zip(&q.control) {
+                    worst = worst.max((c - d).abs());
+                }
+                for (c, d) in p.knots.iter().zip(&q.knots) {
+                    worst = worst.max((c - d).abs());
+                }
+            }
+            (SlotValue::Global(p), SlotValue::Global(q)) => worst = worst.max((p - q).abs()),
+            _ => panic!("different nodes"),
+        }
+    }
+    for (c, d) in a
+        .model
+        .translation
+        .iter()
+        .chain(&a.model.quaternion)
+        .zip(b.model.translation.iter().chain(&b.model.quaternion))
+    {
+        worst = worst.max((c - d).abs());
+    }
+    eprintln!("spoon file vs Rust spoon: largest difference {worst:e}");
+    assert!(worst <= 1e-9, "{worst:e}");
+}
+
+fn recovers(t: GenerativeModel, name: &str, node: &[&str]) {
+    let h = Hierarchy::load(name).unwrap();
+    let r = fit(&sample_random(&t, 15_000, 1), &h);
+    let e = error_percent(&t, &r.model);
+    eprintln!(
+        "{name}: node {:?}, error {e:.3} %, {} parameters, {:.2} s",
+        chosen(&r.model),
+        r.stats.parameters,
+        r.stats.seconds
+    );
+    assert_eq!(chosen(&r.model), node, "{:?}", r.tree);
+    assert!(e <= 0.5, "{name} error {e:.3} %");
+    assert!(r.stats.parameters < 100);
+}
+
+#[test]
+fn ladle_recovers_its_truth_within_0_5_percent() {
+    recovers(truth::ladle(), "ladle", &["bend", "depth", "width"]);
+}
+
+#[test]
+fn cup_handle_recovers_its_truth_within_0_5_percent() {
+    recovers(truth::cup_handle(), "cup_handle", &["bend"]);
+}
+
+/// Cup points with their true part labels (body 0, handle 1).
+fn cup_points() -> (Vec<[f64; 3]>, Vec<usize>) {
+    let t = truth::cup();
+    let mut pts = sample_random(&t.parts[0].1, 11_000, 2);
+    let mut labels = vec![0; pts.len()];
+    let h = sample_random(&t.parts[1].1, 4000, 3);
+    labels.extend(std::iter::repeat_n(1, h.len()));
+    pts.extend(h);
+    (pts, labels)
+}
+
+fn check_cup(fit: &CompositeFit, how: &str) {
+    let t = truth::cup();
+    let e = part_errors_percent(&t, &fit.model);
+    eprintln!(
+        "cup ({how}): body {:?} {:.3} %, handle {:?} {:.3} %, {} parameters, {:.2} s",
+        chosen(&fit.model.parts[0].1),
+        e[0],
+        chosen(&fit.model.parts[1].1),
+        e[1],
+        fit.model.parameter_count(),
+        fit.seconds
+    );
+    assert!(e[0] <= 0.5 && e[1] <= 0.5, "{how}: {e:?}");
+    assert_eq!(chosen(&fit.model.parts[1].1), ["bend"]);
+    assert!(fit
+        .model
+        .parts
+        .iter()
+        .all(|(_, m)| m.parameter_count() < 100));
+}
+
+#[test]
+fn cup_parts_recover_their_truth_with_a_user_segmentation() {
+    let (pts, labels) = cup_points();
+    let cup = CompositeHierarchy::load("cup").unwrap();
+    let fit = CompositeFitter::default()
+        .fit(&pts, &cup, Some(&labels))
+        .unwrap();
+    check_cup(&fit, "user segmentation");
+    assert_eq!(fit.labels, labels);
+}
+
+#[test]
+#[ignore = "known failure: fragile; measured handle 0.93 % / body 0.27 % (99.0 % of points on their part) and, after an engine change, handle 19 % / body 4.9 % (89.8 %): the body claims the handle's end where they meet"]
+fn cup_parts_recover_their_truth_split_by_the_initial_guess() {
+    let (pts, labels) = cup_points();
+    let cup = CompositeHierarchy::load("cup").unwrap();
+    let fit = CompositeFitter::default().fit(&pts, &cup, None).unwrap();
+    let agree = fit
+        .labels
+        .iter()
+        .zip(&labels)
+        .filter(|(a, b)| a == b)
+        .count() as f64
+        / labels.len() as f64;
+    eprintln!("cup: {:.2} % of points on their true part", 100.0 * agree);
+    check_cup(&fit, "initial guess");
+    assert!(agree >= 0.98, "{agree}");
+}
