@@ -581,6 +581,8 @@ pub(crate) struct Correspondence {
     /// The paper's Φ (eq. 8, point-to-point) at the time of the renewal,
     /// over the visible samples and with the robust loss's cost.
     pub phi: f64,
+    /// The model→data half of `phi` (the rest is data→model).
+    pub phi_model: f64,
     /// |Sd| + |Sm| (visible samples, data points not trimmed away).
     pub n_total: usize,
     /// The two parts of `n_total`.
@@ -676,8 +678,8 @@ pub(crate) fn correspond(
             sumsq[i] += w * dot(*y, *y);
         }
     }
-    let phi =
-        fwd.iter().zip(&model_w).map(|(f, w)| w * f.1).sum::<f64>() + data_cost.iter().sum::<f64>();
+    let phi_model = fwd.iter().zip(&model_w).map(|(f, w)| w * f.1).sum::<f64>();
+    let phi = phi_model + data_cost.iter().sum::<f64>();
     let n_model = model_w.iter().filter(|w| **w > 0.0).count();
     let n_data = data_w.iter().filter(|w| **w > 0.0).count();
     let n_total = n_model + n_data;
@@ -690,6 +692,7 @@ pub(crate) fn correspond(
         normal,
         planar,
         phi,
+        phi_model,
         n_total: n_total.max(1),
         n_model,
         n_data,

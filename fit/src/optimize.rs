@@ -128,9 +128,9 @@ impl<'a> Problem<'a> {
         (c.phi, (c.phi / c.n_total as f64).sqrt())
     }
 
-    /// Φ (as in [`Problem::phi_and_d`]) with the numbers of model samples
-    /// and data points that count in it.
-    pub fn phi_and_counts(&mut self) -> (f64, usize, usize) {
+    /// Φ's two halves at the current model: (model→data Φ, |Sm|,
+    /// data→model Φ, |Sd|).
+    pub fn phi_halves(&mut self) -> (f64, usize, f64, usize) {
         let s = evaluate(&self.model, &self.grid, false);
         self.stats.evaluations += 1;
         let c = correspond(
@@ -141,7 +141,7 @@ impl<'a> Problem<'a> {
             Residual::PointToPoint,
             &self.weighting,
         );
-        (c.phi, c.n_model, c.n_data)
+        (c.phi_model, c.n_model, c.phi - c.phi_model, c.n_data)
     }
 
     fn f_at(&mut self, p: &[f64], corr: &Correspondence) -> f64 {

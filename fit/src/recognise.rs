@@ -120,16 +120,19 @@ pub struct FitOptions {
     pub robust: RobustLoss,
     /// Compare recognition costs with D's floor (what the true surface
     /// would score: noise, data spacing, sample spacing) taken out in
-    /// quadrature; false (the default) gives the paper's C = D + N·Q.
-    /// Sparse or noisy data need it (the floor eats the Q a curve must buy);
-    /// near the floor it also magnifies how well the coarse child fits
-    /// converged, which can add a curve a clean model does not need (the
-    /// bowl gains a rotation), hence off by default.
+    /// quadrature, per half of Φ (the default; see `Fitter::measure`);
+    /// false gives the paper's C = D + N·Q.
+    /// Sparse or noisy data need it: the floor sits in D and eats the Q a
+    /// curve must buy (the spoon's depth curve is refused at 1 500 points
+    /// or σ = 0.5 % noise with the paper's cost).
     pub floor_corrected_cost: bool,
 }
 
 /// Data points probed to estimate D's floor.
 const FLOOR_PROBES: usize = 3000;
+
+/// D, its floor F and the error e the cost charges ([`Fitter::measure`]).
+type Measured = (f64, f64, f64);
 
 impl Default for FitOptions {
     fn default() -> Self {
@@ -152,7 +155,7 @@ impl Default for FitOptions {
             max_search_nodes: 64,
             visibility: Some(VisibilityOptions::default()),
             robust: RobustLoss::None,
-            floor_corrected_cost: false,
+            floor_corrected_cost: true,
         }
     }
 }
@@ -169,10 +172,11 @@ pub struct RecognitionNode {
     /// D of eq. 5 at unit size.
     pub d: f64,
     /// D's floor F (what the true surface would score with these data and
-    /// samples); the cost uses √(D² − F²). 0 when not estimated.
+    /// samples). 0 when not estimated.
     #[serde(default)]
     pub floor: f64,
-    /// C = D + N·Q (eq. 1).
+    /// C = D + N·Q (eq. 1); with the floor-corrected cost, C = e + N·Q with
+    /// e ≤ D the model's error above the floor (per half of Φ, the larger).
     pub cost: f64,
     /// Free parameters.
     pub parameters: usize,
@@ -459,11 +463,24 @@ impl Fitter {
 
         // Step 2: the root, from every distinct initial pose.
         let t0 = Instant::now();
-        let candidates = root_candidates(hierarchy, &cloud.points, &axes, &ext)?;
+        let mut candidates = root_candidates(hierarchy, &cloud.points, &axes, &ext)?;
+        // Partial views: also start behind the visible cap.
+        if weighting.visibility.is_some() {
+            candidates.extend(behind_view_candidates(
+                hierarchy,
+                &cloud.points,
+                &weighting.sensors,
+            )?);
+        }
+        // Choose at the working sample density: D's data→model half carries
+        // the grid's spacing (h²/12 per datum, see `measure`), which on a
+        // 24 × 24 grid outweighs shape and favours small models — the bowl
+        // then starts across its diameter and needs a rotation curve.
+        let select_samples = o.samples;
         let coarse: Vec<(f64, GenerativeModel, SolveStats)> = candidates
             .into_par_iter()
             .map(|m| {
-                let (nu, nv) = self.dims(&m, (24, 24));
+                let (nu, nv) = self.dims(&m, select_samples);
                 let mut p = ctx.problem(m, nu, nv);
                 p.solve(o.optimizer, self.coarse_limits(6));
                 let (_, d) = p.phi_and_d();
@@ -481,7 +498,7 @@ impl Fitter {
         let (nu, nv) = self.dims(&root, o.samples);
         let mut p = ctx.problem(root, nu, nv);
         p.solve(o.optimizer, self.limits(o.max_renewals));
-        let (d, floor) = self.measure(&ctx, &mut p);
+        let (d, floor, error) = self.measure(&ctx, &mut p);
         root_stats += p.stats;
         let current = p.model;
         node_models.push(current.clone());
@@ -491,7 +508,7 @@ impl Fitter {
             level: 0,
             d,
             floor,
-            cost: self.cost(d, floor, 0),
+            cost: self.cost(error, 0),
             parameters: current.parameter_count(),
             iterations: root_stats.iterations,
             evaluations: root_stats.evaluations,
@@ -681,7 +698,7 @@ impl Fitter {
                 .iter()
                 .map(|&(pi, _)| self.dims(&models[pi], o.samples))
                 .collect();
-            let results: Vec<(GenerativeModel, (f64, f64), SolveStats, f64)> = jobs
+            let results: Vec<(GenerativeModel, Measured, SolveStats, f64)> = jobs
                 .par_iter()
                 .zip(dims.par_iter())
                 .map(|(&(pi, k), &d)| {
@@ -691,7 +708,7 @@ impl Fitter {
                 })
                 .collect();
             let mut level_nodes = Vec::new();
-            for ((m, (d, floor), st, secs), &(pi, _)) in results.into_iter().zip(&jobs) {
+            for ((m, (d, floor, error), st, secs), &(pi, _)) in results.into_iter().zip(&jobs) {
                 stats += st;
                 let level = tree[pi].level + 1;
                 tree.push(RecognitionNode {
@@ -700,7 +717,7 @@ impl Fitter {
                     level,
                     d,
                     floor,
-                    cost: self.cost(d, floor, level),
+                    cost: self.cost(error, level),
                     parameters: m.parameter_count(),
                     iterations: st.iterations,
                     evaluations: st.evaluations,
@@ -743,7 +760,7 @@ impl Fitter {
         parent: &GenerativeModel,
         k: usize,
         dims: (usize, usize),
-    ) -> (GenerativeModel, (f64, f64), SolveStats) {
+    ) -> (GenerativeModel, Measured, SolveStats) {
         let o = &self.options;
         let spec = &parent.hierarchy.slots[k];
         // A curve (or a released deferred global: then no knots are added).
@@ -765,30 +782,40 @@ impl Fitter {
         (p.model, m, p.stats)
     }
 
-    /// D of eq. 5 at the current model and its floor F: the D the true
-    /// surface itself would score with these data and this sample grid
-    /// (noise along the normal and the data's spacing for the model→data
-    /// half; noise and the grid's spacing for the data→model half).
-    fn measure(&self, ctx: &Ctx, p: &mut Problem) -> (f64, f64) {
-        let (phi, n_model, n_data) = p.phi_and_counts();
+    /// D of eq. 5 at the current model, its floor F (the D the true
+    /// surface itself would score with these data and this sample grid:
+    /// noise along the normal and the data's spacing for the model→data
+    /// half; noise and the grid's spacing for the data→model half), and the
+    /// model's error e that the cost charges (D itself without a floor).
+    fn measure(&self, ctx: &Ctx, p: &mut Problem) -> Measured {
+        let (phi_m, n_model, phi_d, n_data) = p.phi_halves();
         let n = (n_model + n_data).max(1) as f64;
-        let d = (phi / n).sqrt();
+        let d = ((phi_m + phi_d) / n).sqrt();
         let Some(fl) = ctx.floor else {
-            return (d, 0.0);
+            return (d, 0.0, d);
         };
         let (hu, hv) = grid_spacing(&p.model, p.grid.us.len(), p.grid.vs.len());
-        let f2 = (n_model as f64 * fl.surface_nn2
-            + n_data as f64 * (fl.noise2 + (hu * hu + hv * hv) / 12.0))
-            / n;
-        (d, f2.sqrt())
+        let (fm2, fd2) = (fl.surface_nn2, fl.noise2 + (hu * hu + hv * hv) / 12.0);
+        let f2 = (n_model as f64 * fm2 + n_data as f64 * fd2) / n;
+        // Errors add in squares, so each half's excess over its own floor
+        // estimates the model's squared error e². Noise along the normal
+        // hides an offset smaller than σ from the model→data half (the
+        // nearest datum is one the noise moved toward the model), so there
+        // the data→model half sees more; without noise the halves agree.
+        // Each is a lower bound in its own way: the larger is taken, but
+        // never above D (the paper's charge), so e = D as the floor → 0
+        // (the larger half always exceeds the pooled D² then).
+        let em2 = phi_m / n_model.max(1) as f64 - fm2;
+        let ed2 = phi_d / n_data.max(1) as f64 - fd2;
+        (d, f2.sqrt(), em2.max(ed2).clamp(0.0, d * d).sqrt())
     }
 
-    /// C of eq. 1 with D's floor taken out in quadrature: errors add in
-    /// squares, so a floor F (noise, sparse data, outliers) shrinks the drop
-    /// a curve buys in D from e to √(F² + e²) − F, and the paper's Q would
-    /// refuse curves the data clearly need.
-    fn cost(&self, d: f64, floor: f64, level: usize) -> f64 {
-        (d * d - floor * floor).max(0.0).sqrt() + level as f64 * self.options.q
+    /// C of eq. 1 with the error e from [`Fitter::measure`] in place of D
+    /// (they agree without a floor): a floor F (noise, sparse data) in D
+    /// shrinks the drop a curve buys from e to √(F² + e²) − F, and the
+    /// paper's Q would refuse curves the data clearly need.
+    fn cost(&self, error: f64, level: usize) -> f64 {
+        error + level as f64 * self.options.q
     }
 
     /// Step 5's refinement: Nc = E/τ new control points per curve (eq. 18–19),
@@ -1004,4 +1031,144 @@ fn root_candidates(
         }
     }
     Ok(out)
+}
+
+/// Sensors whose line of sight seeds [`behind_view_candidates`] (each adds
+/// `VIEW_DEPTHS.len()` completions × the root's axis orders).
+const MAX_VIEW_SENSORS: usize = 4;
+
+/// Where the object's centre may lie behind the centroid of a one-sided
+/// view, as fractions of the view's lateral radius. A sphere of radius r
+/// showing a cap of a fraction k < ½ of its area has its centre r(1 − k)
+/// behind the cap's centroid and a lateral radius r·√(1 − (1 − 2k)²):
+/// 0.5 radii for k = ½, 0.76 for k = 0.3, 1.19 for k = 0.15. The fractions
+/// bracket that range; the fit chooses among them by D.
+const VIEW_DEPTHS: [f64; 3] = [0.5, 0.8, 1.1];
+
+/// Initial root models for data seen from one side (unit frame, centroid
+/// at the origin): a sensor sees only the near side of an object, so the
+/// data's centroid lies in front of the object's centre and its spread
+/// along the line of sight is far less than the object's. For each sensor
+/// and each assumed depth δ of the centre behind the centroid along the
+/// line of sight v, the data are completed by their mirror image in the
+/// plane through the centroid + δ·v perpendicular to v, and the usual
+/// principal-axis candidates ([`root_candidates`]) are built from that
+/// completed cloud. The completion is only a guess for the start; the fit
+/// itself sees the real data. None for roots that are not mirror-symmetric.
+fn behind_view_candidates(
+    h: &Hierarchy,
+    pts: &[[f64; 3]],
+    sensors: &[Sensor],
+) -> Result<Vec<GenerativeModel>, FitError> {
+    // The view's direction in the object's frame is unknown, so completing
+    // by a mirror image is consistent with the root only if the root is
+    // mirror-symmetric in each of its canonical planes (an ellipsoid, a
+    // superquadric; not a spoon, whose bowl is one-sided in depth).
+    let mirror_symmetric = (0..3).all(|k| {
+        let mut f = [1i8; 3];
+        f[k] = -1;
+        h.symmetries.contains(&f)
+    });
+    let mut out = Vec::new();
+    if !mirror_symmetric {
+        return Ok(out);
+    }
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    for s in sensors.iter().take(MAX_VIEW_SENSORS) {
+        // Line of sight from the sensor to the data's centroid (the origin).
+        let l = dot(s.origin, s.origin).sqrt();
+        if !(l > 1e-9) {
+            continue;
+        }
+        let v = s.origin.map(|x| -x / l);
+        // Lateral radius: a uniform disc of radius R has RMS radius R/√2.
+        let ms = pts
+            .iter()
+            .map(|p| {
+                let d = dot(*p, v);
+                dot(*p, *p) - d * d
+            })
+            .sum::<f64>()
+            / pts.len() as f64;
+        let radius = (2.0 * ms).sqrt();
+        for f in VIEW_DEPTHS {
+            let delta = f * radius;
+            let mut completed = pts.to_vec();
+            completed.extend(pts.iter().map(|p| {
+                let k = 2.0 * (dot(*p, v) - delta);
+                [p[0] - k * v[0], p[1] - k * v[1], p[2] - k * v[2]]
+            }));
+            let (n, cpts, axes, ext) = normalize(&completed)?;
+            for mut m in root_candidates(h, &cpts, &axes, &ext)? {
+                // From the completed cloud's unit frame back to the data's:
+                // x = c + x'/s.
+                let t = m.translation;
+                m.translation = [0, 1, 2].map(|k| n.center[k] + t[k] / n.scale);
+                m.quaternion = m.quaternion.map(|x| x / n.scale.sqrt());
+                m.validate()?;
+                out.push(m);
+            }
+        }
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Seen from one side, a sphere's cap has its centroid well in front of
+    /// the centre; one of the behind-the-view candidates starts near the
+    /// true centre with about the true radius, the ordinary ones do not.
+    #[test]
+    fn behind_view_candidates_start_behind_a_one_sided_cap() {
+        let h = crate::hierarchy::builtin::by_name("superquadric").unwrap();
+        let (r, sensor) = (1.0, [0.3, -0.4, 4.0]);
+        // Front-facing points of a Fibonacci sphere (area-uniform).
+        let n = 2000;
+        let cap: Vec<[f64; 3]> = (0..n)
+            .map(|i| {
+                let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+                let a = i as f64 * std::f64::consts::PI * (3.0 - 5f64.sqrt());
+                let s = (1.0 - z * z).sqrt();
+                [r * s * a.cos(), r * s * a.sin(), r * z]
+            })
+            .filter(|p| {
+                let d = [sensor[0] - p[0], sensor[1] - p[1], sensor[2] - p[2]];
+                p[0] * d[0] + p[1] * d[1] + p[2] * d[2] > 0.0
+            })
+            .collect();
+        let m = cap.len() as f64;
+        let c = cap.iter().fold([0.0; 3], |a, p| {
+            [a[0] + p[0] / m, a[1] + p[1] / m, a[2] + p[2] / m]
+        });
+        let pts: Vec<[f64; 3]> = cap.iter().map(|p| [0, 1, 2].map(|k| p[k] - c[k])).collect();
+        let centre = c.map(|x| -x);
+        let s = Sensor::at([0, 1, 2].map(|k| sensor[k] - c[k]));
+        let err = |m: &GenerativeModel| {
+            let t = m.translation;
+            let e = [0, 1, 2].map(|k| t[k] - centre[k]);
+            (e[0] * e[0] + e[1] * e[1] + e[2] * e[2]).sqrt()
+        };
+        let behind = behind_view_candidates(&h, &pts, std::slice::from_ref(&s)).unwrap();
+        assert_eq!(behind.len(), VIEW_DEPTHS.len() * 3);
+        let best = behind.iter().map(err).fold(f64::INFINITY, f64::min);
+        assert!(best < 0.15 * r, "closest behind-view centre {best}");
+        // The ordinary principal-axis start sits on the cap's centroid.
+        assert!(
+            err(&root_candidates(
+                &h,
+                &pts,
+                &[[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                &[2.0; 3]
+            )
+            .unwrap()[0])
+                > 0.5 * r
+        );
+        // Not for roots without mirror symmetry in every canonical plane.
+        let spoon = crate::hierarchy::builtin::by_name("spoon").unwrap();
+        assert!(behind_view_candidates(&spoon, &pts, &[s])
+            .unwrap()
+            .is_empty());
+    }
 }

@@ -84,7 +84,7 @@ fn spoon_refines_width_depth_and_bend_within_0_5_percent() {
     }
 }
 
-fn sparse_case(t: GenerativeModel, h: Hierarchy) {
+fn sparse_case(t: GenerativeModel, h: Hierarchy) -> FitResult {
     let r = fit(&sparse(&t), &h);
     let e = error_percent(&t, &r.model);
     eprintln!(
@@ -94,9 +94,10 @@ fn sparse_case(t: GenerativeModel, h: Hierarchy) {
     );
     assert!(e <= 1.0, "{}: {e:.3} %", h.name);
     assert!(r.stats.parameters < 100);
+    r
 }
 
-fn noisy_case(t: GenerativeModel, h: Hierarchy) {
+fn noisy_case(t: GenerativeModel, h: Hierarchy) -> FitResult {
     let r = fit(&noisy(&t, 15_000, 0.005), &h);
     let e = error_percent(&t, &r.model);
     eprintln!(
@@ -105,6 +106,7 @@ fn noisy_case(t: GenerativeModel, h: Hierarchy) {
         r.model.curve_names()
     );
     assert!(e <= 0.4, "{}: {e:.3} %", h.name);
+    r
 }
 
 #[test]
@@ -119,42 +121,38 @@ fn banana_noisy_data_within_0_4_percent_of_the_true_surface() {
 
 /// The spoon's depth curve buys less D than Q = 0.01 once the data's own
 /// floor (noise, or the spacing of 1 500 points) is in D: with the paper's
-/// cost recognition drops it (1.28 % sparse, 1.18 % noisy). The
+/// cost recognition drops it (1.28 % sparse, 1.18 % noisy). The default
 /// floor-corrected cost (FitOptions::floor_corrected_cost) keeps it.
-fn floor_corrected() -> Fitter {
-    Fitter::new(genscan_fit::recognise::FitOptions {
-        floor_corrected_cost: true,
-        ..Default::default()
-    })
-}
-
 #[test]
 fn spoon_sparse_data_within_1_percent() {
-    let t = truth::spoon();
-    let r = floor_corrected()
-        .fit(&sparse(&t), &builtin::spoon())
-        .expect("fit");
-    let e = error_percent(&t, &r.model);
-    eprintln!(
-        "spoon with 90 % removed: {:?}, error {e:.3} %",
-        r.model.curve_names()
-    );
-    assert!(e <= 1.0, "spoon: {e:.3} %");
-    assert!(r.stats.parameters < 100);
+    let r = sparse_case(truth::spoon(), builtin::spoon());
+    assert_eq!(chosen(&r), ["bend", "depth", "width"], "{:?}", r.tree);
 }
 
 #[test]
 fn spoon_noisy_data_within_0_4_percent_of_the_true_surface() {
+    let r = noisy_case(truth::spoon(), builtin::spoon());
+    assert_eq!(chosen(&r), ["bend", "depth", "width"], "{:?}", r.tree);
+}
+
+/// The paper's cost stays selectable and reduces to D + N·Q.
+#[test]
+fn paper_cost_is_d_plus_n_q() {
     let t = truth::spoon();
-    let r = floor_corrected()
-        .fit(&noisy(&t, 15_000, 0.005), &builtin::spoon())
+    let f = Fitter::new(genscan_fit::recognise::FitOptions {
+        floor_corrected_cost: false,
+        ..Default::default()
+    });
+    let r = f
+        .fit(&sample_random(&t, 2_000, 3), &builtin::spoon())
         .expect("fit");
-    let e = error_percent(&t, &r.model);
-    eprintln!(
-        "spoon with σ = 0.5 %: {:?}, error {e:.3} %",
-        r.model.curve_names()
-    );
-    assert!(e <= 0.4, "spoon: {e:.3} %");
+    for n in &r.tree {
+        assert_eq!(n.floor, 0.0);
+        assert!(
+            (n.cost - (n.d + n.level as f64 * 0.01)).abs() < 1e-12,
+            "{n:?}"
+        );
+    }
 }
 
 #[test]

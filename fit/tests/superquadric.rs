@@ -207,7 +207,7 @@ fn run_trials(trials: u64, keep: f64, n: usize, visibility: bool) -> Vec<f64> {
 }
 
 #[test]
-#[ignore = "known failure: 0/40 below 0.05, median 0.255 (the fit settles on a smaller model shifted toward the sensor)"]
+#[ignore = "known failure: 0/40 below 0.05, median 0.254, 80th pct 0.301 (with behind-the-view root candidates; the fit still settles on a smaller model shifted toward the sensor)"]
 fn superquadrics_from_partial_views_within_5_percent_chamfer() {
     let r = run_trials(40, 0.3, 1500, true);
     let pass = r.iter().filter(|&&x| x < 0.05).count();

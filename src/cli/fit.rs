@@ -93,7 +93,7 @@ pub struct FitArgs {
     #[arg(long, value_parser = parse_sensor)]
     pub sensor: Vec<[f64; 3]>,
     /// Recognition cost.
-    #[arg(long, value_enum, default_value = "paper")]
+    #[arg(long, value_enum, default_value = "floor")]
     pub cost: CostArg,
 }
 
@@ -246,26 +246,35 @@ fn run_composite(
 }
 
 pub fn run_hierarchies(_: HierarchiesArgs) -> CliResult {
-    for h in builtin::all() {
+    let singles = builtin::all();
+    let composites = genscan_fit::hierarchy_file::builtin_composites();
+    // One column for the names, as wide as the longest.
+    let w = singles
+        .iter()
+        .map(|h| h.name.len())
+        .chain(composites.iter().map(|c| c.name.len()))
+        .max()
+        .unwrap_or(0);
+    for h in singles {
         let slots: Vec<&str> = h.slots.iter().map(|s| s.name.as_str()).collect();
         let source = genscan_fit::hierarchy_file::builtin_file(&h.name)
             .map(|f| format!(" (file {f})"))
             .unwrap_or_default();
         crate::outln!(
-            "{:<8} {} [slots: {}]{source}",
+            "{:<w$}  {} [slots: {}]{source}",
             h.name,
             h.description,
             slots.join(", ")
         );
     }
-    for c in genscan_fit::hierarchy_file::builtin_composites() {
+    for c in composites {
         let parts: Vec<String> = c
             .parts
             .iter()
             .map(|p| format!("{} = {}", p.name, p.hierarchy.name))
             .collect();
         crate::outln!(
-            "{:<8} {} [parts: {}] (composite, file {}.toml)",
+            "{:<w$}  {} [parts: {}] (composite, file {}.toml)",
             c.name,
             c.description,
             parts.join(", "),
