@@ -542,6 +542,21 @@ fn collect_derivs(h: &Hierarchy, e: &Expr, out: &mut Vec<(usize, usize)>) {
 pub mod blend;
 pub mod superquadric;
 
+/// Every sign flip of the canonical axes: the symmetry group of a root
+/// that is mirror-symmetric in all three canonical planes (an ellipsoid, a
+/// straight circular cylinder), for [`Hierarchy::symmetries`].
+pub fn every_axis_flip() -> Vec<[i8; 3]> {
+    vec![
+        [-1, 1, 1],
+        [1, -1, 1],
+        [1, 1, -1],
+        [-1, -1, 1],
+        [-1, 1, -1],
+        [1, -1, -1],
+        [-1, -1, -1],
+    ]
+}
+
 /// The built-in hierarchies.
 pub mod builtin {
     use super::ops::*;
@@ -679,15 +694,7 @@ pub mod builtin {
             principal_axes: [2, 0, 1],
             major_length: 2.0,
             try_every_axis: true,
-            symmetries: vec![
-                [-1, 1, 1],
-                [1, -1, 1],
-                [1, 1, -1],
-                [-1, -1, 1],
-                [-1, 1, -1],
-                [1, -1, -1],
-                [-1, -1, -1],
-            ],
+            symmetries: every_axis_flip(),
             constraints: vec![Constraint::Positive { slot: "scale".into(), min: 0.0, weight: 100.0 }],
             refinement: vec![],
         }

@@ -74,6 +74,24 @@ fn calibrate_cb(extra: &[&str], out: &Path) -> (String, Calibration) {
     (stdout, read_calibration(out).unwrap())
 }
 
+/// The intrinsics bars: fx, fy within 0.2 %, cx, cy within 1 px.
+fn assert_intrinsics_match(c: &Camera, truth: &Camera) {
+    assert!(
+        (c.fx / truth.fx - 1.0).abs() < 0.002 && (c.fy / truth.fy - 1.0).abs() < 0.002,
+        "fx {} fy {} vs truth {} {}",
+        c.fx,
+        c.fy,
+        truth.fx,
+        truth.fy
+    );
+    assert!(
+        (c.cx - truth.cx).abs() < 1.0 && (c.cy - truth.cy).abs() < 1.0,
+        "{c:?} vs truth cx {} cy {}",
+        truth.cx,
+        truth.cy
+    );
+}
+
 #[test]
 fn camera_from_synthetic_checkerboards_matches_truth() {
     let dir = render("checkerboard", "checkerboard-12-views");
@@ -101,22 +119,7 @@ fn camera_from_synthetic_checkerboards_matches_truth() {
         "{stdout}"
     );
     let c = got.camera;
-    assert!(
-        (c.fx / truth.fx - 1.0).abs() < 0.002,
-        "fx {} vs {}",
-        c.fx,
-        truth.fx
-    );
-    assert!(
-        (c.fy / truth.fy - 1.0).abs() < 0.002,
-        "fy {} vs {}",
-        c.fy,
-        truth.fy
-    );
-    assert!(
-        (c.cx - truth.cx).abs() < 1.0 && (c.cy - truth.cy).abs() < 1.0,
-        "{c:?}"
-    );
+    assert_intrinsics_match(&c, &truth);
     // This preset keeps its boards in the middle: outside their corners'
     // bounding box the distortion is extrapolated (over a pixel off at the
     // image corners). The whole image is checked on the coverage preset
@@ -175,22 +178,7 @@ fn distortion_over_the_whole_image_from_coverage_views() {
     assert!(stdout.contains("from 24 of 24 images"), "{stdout}");
     let got = read_calibration(&out).unwrap();
     let c = got.camera;
-    assert!(
-        (c.fx / truth.fx - 1.0).abs() < 0.002,
-        "fx {} vs {}",
-        c.fx,
-        truth.fx
-    );
-    assert!(
-        (c.fy / truth.fy - 1.0).abs() < 0.002,
-        "fy {} vs {}",
-        c.fy,
-        truth.fy
-    );
-    assert!(
-        (c.cx - truth.cx).abs() < 1.0 && (c.cy - truth.cy).abs() < 1.0,
-        "{c:?}"
-    );
+    assert_intrinsics_match(&c, &truth);
     let whole = displacement_diff(&truth, &c, (0, 0, truth.width - 1, truth.height - 1));
     // Interior: 64 px in from the borders, about where the outermost
     // corners of the views reach.

@@ -81,15 +81,7 @@ pub fn blend() -> Hierarchy {
         principal_axes: [0, 1, 2],
         major_length: 2.0,
         try_every_axis: false,
-        symmetries: vec![
-            [-1, 1, 1],
-            [1, -1, 1],
-            [1, 1, -1],
-            [-1, -1, 1],
-            [-1, 1, -1],
-            [1, -1, -1],
-            [-1, -1, -1],
-        ],
+        symmetries: super::every_axis_flip(),
         constraints: vec![],
         refinement: vec![],
     }

@@ -102,15 +102,7 @@ pub fn superquadric() -> Hierarchy {
         major_length: 2.0,
         try_every_axis: true,
         // The undeformed root is symmetric under every axis flip.
-        symmetries: vec![
-            [-1, 1, 1],
-            [1, -1, 1],
-            [1, 1, -1],
-            [-1, -1, 1],
-            [-1, 1, -1],
-            [1, -1, -1],
-            [-1, -1, -1],
-        ],
+        symmetries: super::every_axis_flip(),
         constraints: vec![],
         refinement: vec![],
     }
