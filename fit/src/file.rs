@@ -179,11 +179,23 @@ impl ModelFile {
             }
         }
         if !self.tree.is_empty() {
-            s += "recognition tree (C = D + N·Q; * = chosen path):\n";
+            // With the floor-corrected cost (the default) C is not D + N·Q:
+            // say which, and show each node's floor F.
+            let floored = self.tree.iter().any(|n| n.floor > 0.0);
+            s += if floored {
+                "recognition tree (C = D less its noise floor F, + N·Q; * = chosen path):\n"
+            } else {
+                "recognition tree (C = D + N·Q; * = chosen path):\n"
+            };
             fn walk(t: &[RecognitionNode], i: usize, depth: usize, out: &mut String) {
                 let n = &t[i];
+                let floor = if n.floor > 0.0 {
+                    format!(" F={:.5}", n.floor)
+                } else {
+                    String::new()
+                };
                 *out += &format!(
-                    "{}{} {} D={:.5} C={:.5} params={} iterations={} {:.2}s\n",
+                    "{}{} {} D={:.5}{floor} C={:.5} params={} iterations={} {:.2}s\n",
                     "  ".repeat(depth + 1),
                     if n.chosen { "*" } else { "-" },
                     if n.curves.is_empty() {

@@ -269,11 +269,12 @@ fn structured_light_spoon_is_recovered_within_one_percent() {
 // The demo scans the banana twice, turned over between the sweeps (the
 // desk lamp never lights the lower half of a banana lying on the desk), and
 // merges the two with the known pose: object points 0.14 mm RMS from the
-// truth, error 1.36 % at node scale + cross_section (the rotation child
-// lowers D by only 0.0009, below any sensible Q). Stays in the suite for
+// truth, error 1.262 % at node scale + cross_section with the
+// floor-corrected cost (1.36 % with the paper's; the rotation child lowers
+// D by only 0.0009, below any sensible Q). Stays in the suite for
 // `cargo test -- --ignored` until the fitter's last child gets closer.
 #[test]
-#[ignore = "1.36 % at node scale + cross_section (see above)"]
+#[ignore = "1.262 % at node scale + cross_section (see above)"]
 fn shadow_sweep_banana_is_recovered_within_one_percent() {
     let (model, err, out) = scan_case("banana-shadow-sweep", "banana");
     assert_eq!(model.hierarchy, "banana");
