@@ -597,7 +597,9 @@ pub mod builtin {
             })
     }
 
-    fn scalar_slot(name: &str, doc: &str, global: GlobalForm) -> SlotSpec {
+    /// A refinable scalar slot along v that starts its curve with four
+    /// control points (the common case; the other built-ins reuse it).
+    pub(crate) fn scalar_slot(name: &str, doc: &str, global: GlobalForm) -> SlotSpec {
         SlotSpec {
             name: name.into(),
             doc: doc.into(),

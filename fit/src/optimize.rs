@@ -115,33 +115,31 @@ impl<'a> Problem<'a> {
     /// The paper's Φ (eq. 8, point-to-point, fresh correspondences) and
     /// D (eq. 5).
     pub fn phi_and_d(&mut self) -> (f64, f64) {
-        let s = evaluate(&self.model, &self.grid, false);
-        self.stats.evaluations += 1;
-        let c = correspond(
-            &self.model,
-            &self.grid,
-            self.cloud,
-            &s.x,
-            Residual::PointToPoint,
-            &self.weighting,
-        );
+        let c = self.fresh_point_to_point();
         (c.phi, (c.phi / c.n_total as f64).sqrt())
     }
 
     /// Φ's two halves at the current model: (model→data Φ, |Sm|,
     /// data→model Φ, |Sd|).
     pub fn phi_halves(&mut self) -> (f64, usize, f64, usize) {
+        let c = self.fresh_point_to_point();
+        (c.phi_model, c.n_model, c.phi - c.phi_model, c.n_data)
+    }
+
+    /// Samples the current model and finds fresh point-to-point
+    /// correspondences (the paper's eq. 8 residuals), counting one
+    /// evaluation.
+    fn fresh_point_to_point(&mut self) -> Correspondence {
         let s = evaluate(&self.model, &self.grid, false);
         self.stats.evaluations += 1;
-        let c = correspond(
+        correspond(
             &self.model,
             &self.grid,
             self.cloud,
             &s.x,
             Residual::PointToPoint,
             &self.weighting,
-        );
-        (c.phi_model, c.n_model, c.phi - c.phi_model, c.n_data)
+        )
     }
 
     fn f_at(&mut self, p: &[f64], corr: &Correspondence) -> f64 {

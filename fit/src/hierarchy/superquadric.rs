@@ -24,18 +24,12 @@
 use std::f64::consts::PI;
 
 use super::ops::*;
-use super::{Expr, GlobalForm, GlobalInit, Hierarchy, Param, SlotSpec};
+use super::{Expr, GlobalForm, GlobalInit, Hierarchy, SlotSpec};
 
 fn scalar(name: &str, doc: &str, global: GlobalForm, refinable: bool) -> SlotSpec {
     SlotSpec {
-        name: name.into(),
-        doc: doc.into(),
-        param: Param::V,
-        dim: 1,
-        closed: false,
-        global,
         refinable,
-        initial_control_points: 4,
+        ..super::builtin::scalar_slot(name, doc, global)
     }
 }
 
