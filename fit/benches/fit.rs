@@ -1,6 +1,7 @@
 //! The whole algorithm (recognition + refinement + smoothing) on 15 000
 //! truth points, conjugate gradients against Levenberg–Marquardt. Per-stage
-//! time, objective evaluations and iterations are printed once per run.
+//! time, objective evaluations and iterations are printed once for each
+//! case that runs (so a filter such as `spoon/lm` skips the others).
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use genscan_fit::hierarchy::builtin;
@@ -25,21 +26,25 @@ fn bench(c: &mut Criterion) {
                 optimizer: opt,
                 ..FitOptions::default()
             });
-            let r = fitter.fit(&pts, &h).expect("fit");
-            eprintln!(
-                "{name}/{oname}: node {:?}, error {:.3} %, {} parameters, total {:.2} s",
-                r.model.curve_names(),
-                error_percent(&t, &r.model),
-                r.stats.parameters,
-                r.stats.seconds
-            );
-            for s in &r.stages {
-                eprintln!(
-                    "  {:<12} {:>6.2} s {:>5} iterations {:>5} evaluations  D {:.5}",
-                    s.stage, s.seconds, s.iterations, s.evaluations, s.d
-                );
-            }
+            let mut printed = false;
             g.bench_function(format!("{name}/{oname}"), |b| {
+                if !printed {
+                    printed = true;
+                    let r = fitter.fit(&pts, &h).expect("fit");
+                    eprintln!(
+                        "{name}/{oname}: node {:?}, error {:.4} %, {} parameters, total {:.2} s",
+                        r.model.curve_names(),
+                        error_percent(&t, &r.model),
+                        r.stats.parameters,
+                        r.stats.seconds
+                    );
+                    for s in &r.stages {
+                        eprintln!(
+                            "  {:<12} {:>6.2} s {:>5} iterations {:>5} evaluations  D {:.6}",
+                            s.stage, s.seconds, s.iterations, s.evaluations, s.d
+                        );
+                    }
+                }
                 b.iter(|| fitter.fit(&pts, &h).expect("fit"))
             });
         }

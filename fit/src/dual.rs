@@ -162,6 +162,12 @@ impl<const N: usize> Dual<N> {
         Dual { re: x, du }
     }
 
+    /// Whether every partial is zero (a constant, such as a function of u
+    /// or v alone).
+    fn is_constant(&self) -> bool {
+        self.du.iter().all(|&d| d == 0.0)
+    }
+
     /// Applies a scalar function with value `f` and derivative `df` at `self`.
     fn chain(self, f: f64, df: f64) -> Self {
         let mut du = self.du;
@@ -183,9 +189,23 @@ impl<const N: usize> Scalar for Dual<N> {
         self.re
     }
     fn sin(self) -> Self {
+        // A constant's partials stay zero (only a zero's sign could differ,
+        // which no later sum sees), so its derivative is not evaluated.
+        if self.re.is_finite() && self.is_constant() {
+            return Dual {
+                re: self.re.sin(),
+                du: self.du,
+            };
+        }
         self.chain(self.re.sin(), self.re.cos())
     }
     fn cos(self) -> Self {
+        if self.re.is_finite() && self.is_constant() {
+            return Dual {
+                re: self.re.cos(),
+                du: self.du,
+            };
+        }
         self.chain(self.re.cos(), -self.re.sin())
     }
     fn sqrt(self) -> Self {

@@ -27,6 +27,7 @@ pub mod objective;
 pub mod optimize;
 pub mod recognise;
 pub mod spline;
+pub mod superquadric_init;
 pub mod truth;
 pub mod visibility;
 

@@ -303,12 +303,19 @@ impl GenerativeModel {
     /// Slot components at (u, v), as plain values.
     pub fn slot_components(&self, u: f64, v: f64) -> [f64; MAX_PARTIALS] {
         let mut out = [0.0; MAX_PARTIALS];
+        self.line_components(Param::U, u, &mut out);
+        self.line_components(Param::V, v, &mut out);
+        out
+    }
+
+    /// Writes the components of the slots over `param` (and their slopes)
+    /// at parameter value `t` into `out`, leaving the others alone.
+    fn line_components(&self, param: Param, t: f64, out: &mut [f64; MAX_PARTIALS]) {
         let offs = &self.surface().comp_offset;
         for (k, (spec, val)) in self.hierarchy.slots.iter().zip(&self.slots).enumerate() {
-            let t = match spec.param {
-                Param::U => u,
-                Param::V => v,
-            };
+            if spec.param != param {
+                continue;
+            }
             let o = offs[k];
             match val {
                 SlotValue::Curve(c) => {
@@ -330,10 +337,9 @@ impl GenerativeModel {
         let base = surf.n_comp - surf.derivs.len();
         for (j, &(k, d)) in surf.derivs.iter().enumerate() {
             let spec = &self.hierarchy.slots[k];
-            let t = match spec.param {
-                Param::U => u,
-                Param::V => v,
-            };
+            if spec.param != param {
+                continue;
+            }
             out[base + j] = match (&self.slots[k], &spec.global) {
                 (SlotValue::Curve(c), _) => c.eval_deriv(t, 1)[d],
                 (SlotValue::Global(_), GlobalForm::UnitCircle) => {
@@ -343,7 +349,6 @@ impl GenerativeModel {
                 (SlotValue::Global(_), _) => 0.0,
             };
         }
-        out
     }
 
     /// The canonical point x0(u, v).
@@ -389,22 +394,76 @@ impl GenerativeModel {
     /// Unit normal at (u, v) from central differences of the surface (zero
     /// where the surface is degenerate).
     pub fn normal(&self, u: f64, v: f64) -> [f64; 3] {
-        let h = 1e-5;
-        let (u0, u1) = if self.hierarchy.closed_u {
-            (u - h, u + h)
-        } else {
-            ((u - h).max(0.0), (u + h).min(1.0))
-        };
-        let (v0, v1) = ((v - h).max(0.0), (v + h).min(1.0));
+        let ((u0, u1), (v0, v1)) = (self.normal_steps_u(u), normal_steps_v(v));
         let a = sub(self.eval(u1, v), self.eval(u0, v));
         let b = sub(self.eval(u, v1), self.eval(u, v0));
-        let n = cross(a, b);
-        let l = norm(n);
-        if l > 0.0 {
-            n.map(|x| x / l)
+        unit_cross(a, b)
+    }
+
+    /// The parameters either side of `u` that [`Self::normal`] differences.
+    fn normal_steps_u(&self, u: f64) -> (f64, f64) {
+        if self.hierarchy.closed_u {
+            (u - NORMAL_STEP, u + NORMAL_STEP)
         } else {
-            [0.0; 3]
+            ((u - NORMAL_STEP).max(0.0), (u + NORMAL_STEP).min(1.0))
         }
+    }
+
+    /// [`Self::normal`] at every point of the grid `us` × `vs` (u fastest),
+    /// the same values, with the slot components computed once per grid
+    /// line instead of four times per point.
+    pub fn grid_normals(&self, us: &[f64], vs: &[f64]) -> Vec<[f64; 3]> {
+        use rayon::prelude::*;
+        let surf = self.surface();
+        let nc = surf.n_comp;
+        let mut from_u = [false; MAX_PARTIALS];
+        for (k, spec) in self.hierarchy.slots.iter().enumerate() {
+            for d in 0..spec.dim {
+                from_u[surf.comp_offset[k] + d] = spec.param == Param::U;
+            }
+        }
+        let base = surf.n_comp - surf.derivs.len();
+        for (j, &(k, _)) in surf.derivs.iter().enumerate() {
+            from_u[base + j] = self.hierarchy.slots[k].param == Param::U;
+        }
+        let line = |param: Param, t: f64| {
+            let mut c = [0.0; MAX_PARTIALS];
+            self.line_components(param, t, &mut c);
+            c
+        };
+        // Per line: the parameter and its two differencing neighbours, each
+        // with its components.
+        type Line = [(f64, [f64; MAX_PARTIALS]); 3];
+        let lu: Vec<Line> = us
+            .iter()
+            .map(|&u| {
+                let (u0, u1) = self.normal_steps_u(u);
+                [u, u0, u1].map(|t| (t, line(Param::U, t)))
+            })
+            .collect();
+        let lv: Vec<Line> = vs
+            .iter()
+            .map(|&v| {
+                let (v0, v1) = normal_steps_v(v);
+                [v, v0, v1].map(|t| (t, line(Param::V, t)))
+            })
+            .collect();
+        let nu = us.len();
+        (0..nu * vs.len())
+            .into_par_iter()
+            .with_min_len(256)
+            .map_init(Vec::new, |regs, i| {
+                let (lu, lv) = (&lu[i % nu], &lv[i / nu]);
+                let mut at = |a: &(f64, [f64; MAX_PARTIALS]), b: &(f64, [f64; MAX_PARTIALS])| {
+                    let s: [f64; MAX_PARTIALS] =
+                        std::array::from_fn(|c| if from_u[c] { a.1[c] } else { b.1[c] });
+                    self.to_world(surf.eval_with(regs, a.0, b.0, &s[..nc]))
+                };
+                let a = sub(at(&lu[2], &lv[0]), at(&lu[1], &lv[0]));
+                let b = sub(at(&lu[0], &lv[2]), at(&lu[0], &lv[1]));
+                unit_cross(a, b)
+            })
+            .collect()
     }
 
     /// Grid dimensions (nu, nv) with about `total` samples whose spacing is
@@ -467,6 +526,26 @@ impl GenerativeModel {
             vertices,
             triangles,
         }
+    }
+}
+
+/// Parameter step of the central differences in [`GenerativeModel::normal`].
+const NORMAL_STEP: f64 = 1e-5;
+
+/// The parameters either side of `v` that [`GenerativeModel::normal`]
+/// differences (v is clamped to [0, 1]).
+fn normal_steps_v(v: f64) -> (f64, f64) {
+    ((v - NORMAL_STEP).max(0.0), (v + NORMAL_STEP).min(1.0))
+}
+
+/// a × b normalised, or 0 where it vanishes.
+fn unit_cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    let n = cross(a, b);
+    let l = norm(n);
+    if l > 0.0 {
+        n.map(|x| x / l)
+    } else {
+        [0.0; 3]
     }
 }
 

@@ -131,6 +131,11 @@ pub(crate) struct Weighting {
 pub struct Cloud {
     pub points: Vec<[f64; 3]>,
     tree: ImmutableKdTree<f64, 3>,
+    /// Composite models (composite.rs): per point, the squared distance to
+    /// the other parts. A point counts in this model's data→model half only
+    /// while the model's nearest sample is closer (the joint Φ's min over
+    /// parts). None: every point counts.
+    claims: Option<Vec<f64>>,
 }
 
 impl Cloud {
@@ -150,7 +155,18 @@ impl Cloud {
         }
         let tree = ImmutableKdTree::new_from_slice(&points)
             .map_err(|e| FitError::BadPoints(format!("cannot index the points: {e:?}")))?;
-        Ok(Cloud { points, tree })
+        Ok(Cloud {
+            points,
+            tree,
+            claims: None,
+        })
+    }
+
+    /// The cloud with competing parts' squared distances (see `claims`).
+    pub(crate) fn with_claims(mut self, claims: Vec<f64>) -> Cloud {
+        assert_eq!(claims.len(), self.points.len(), "one claim per point");
+        self.claims = Some(claims);
+        self
     }
 
     /// What even the true surface would score against these data: the
@@ -220,6 +236,17 @@ impl Cloud {
         }
     }
 
+    /// As [`Cloud::nearest`], given an upper bound `r2` on the squared
+    /// distance (a point known to lie that close): the search prunes from
+    /// the start instead of from its first leaf, which pays when `p` is off
+    /// the data. The same point and distance as `nearest` (the bound is
+    /// widened a little so rounding cannot exclude it), unless two points
+    /// lie exactly equally near — then either may come back, and both have
+    /// the same coordinates when they are duplicates.
+    pub(crate) fn nearest_within(&self, p: &[f64; 3], r2: f64) -> (usize, f64) {
+        nearest_bounded(&self.tree, p, r2).unwrap_or_else(|| self.nearest(p))
+    }
+
     /// Index and squared distance of the point nearest `p`.
     pub fn nearest(&self, p: &[f64; 3]) -> (usize, f64) {
         let r = self
@@ -229,6 +256,31 @@ impl Cloud {
             .execute();
         (r.item as usize, r.distance)
     }
+}
+
+/// The nearest item of `tree` within squared distance `r2` (widened by a
+/// relative 1e-12 for rounding), if any.
+fn nearest_bounded(tree: &ImmutableKdTree<f64, 3>, p: &[f64; 3], r2: f64) -> Option<(usize, f64)> {
+    if !r2.is_finite() {
+        return None;
+    }
+    // A radius query visiting the few items inside the bound beats both an
+    // unbounded search and a bounded k-nearest one (its heap).
+    let mut best: Option<(u32, f64)> = None;
+    tree.query(p)
+        .within::<SquaredEuclidean<f64>>(r2 * (1.0 + 1e-12) + f64::MIN_POSITIVE)
+        .unsorted()
+        .visit(|q| {
+            if best.is_none_or(|b| q.distance < b.1) {
+                best = Some((q.item, q.distance));
+            }
+        });
+    best.map(|(i, d)| (i as usize, d))
+}
+
+fn dist2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+    let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+    dot(d, d)
 }
 
 /// See [`Cloud::floor_estimate`].
@@ -403,12 +455,64 @@ pub(crate) struct Samples {
     pub dq: Vec<[[f64; 3]; 4]>,
 }
 
-fn slot_comps(m: &GenerativeModel, grid: &Grid, iu: usize, iv: usize) -> [f64; MAX_PARTIALS] {
+/// The slot components of every sample, gathered per grid line: a slot
+/// over u takes the same value all along a v line and vice versa, so each
+/// component is computed once per line rather than once per sample.
+struct LineComps {
+    /// Components of the slots over u (and their slopes), per u index.
+    u: Vec<[f64; MAX_PARTIALS]>,
+    /// The same for slots over v, per v index.
+    v: Vec<[f64; MAX_PARTIALS]>,
+    /// Whether component c comes from the u line.
+    from_u: [bool; MAX_PARTIALS],
+}
+
+impl LineComps {
+    fn new(m: &GenerativeModel, grid: &Grid) -> LineComps {
+        let surf = m.surface();
+        let mut from_u = [false; MAX_PARTIALS];
+        for (k, spec) in m.hierarchy.slots.iter().enumerate() {
+            for d in 0..spec.dim {
+                from_u[surf.comp_offset[k] + d] = spec.param == Param::U;
+            }
+        }
+        let base = surf.n_comp - surf.derivs.len();
+        for (j, &(k, _)) in surf.derivs.iter().enumerate() {
+            from_u[base + j] = m.hierarchy.slots[k].param == Param::U;
+        }
+        LineComps {
+            u: (0..grid.us.len())
+                .map(|i| line_comps(m, grid, Param::U, i))
+                .collect(),
+            v: (0..grid.vs.len())
+                .map(|i| line_comps(m, grid, Param::V, i))
+                .collect(),
+            from_u,
+        }
+    }
+
+    /// The components at sample (iu, iv).
+    fn at(&self, iu: usize, iv: usize) -> [f64; MAX_PARTIALS] {
+        let (a, b) = (&self.u[iu], &self.v[iv]);
+        std::array::from_fn(|c| if self.from_u[c] { a[c] } else { b[c] })
+    }
+}
+
+/// The components of the slots over `param` (and their slopes) at that
+/// direction's grid index `ti`; the other components are left 0.
+fn line_comps(m: &GenerativeModel, grid: &Grid, param: Param, ti: usize) -> [f64; MAX_PARTIALS] {
     let mut s = [0.0; MAX_PARTIALS];
     let offs = &m.surface().comp_offset;
+    let t = if param == Param::U {
+        grid.us[ti]
+    } else {
+        grid.vs[ti]
+    };
     for (k, (spec, val)) in m.hierarchy.slots.iter().zip(&m.slots).enumerate() {
+        if spec.param != param {
+            continue;
+        }
         let o = offs[k];
-        let ti = if spec.param == Param::U { iu } else { iv };
         match val {
             SlotValue::Curve(c) => {
                 let b = &grid.basis[k].as_ref().expect("curve basis")[ti];
@@ -420,11 +524,6 @@ fn slot_comps(m: &GenerativeModel, grid: &Grid, iu: usize, iv: usize) -> [f64; M
             }
             SlotValue::Global(x) => match spec.global {
                 GlobalForm::UnitCircle => {
-                    let t = if spec.param == Param::U {
-                        grid.us[iu]
-                    } else {
-                        grid.vs[iv]
-                    };
                     let a = std::f64::consts::TAU * t;
                     s[o] = a.cos();
                     s[o + 1] = a.sin();
@@ -433,18 +532,15 @@ fn slot_comps(m: &GenerativeModel, grid: &Grid, iu: usize, iv: usize) -> [f64; M
             },
         }
     }
-    slot_slopes(m, grid, iu, iv, &mut s);
-    s
-}
-
-/// Fills the derivative inputs (`Expr::SlotDeriv`) after the slot
-/// components: curves through the basis' first derivatives.
-fn slot_slopes(m: &GenerativeModel, grid: &Grid, iu: usize, iv: usize, s: &mut [f64]) {
+    // Slopes of slots (`Expr::SlotDeriv`) follow the slot components:
+    // curves through the basis' first derivatives.
     let surf = m.surface();
     let base = surf.n_comp - surf.derivs.len();
     for (j, &(k, d)) in surf.derivs.iter().enumerate() {
         let spec = &m.hierarchy.slots[k];
-        let ti = if spec.param == Param::U { iu } else { iv };
+        if spec.param != param {
+            continue;
+        }
         s[base + j] = match (&m.slots[k], &spec.global) {
             (SlotValue::Curve(c), _) => {
                 let b = &grid.basis[k].as_ref().expect("curve basis")[ti];
@@ -453,17 +549,13 @@ fn slot_slopes(m: &GenerativeModel, grid: &Grid, iu: usize, iv: usize, s: &mut [
                     .sum()
             }
             (SlotValue::Global(_), GlobalForm::UnitCircle) => {
-                let t = if spec.param == Param::U {
-                    grid.us[iu]
-                } else {
-                    grid.vs[iv]
-                };
                 let a = std::f64::consts::TAU * t;
                 std::f64::consts::TAU * if d == 0 { -a.sin() } else { a.cos() }
             }
             (SlotValue::Global(_), _) => 0.0,
         };
     }
+    s
 }
 
 /// ∂(M(q)·x0)/∂q for the four quaternion components (eq. 15), from
@@ -493,12 +585,13 @@ pub(crate) fn evaluate(m: &GenerativeModel, grid: &Grid, partials: bool) -> Samp
         let surf = m.surface();
         let nc = surf.n_comp;
         let (q, t) = (m.quaternion, m.translation);
+        let lines = LineComps::new(m, grid);
         let x = (0..grid.len())
             .into_par_iter()
             .with_min_len(CHUNK)
             .map_init(Vec::new, |regs, i| {
                 let (iu, iv) = grid.uv(i);
-                let s = slot_comps(m, grid, iu, iv);
+                let s = lines.at(iu, iv);
                 let x0 = surf.eval_with(regs, grid.us[iu], grid.vs[iv], &s[..nc]);
                 let r = quat_apply(q, x0);
                 [r[0] + t[0], r[1] + t[1], r[2] + t[2]]
@@ -522,12 +615,13 @@ fn evaluate_dual<const N: usize>(m: &GenerativeModel, grid: &Grid) -> Samples {
     let surf = m.surface();
     let nc = surf.n_comp;
     let (q, t) = (m.quaternion, m.translation);
-    let out: Vec<_> = (0..grid.len())
+    let lines = LineComps::new(m, grid);
+    let (x, (dcomp, dq)): (Vec<_>, (Vec<_>, Vec<_>)) = (0..grid.len())
         .into_par_iter()
         .with_min_len(CHUNK)
         .map_init(Vec::new, |regs, i| {
             let (iu, iv) = grid.uv(i);
-            let s = slot_comps(m, grid, iu, iv);
+            let s = lines.at(iu, iv);
             let mut d = [Dual::<N>::cst(0.0); MAX_PARTIALS];
             for k in 0..nc {
                 d[k] = Dual::<N>::var(s[k], k);
@@ -541,22 +635,11 @@ fn evaluate_dual<const N: usize>(m: &GenerativeModel, grid: &Grid) -> Samples {
             }
             (
                 [r[0] + t[0], r[1] + t[1], r[2] + t[2]],
-                dc,
-                quat_partials(q, x0),
+                (dc, quat_partials(q, x0)),
             )
         })
-        .collect();
-    let mut s = Samples {
-        x: Vec::with_capacity(out.len()),
-        dcomp: Vec::with_capacity(out.len()),
-        dq: Vec::with_capacity(out.len()),
-    };
-    for (x, dc, dq) in out {
-        s.x.push(x);
-        s.dcomp.push(dc);
-        s.dq.push(dq);
-    }
-    s
+        .unzip();
+    Samples { x, dcomp, dq }
 }
 
 /// Nearest-neighbour correspondences, frozen for one inner solve, in the
@@ -590,8 +673,101 @@ pub(crate) struct Correspondence {
     pub n_data: usize,
 }
 
-/// Renews the correspondences for the current model (eq. 8): the model
-/// sample tree is rebuilt because the samples moved.
+/// Nearest neighbours in both directions at one set of sample positions:
+/// the expensive part of a renewal, which depends on the positions alone.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Neighbours {
+    /// Per model sample: its nearest data point and the squared distance.
+    pub fwd: Vec<(u32, f64)>,
+    /// Per data point: its nearest model sample and the squared distance.
+    pub back: Vec<(u32, f64)>,
+}
+
+/// Finds both directions' nearest neighbours of the samples `x` (the model
+/// sample tree is rebuilt because the samples moved). `warm`, the
+/// neighbours of an earlier renewal on the same grid, only bounds the
+/// searches: the answers are those of a cold search (exact ties aside: a
+/// data point whose nearest samples coincide keeps the cold search's pick,
+/// so only distinct positions at bit-equal distances could differ).
+pub(crate) fn neighbours(cloud: &Cloud, x: &[[f64; 3]], warm: Option<&Neighbours>) -> Neighbours {
+    let warm = warm.filter(|w| w.fwd.len() == x.len() && w.back.len() == cloud.points.len());
+    let mtree: ImmutableKdTree<f64, 3> =
+        ImmutableKdTree::new_from_slice(x).expect("finite model samples");
+    // Coincident samples (a curve pinned to 0 collapses a grid line) are
+    // equally near: which of them a data point credits is the tree's
+    // tie-break, so those points keep the tree's own unbounded search.
+    let coincident = coincident_samples(x);
+    let fwd: Vec<(u32, f64)> = match warm {
+        Some(w) => x
+            .par_iter()
+            .zip(&w.fwd)
+            .with_min_len(CHUNK)
+            .map(|(p, &(j, _))| {
+                let (i, d) = cloud.nearest_within(p, dist2(p, &cloud.points[j as usize]));
+                (i as u32, d)
+            })
+            .collect(),
+        None => x
+            .par_iter()
+            .with_min_len(CHUNK)
+            .map(|p| {
+                let (i, d) = cloud.nearest(p);
+                (i as u32, d)
+            })
+            .collect(),
+    };
+    let cold = |p: &[f64; 3]| {
+        let r = mtree
+            .query(p)
+            .nearest_one::<SquaredEuclidean<f64>>()
+            .execute();
+        (r.item, r.distance)
+    };
+    let back: Vec<(u32, f64)> = match warm {
+        Some(w) => cloud
+            .points
+            .par_iter()
+            .zip(&w.back)
+            .with_min_len(CHUNK)
+            .map(
+                |(p, &(j, _))| match nearest_bounded(&mtree, p, dist2(p, &x[j as usize])) {
+                    Some((i, d)) if !coincident[i] => (i as u32, d),
+                    _ => cold(p),
+                },
+            )
+            .collect(),
+        None => cloud
+            .points
+            .par_iter()
+            .with_min_len(CHUNK)
+            .map(cold)
+            .collect(),
+    };
+    Neighbours { fwd, back }
+}
+
+/// Which samples share their exact position with another sample.
+fn coincident_samples(x: &[[f64; 3]]) -> Vec<bool> {
+    // ±0 are the same position.
+    let key = |p: &[f64; 3]| p.map(|c| if c == 0.0 { 0 } else { c.to_bits() });
+    let mut keyed: Vec<([u64; 3], u32)> = x
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (key(p), i as u32))
+        .collect();
+    keyed.sort_unstable();
+    let mut out = vec![false; x.len()];
+    for w in keyed.windows(2) {
+        if w[0].0 == w[1].0 {
+            out[w[0].1 as usize] = true;
+            out[w[1].1 as usize] = true;
+        }
+    }
+    out
+}
+
+/// Renews the correspondences for the current model (eq. 8).
+#[cfg_attr(not(test), allow(dead_code))]
 pub(crate) fn correspond(
     m: &GenerativeModel,
     grid: &Grid,
@@ -600,29 +776,22 @@ pub(crate) fn correspond(
     residual: Residual,
     weighting: &Weighting,
 ) -> Correspondence {
+    let nb = neighbours(cloud, x, None);
+    correspond_with(m, grid, cloud, x, &nb, residual, weighting)
+}
+
+/// The correspondences of samples `x` whose nearest neighbours are `nb`.
+pub(crate) fn correspond_with(
+    m: &GenerativeModel,
+    grid: &Grid,
+    cloud: &Cloud,
+    x: &[[f64; 3]],
+    nb: &Neighbours,
+    residual: Residual,
+    weighting: &Weighting,
+) -> Correspondence {
     let ns = x.len();
-    let mtree: ImmutableKdTree<f64, 3> =
-        ImmutableKdTree::new_from_slice(x).expect("finite model samples");
-    let fwd: Vec<(u32, f64)> = x
-        .par_iter()
-        .with_min_len(CHUNK)
-        .map(|p| {
-            let (i, d) = cloud.nearest(p);
-            (i as u32, d)
-        })
-        .collect();
-    let back: Vec<(u32, f64)> = cloud
-        .points
-        .par_iter()
-        .with_min_len(CHUNK)
-        .map(|p| {
-            let r = mtree
-                .query(p)
-                .nearest_one::<SquaredEuclidean<f64>>()
-                .execute();
-            (r.item, r.distance)
-        })
-        .collect();
+    let (fwd, back) = (&nb.fwd, &nb.back);
     let vis_opts = weighting
         .visibility
         .filter(|_| !weighting.sensors.is_empty());
@@ -649,7 +818,18 @@ pub(crate) fn correspond(
         None => vec![1.0; ns],
     };
     let back_d2: Vec<f64> = back.iter().map(|b| b.1).collect();
-    let (data_w, data_cost) = weighting.robust.weights(&back_d2);
+    let (mut data_w, mut data_cost) = weighting.robust.weights(&back_d2);
+    if let Some(claims) = &cloud.claims {
+        for ((w, c), (&d2, &claim)) in data_w
+            .iter_mut()
+            .zip(&mut data_cost)
+            .zip(back_d2.iter().zip(claims))
+        {
+            if d2 >= claim {
+                (*w, *c) = (0.0, 0.0);
+            }
+        }
+    }
     let planar: Vec<bool> = (0..ns)
         .map(|i| {
             let (iu, iv) = grid.uv(i);
@@ -661,7 +841,7 @@ pub(crate) fn correspond(
     let mut count = vec![0.0; ns];
     let mut sum = vec![[0.0; 3]; ns];
     let mut sumsq = vec![0.0; ns];
-    for ((y, &(i, _)), &w) in cloud.points.iter().zip(&back).zip(&data_w) {
+    for ((y, &(i, _)), &w) in cloud.points.iter().zip(back).zip(&data_w) {
         if w == 0.0 {
             continue;
         }
@@ -701,14 +881,7 @@ pub(crate) fn correspond(
 
 /// Unit normals at the grid samples (central differences in the parameters).
 fn sample_normals(m: &GenerativeModel, grid: &Grid) -> Vec<[f64; 3]> {
-    (0..grid.len())
-        .into_par_iter()
-        .with_min_len(CHUNK)
-        .map(|i| {
-            let (iu, iv) = grid.uv(i);
-            m.normal(grid.us[iu], grid.vs[iv])
-        })
-        .collect()
+    m.grid_normals(&grid.us, &grid.vs)
 }
 
 impl Correspondence {
@@ -969,6 +1142,34 @@ pub(crate) fn linearize(
                 f += corr.model_w[i] * dot(d, d) + corr.data_term(i, x);
                 let (b, alpha, beta) = corr.residual_block(cloud, i, x);
                 sample_entries(m, layout, grid, &s, i, &mut ent);
+                if beta == 0.0 {
+                    // W = αI: the β·(n·a)(n·b) terms below would all be
+                    // ±0, which changes no sum (an accumulator that starts
+                    // at +0 is never −0), so they are left out.
+                    for &(p, a) in &ent {
+                        jtr[p] += dot(a, b);
+                        diag[p] += alpha * dot(a, a);
+                    }
+                    if full && ent.windows(2).all(|w| w[0].0 < w[1].0) {
+                        // Parameters strictly increasing (the usual case):
+                        // every pair lands above the diagonal, row by row.
+                        for (e1, &(p, a)) in ent.iter().enumerate() {
+                            let row = &mut jtj[p * n..(p + 1) * n];
+                            for &(q, bq) in &ent[e1..] {
+                                row[q] += alpha * dot(a, bq);
+                            }
+                        }
+                    } else if full {
+                        for (e1, &(p, a)) in ent.iter().enumerate() {
+                            for (e2, &(q, bq)) in ent.iter().enumerate().skip(e1) {
+                                let val = alpha * dot(a, bq);
+                                let (r, c) = if p <= q { (p, q) } else { (q, p) };
+                                jtj[r * n + c] += if p == q && e1 != e2 { 2.0 * val } else { val };
+                            }
+                        }
+                    }
+                    continue;
+                }
                 nd.clear();
                 let nrm = if beta != 0.0 {
                     corr.normal[i]
@@ -1034,6 +1235,18 @@ pub(crate) fn linearize(
     (lin, s)
 }
 
+/// [`objective`] with the model's samples `x` already evaluated.
+pub(crate) fn objective_at(
+    m: &GenerativeModel,
+    layout: &Layout,
+    x: &[[f64; 3]],
+    cloud: &Cloud,
+    corr: &Correspondence,
+    pen: &Penalties,
+) -> f64 {
+    corr.phi_fixed(cloud, x) + pen.terms(m, layout).iter().map(|t| t.r * t.r).sum::<f64>()
+}
+
 /// Frozen objective (Φ plus penalties) of the model as it stands.
 pub(crate) fn objective(
     m: &GenerativeModel,
@@ -1044,7 +1257,7 @@ pub(crate) fn objective(
     pen: &Penalties,
 ) -> f64 {
     let s = evaluate(m, grid, false);
-    corr.phi_fixed(cloud, &s.x) + pen.terms(m, layout).iter().map(|t| t.r * t.r).sum::<f64>()
+    objective_at(m, layout, &s.x, cloud, corr, pen)
 }
 
 #[allow(clippy::needless_range_loop)]

@@ -9,9 +9,32 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::GenerativeModel;
 use crate::objective::{
-    correspond, curve_errors, evaluate, linearize, objective, Cloud, Correspondence, Grid, Layout,
-    Penalties, Residual, Weighting,
+    correspond_with, curve_errors, evaluate, linearize, neighbours, objective, objective_at, Cloud,
+    Correspondence, Grid, Layout, Neighbours, Penalties, Residual, Weighting,
 };
+
+/// Whether two models are the same surface: the same hierarchy, and every
+/// slot value, knot and extrinsic equal bit for bit.
+fn same_state(a: &GenerativeModel, b: &GenerativeModel) -> bool {
+    use crate::model::SlotValue;
+    let bits = |x: &[f64], y: &[f64]| {
+        x.len() == y.len() && x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits())
+    };
+    bits(&a.translation, &b.translation)
+        && bits(&a.quaternion, &b.quaternion)
+        && a.slots.len() == b.slots.len()
+        && a.slots.iter().zip(&b.slots).all(|(p, q)| match (p, q) {
+            (SlotValue::Global(x), SlotValue::Global(y)) => x.to_bits() == y.to_bits(),
+            (SlotValue::Curve(c), SlotValue::Curve(d)) => {
+                c.closed == d.closed
+                    && c.dim == d.dim
+                    && bits(&c.knots, &d.knots)
+                    && bits(&c.control, &d.control)
+            }
+            _ => false,
+        })
+        && a.hierarchy == b.hierarchy
+}
 
 /// Which optimiser runs the inner solves.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -67,6 +90,21 @@ pub(crate) struct Problem<'a> {
     pub stats: SolveStats,
     nu: usize,
     nv: usize,
+    /// The samples and nearest neighbours of the last two renewals (most
+    /// recent last), reused while the model stands where one was made (a
+    /// pass ends, and D or E_u is measured, at its last renewal or, if that
+    /// was worse, the one before) and otherwise bounding the next searches.
+    renewals: Vec<Renewal>,
+}
+
+/// Samples and nearest neighbours at one model state.
+struct Renewal {
+    /// The model they were found for (compared bit for bit).
+    model: GenerativeModel,
+    /// Whether the grid is still the one `x` was sampled on.
+    grid_current: bool,
+    x: Vec<[f64; 3]>,
+    nb: Neighbours,
 }
 
 impl<'a> Problem<'a> {
@@ -84,6 +122,7 @@ impl<'a> Problem<'a> {
             stats: SolveStats::default(),
             nu,
             nv,
+            renewals: Vec::new(),
         }
     }
 
@@ -95,21 +134,76 @@ impl<'a> Problem<'a> {
             self.layout.fixed = fixed;
         }
         self.grid = Grid::new(&self.model, self.nu, self.nv);
+        // The old neighbours may still bound the searches (same grid size).
+        for r in &mut self.renewals {
+            r.grid_current = false;
+        }
+    }
+
+    /// The samples at the current parameters and their nearest neighbours,
+    /// from one of the last two renewals if the model stands where it was.
+    fn renew(&mut self) {
+        if let Some(i) = self
+            .renewals
+            .iter()
+            .position(|r| r.grid_current && same_state(&r.model, &self.model))
+        {
+            let r = self.renewals.remove(i);
+            self.renewals.push(r);
+            return;
+        }
+        let x = evaluate(&self.model, &self.grid, false).x;
+        self.stats.evaluations += 1;
+        let nb = neighbours(self.cloud, &x, self.renewals.last().map(|r| &r.nb));
+        if self.renewals.len() == 2 {
+            self.renewals.remove(0);
+        }
+        self.renewals.push(Renewal {
+            model: self.model.clone(),
+            grid_current: true,
+            x,
+            nb,
+        });
     }
 
     /// Renews the correspondences at the current parameters.
     pub fn correspond(&mut self) -> Correspondence {
-        let s = evaluate(&self.model, &self.grid, false);
-        self.stats.evaluations += 1;
         self.stats.renewals += 1;
-        correspond(
+        self.correspond_as(self.residual)
+    }
+
+    fn correspond_as(&mut self, residual: Residual) -> Correspondence {
+        self.renew();
+        let r = self.renewals.last().expect("renewed");
+        correspond_with(
             &self.model,
             &self.grid,
             self.cloud,
-            &s.x,
-            self.residual,
+            &r.x,
+            &r.nb,
+            residual,
             &self.weighting,
         )
+    }
+
+    /// The frozen objective at the current parameters, from the samples of
+    /// the renewal just made there.
+    fn f_here(&mut self, corr: &Correspondence) -> f64 {
+        self.renew();
+        let r = self.renewals.last().expect("renewed");
+        let f = objective_at(
+            &self.model,
+            &self.layout,
+            &r.x,
+            self.cloud,
+            corr,
+            &self.penalties,
+        );
+        if f.is_finite() {
+            f
+        } else {
+            f64::INFINITY
+        }
     }
 
     /// The paper's Φ (eq. 8, point-to-point, fresh correspondences) and
@@ -130,16 +224,7 @@ impl<'a> Problem<'a> {
     /// correspondences (the paper's eq. 8 residuals), counting one
     /// evaluation.
     fn fresh_point_to_point(&mut self) -> Correspondence {
-        let s = evaluate(&self.model, &self.grid, false);
-        self.stats.evaluations += 1;
-        correspond(
-            &self.model,
-            &self.grid,
-            self.cloud,
-            &s.x,
-            Residual::PointToPoint,
-            &self.weighting,
-        )
+        self.correspond_as(Residual::PointToPoint)
     }
 
     fn f_at(&mut self, p: &[f64], corr: &Correspondence) -> f64 {
@@ -180,7 +265,7 @@ impl<'a> Problem<'a> {
             let corr = self.correspond();
             // Judge progress on the frozen objective at the renewal point,
             // which includes the penalties of this pass.
-            let f0 = self.f_at(&self.layout.get(&self.model), &corr);
+            let f0 = self.f_here(&corr);
             if f0 < best_phi {
                 let improved = best_phi - f0;
                 best_phi = f0;
@@ -198,7 +283,7 @@ impl<'a> Problem<'a> {
         }
         // The last renewal may have been worse: return to the best.
         let corr = self.correspond();
-        let f = self.f_at(&self.layout.get(&self.model), &corr);
+        let f = self.f_here(&corr);
         if f > best_phi {
             self.layout.set(&mut self.model, &best);
         }

@@ -126,10 +126,19 @@ pub struct FitOptions {
     /// curve must buy (the spoon's depth curve is refused at 1 500 points
     /// or σ = 0.5 % noise with the paper's cost).
     pub floor_corrected_cost: bool,
+    /// Roots with the superquadric surface: this many of the best
+    /// inside–outside fits ([`crate::superquadric_init`], with the
+    /// sensors' free space) join the root candidates, and their taper and
+    /// bend estimates start those slots when recognition releases them.
+    /// 0 switches it off.
+    pub inside_outside_starts: usize,
 }
 
 /// Data points probed to estimate D's floor.
 const FLOOR_PROBES: usize = 3000;
+
+/// Start values per slot for deferred slots when they are released.
+type SlotHints = Vec<Option<f64>>;
 
 /// D, its floor F and the error e the cost charges ([`Fitter::measure`]).
 type Measured = (f64, f64, f64);
@@ -156,6 +165,7 @@ impl Default for FitOptions {
             visibility: Some(VisibilityOptions::default()),
             robust: RobustLoss::None,
             floor_corrected_cost: true,
+            inside_outside_starts: 2,
         }
     }
 }
@@ -241,6 +251,14 @@ struct Ctx<'a> {
     weighting: &'a Weighting,
     /// What the true surface would score (None: the paper's plain cost).
     floor: Option<crate::objective::DataFloor>,
+    /// Start values for deferred slots when they are released (per slot),
+    /// from the root candidate that won (e.g. an inside–outside fit that
+    /// estimated the deformations); None: the hierarchy's held values.
+    hints: std::sync::OnceLock<SlotHints>,
+    /// A whole-model estimate (unit frame, deferred slots at estimated
+    /// values; e.g. the best inside–outside fit): children that release
+    /// a deferred slot also start from it, with the parent's structure.
+    estimate: Option<GenerativeModel>,
 }
 
 /// Mean spacing of an nu × nv sample grid of `m` along u and v.
@@ -421,6 +439,20 @@ impl Fitter {
         sensors: &[Sensor],
         hierarchy: &Hierarchy,
     ) -> Result<FitResult, FitError> {
+        self.fit_with_starts(points, sensors, hierarchy, &[])
+    }
+
+    /// Like [`Fitter::fit_with_sensors`], with extra root candidates
+    /// `starts` (root models of `hierarchy` in the points' coordinates,
+    /// e.g. from a hierarchy-specific initialiser or a previous fit) that
+    /// compete with the automatic ones in step 2.
+    pub fn fit_with_starts(
+        &self,
+        points: &[[f64; 3]],
+        sensors: &[Sensor],
+        hierarchy: &Hierarchy,
+        starts: &[GenerativeModel],
+    ) -> Result<FitResult, FitError> {
         self.check()?;
         for (i, s) in sensors.iter().enumerate() {
             s.validate(i)?;
@@ -450,12 +482,14 @@ impl Fitter {
             visibility: o.visibility.filter(|_| !sensors.is_empty()),
             robust: o.robust,
         };
-        let ctx = Ctx {
+        let mut ctx = Ctx {
             cloud: &cloud,
             weighting: &weighting,
             floor: o
                 .floor_corrected_cost
                 .then(|| cloud.floor_estimate(FLOOR_PROBES)),
+            hints: std::sync::OnceLock::new(),
+            estimate: None,
         };
         let mut stages = Vec::new();
         let mut tree: Vec<RecognitionNode> = Vec::new();
@@ -472,29 +506,66 @@ impl Fitter {
                 &weighting.sensors,
             )?);
         }
+        // Deferred-slot hints of each candidate (None for most).
+        let mut hints: Vec<Option<SlotHints>> = vec![None; candidates.len()];
+        if o.inside_outside_starts > 0 && crate::superquadric_init::applies_to(hierarchy) {
+            let fits = crate::superquadric_init::inside_outside_fits(
+                &cloud.points,
+                &weighting.sensors,
+                &candidates,
+                &crate::superquadric_init::InsideOutsideOptions::default(),
+            );
+            for (i, (_, full)) in fits.into_iter().take(o.inside_outside_starts).enumerate() {
+                let (root, h) = deferred_held(hierarchy, &full)?;
+                if i == 0 {
+                    let mut e = root.clone();
+                    for (k, x) in h.iter().enumerate() {
+                        if let Some(x) = x {
+                            e.slots[k] = SlotValue::Global(*x);
+                        }
+                    }
+                    ctx.estimate = Some(e);
+                }
+                candidates.push(root);
+                hints.push(Some(h));
+            }
+        }
+        for m in starts {
+            hints.push(None);
+            // Into the unit frame: x' = (x − c)·s.
+            let mut m = m.clone();
+            m.translation = [0, 1, 2].map(|k| (m.translation[k] - norm.center[k]) * norm.scale);
+            m.quaternion = m.quaternion.map(|x| x * norm.scale.sqrt());
+            m.validate()?;
+            candidates.push(m);
+        }
         // Choose at the working sample density: D's data→model half carries
         // the grid's spacing (h²/12 per datum, see `measure`), which on a
         // 24 × 24 grid outweighs shape and favours small models — the bowl
         // then starts across its diameter and needs a rotation curve.
         let select_samples = o.samples;
-        let coarse: Vec<(f64, GenerativeModel, SolveStats)> = candidates
+        let coarse: Vec<(f64, GenerativeModel, SolveStats, Option<SlotHints>)> = candidates
             .into_par_iter()
-            .map(|m| {
+            .zip(hints)
+            .map(|(m, hint)| {
                 let (nu, nv) = self.dims(&m, select_samples);
                 let mut p = ctx.problem(m, nu, nv);
                 p.solve(o.optimizer, self.coarse_limits(6));
                 let (_, d) = p.phi_and_d();
-                (d, p.model, p.stats)
+                (d, p.model, p.stats, hint)
             })
             .collect();
         let mut root_stats = SolveStats::default();
         for c in &coarse {
             root_stats += c.2;
         }
-        let (_, root, _) = coarse
+        let (_, root, _, hint) = coarse
             .into_iter()
             .min_by(|a, b| a.0.total_cmp(&b.0))
             .expect("at least one root candidate");
+        let _ = ctx
+            .hints
+            .set(hint.unwrap_or_else(|| vec![None; hierarchy.slots.len()]));
         let (nu, nv) = self.dims(&root, o.samples);
         let mut p = ctx.problem(root, nu, nv);
         p.solve(o.optimizer, self.limits(o.max_renewals));
@@ -764,7 +835,12 @@ impl Fitter {
         let o = &self.options;
         let spec = &parent.hierarchy.slots[k];
         // A curve (or a released deferred global: then no knots are added).
-        let m = parent.refined_child(k).expect("child of a valid model");
+        let mut m = parent.refined_child(k).expect("child of a valid model");
+        if let (GlobalForm::Deferred(_), Some(Some(x))) =
+            (&spec.global, ctx.hints.get().and_then(|h| h.get(k)))
+        {
+            m.slots[k] = SlotValue::Global(*x);
+        }
         let mut p = ctx.problem(m, dims.0, dims.1);
         p.solve(o.optimizer, self.coarse_limits(o.max_renewals / 2));
         let (eu, _) = p.curve_errors();
@@ -779,6 +855,35 @@ impl Fitter {
         p.rebuild();
         p.solve(o.optimizer, self.coarse_limits(o.max_renewals));
         let m = self.measure(ctx, &mut p);
+        // Releasing a deferred global: also start from the whole-model
+        // estimate (the parent's drift at coarser levels may have left its
+        // basin), when the parent holds globals only; keep the better.
+        if let (GlobalForm::Deferred(_), Some(e)) = (&spec.global, &ctx.estimate) {
+            let child = &p.model;
+            if child
+                .slots
+                .iter()
+                .all(|s| matches!(s, SlotValue::Global(_)))
+            {
+                let mut alt = child.clone();
+                for (j, sp) in child.hierarchy.slots.iter().enumerate() {
+                    if matches!(sp.global, GlobalForm::Free(_)) {
+                        alt.slots[j] = e.slots[j].clone();
+                    }
+                }
+                alt.translation = e.translation;
+                alt.quaternion = e.quaternion;
+                let mut q = ctx.problem(alt, dims.0, dims.1);
+                q.solve(o.optimizer, self.coarse_limits(o.max_renewals));
+                let ma = self.measure(ctx, &mut q);
+                let mut stats = p.stats;
+                stats += q.stats;
+                if ma.2 < m.2 {
+                    return (q.model, ma, stats);
+                }
+                return (p.model, m, stats);
+            }
+        }
         (p.model, m, p.stats)
     }
 
@@ -916,7 +1021,7 @@ fn insert_equidistributed(c: &mut BSpline, ts: &[f64], e: &[[f64; 2]], n: usize)
 
 /// Applies the hierarchy's constraints: end values are set and held fixed,
 /// slopes and positivity become penalties.
-fn apply_constraints(p: &mut Problem, h: &Hierarchy) {
+pub(crate) fn apply_constraints(p: &mut Problem, h: &Hierarchy) {
     let mut pens = Vec::new();
     for con in &h.constraints {
         match con {
@@ -1029,6 +1134,56 @@ fn root_candidates(
             m.validate()?;
             out.push(m);
         }
+    }
+    Ok(out)
+}
+
+/// A root of `h` from a model whose deferred slots were fitted too: the
+/// deferred slots go back to their held values, which are returned as
+/// hints (per slot) for when they are released.
+fn deferred_held(
+    h: &Hierarchy,
+    full: &GenerativeModel,
+) -> Result<(GenerativeModel, SlotHints), FitError> {
+    let mut root = full.clone();
+    root.hierarchy = h.clone();
+    let mut hints = vec![None; h.slots.len()];
+    for (k, spec) in h.slots.iter().enumerate() {
+        if let (GlobalForm::Deferred(x), SlotValue::Global(v)) = (&spec.global, &full.slots[k]) {
+            hints[k] = Some(*v);
+            root.slots[k] = SlotValue::Global(*x);
+        }
+    }
+    root.validate()?;
+    Ok((root, hints))
+}
+
+/// Inside–outside fits of a superquadric root (see
+/// [`crate::superquadric_init`]) to `points` seen by `sensors`, from the
+/// fitter's principal-axis and behind-the-view starts, in the points'
+/// coordinates, best (lowest RMS radial distance) first. Empty for
+/// hierarchies without the superquadric surface.
+pub fn superquadric_starts(
+    points: &[[f64; 3]],
+    sensors: &[Sensor],
+    h: &Hierarchy,
+    opts: &crate::superquadric_init::InsideOutsideOptions,
+) -> Result<Vec<(f64, GenerativeModel)>, FitError> {
+    if !crate::superquadric_init::applies_to(h) {
+        return Ok(vec![]);
+    }
+    let (norm, pts, axes, ext) = normalize(points)?;
+    let sens: Vec<Sensor> = sensors
+        .iter()
+        .map(|s| s.normalized(norm.center, norm.scale))
+        .collect();
+    let mut starts = root_candidates(h, &pts, &axes, &ext)?;
+    starts.extend(behind_view_candidates(h, &pts, &sens)?);
+    let mut out = crate::superquadric_init::inside_outside_fits(&pts, &sens, &starts, opts);
+    for (c, m) in &mut out {
+        *c /= norm.scale;
+        m.translation = [0, 1, 2].map(|k| norm.center[k] + m.translation[k] / norm.scale);
+        m.quaternion = m.quaternion.map(|x| x / norm.scale.sqrt());
     }
     Ok(out)
 }

@@ -180,17 +180,21 @@ pub fn by_name(name: &str) -> Option<GenerativeModel> {
     })
 }
 
-/// A soup ladle about 240 mm long: a bowl about 70 mm across and 36 mm deep
-/// at one end and a narrow handle curving away from the bowl, steeply
-/// enough that keeping the arcs perpendicular to the bend matters (the
-/// hierarchy file `ladle`). Node: width, depth, bend.
+/// A deep scoop 240 mm long (the hierarchy file `ladle`): a bowl 96 mm
+/// wide and 60 mm deep whose front curls up steeply — the bend rises 120 mm
+/// over the bowl, its slope reaching 74° at the tip — and a narrow handle.
+/// Where the bowl is wide and steep, arcs kept perpendicular to the bend
+/// lean by up to 74°: their deepest points sit up to 0.4 units (48 mm)
+/// along the length from their rims, which the spoon's upright arcs can
+/// only imitate (fit/tests/hierarchy_files.rs measures how well).
+/// Node: width, depth, bend.
 pub fn ladle() -> GenerativeModel {
     GenerativeModel::new(
         crate::Hierarchy::load("ladle").expect("built-in ladle"),
         vec![
-            open(&[0.0, 0.22, 0.30, 0.27, 0.10, 0.05, 0.045, 0.04, 0.0]),
-            open(&[0.0, 0.24, 0.30, 0.24, 0.05, 0.02, 0.02, 0.02, 0.0]),
-            open(&[0.0, 0.0, 0.0, 0.0, -0.04, -0.14, -0.32, -0.6, -0.95]),
+            open(&[0.0, 0.3, 0.4, 0.36, 0.2, 0.07, 0.05, 0.045, 0.0]),
+            open(&[0.0, 0.45, 0.5, 0.4, 0.15, 0.04, 0.03, 0.025, 0.0]),
+            open(&[-1.0, -0.6, -0.3, -0.12, -0.03, 0.0, 0.0, 0.0, 0.0]),
         ],
         [0.0; 3],
         scale_q(120.0),
@@ -236,8 +240,7 @@ pub fn cup() -> crate::composite::CompositeModel {
     let r = crate::model::quat_from_matrix([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]]);
     handle.quaternion = r.map(|x| x * 36f64.sqrt());
     // Its inner face stands about 1 mm clear of the wall at the top and
-    // more below: parts that touch or overlap make the points where they
-    // meet ambiguous for the split by initial guess (see the tests).
+    // more below (fit/tests/hierarchy_files.rs also moves it into the wall).
     handle.translation = [43.0, 0.0, 4.0];
     crate::composite::CompositeModel {
         name: "cup".into(),

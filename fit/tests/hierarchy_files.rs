@@ -4,12 +4,13 @@
 //! truth's major axis (metrics::error_percent), as in recognition.rs.
 
 use genscan_fit::composite::{
-    part_errors_percent, CompositeFit, CompositeFitter, CompositeHierarchy,
+    part_errors_percent, CompositeFit, CompositeFitter, CompositeHierarchy, CompositeModel,
 };
 use genscan_fit::hierarchy::builtin;
 use genscan_fit::metrics::{error_percent, sample_random};
 use genscan_fit::recognise::{FitResult, Fitter};
 use genscan_fit::{truth, GenerativeModel, Hierarchy, SlotValue};
+use rand::{RngExt, SeedableRng};
 
 fn fit(points: &[[f64; 3]], h: &Hierarchy) -> FitResult {
     Fitter::default().fit(points, h).expect("fit succeeds")
@@ -58,10 +59,13 @@ fn spoon_file_fits_like_the_rust_spoon() {
     assert!(worst <= 1e-9, "{worst:e}");
 }
 
-fn recovers(t: GenerativeModel, name: &str, node: &[&str]) {
+/// Fits `name` to 15 000 points of `t`, checks the node and ≤ 0.5 %;
+/// returns the points and the error.
+fn recovers(t: &GenerativeModel, name: &str, node: &[&str]) -> (Vec<[f64; 3]>, f64) {
     let h = Hierarchy::load(name).unwrap();
-    let r = fit(&sample_random(&t, 15_000, 1), &h);
-    let e = error_percent(&t, &r.model);
+    let pts = sample_random(t, 15_000, 1);
+    let r = fit(&pts, &h);
+    let e = error_percent(t, &r.model);
     eprintln!(
         "{name}: node {:?}, error {e:.3} %, {} parameters, {:.2} s",
         chosen(&r.model),
@@ -71,21 +75,42 @@ fn recovers(t: GenerativeModel, name: &str, node: &[&str]) {
     assert_eq!(chosen(&r.model), node, "{:?}", r.tree);
     assert!(e <= 0.5, "{name} error {e:.3} %");
     assert!(r.stats.parameters < 100);
+    (pts, e)
 }
 
 #[test]
-fn ladle_recovers_its_truth_within_0_5_percent() {
-    recovers(truth::ladle(), "ladle", &["bend", "depth", "width"]);
+fn ladle_recovers_its_truth_within_0_5_percent_and_the_spoon_does_worse() {
+    let t = truth::ladle();
+    let e = |m: &GenerativeModel| error_percent(&t, m);
+    let (pts, ladle) = recovers(&t, "ladle", &["bend", "depth", "width"]);
+    // The bend's slope reaches 74° under the bowl: perpendicular arcs lean.
+    let SlotValue::Curve(b) = &t.slots[2] else {
+        panic!("bend is a curve")
+    };
+    // db/dx at the tip (x = 2v − 1).
+    let slope = b.eval_deriv(0.0, 1)[0] / 2.0;
+    assert!(slope.atan().to_degrees() > 70.0, "slope {slope}");
+    // The spoon's upright arcs, on the same points, with all three curves.
+    let spoon = fit(&pts, &Hierarchy::load("spoon").unwrap());
+    let es = e(&spoon.model);
+    eprintln!(
+        "ladle truth: ladle hierarchy {ladle:.3} %, spoon hierarchy {es:.3} % (node {:?})",
+        chosen(&spoon.model)
+    );
+    assert!(es >= 1.4 * ladle, "spoon {es:.3} % vs ladle {ladle:.3} %");
 }
 
 #[test]
 fn cup_handle_recovers_its_truth_within_0_5_percent() {
-    recovers(truth::cup_handle(), "cup_handle", &["bend"]);
+    recovers(&truth::cup_handle(), "cup_handle", &["bend"]);
 }
 
 /// Cup points with their true part labels (body 0, handle 1).
 fn cup_points() -> (Vec<[f64; 3]>, Vec<usize>) {
-    let t = truth::cup();
+    cup_points_of(&truth::cup())
+}
+
+fn cup_points_of(t: &CompositeModel) -> (Vec<[f64; 3]>, Vec<usize>) {
     let mut pts = sample_random(&t.parts[0].1, 11_000, 2);
     let mut labels = vec![0; pts.len()];
     let h = sample_random(&t.parts[1].1, 4000, 3);
@@ -95,15 +120,19 @@ fn cup_points() -> (Vec<[f64; 3]>, Vec<usize>) {
 }
 
 fn check_cup(fit: &CompositeFit, how: &str) {
-    let t = truth::cup();
-    let e = part_errors_percent(&t, &fit.model);
+    check_cup_against(&truth::cup(), fit, how)
+}
+
+fn check_cup_against(t: &CompositeModel, fit: &CompositeFit, how: &str) {
+    let e = part_errors_percent(t, &fit.model);
     eprintln!(
-        "cup ({how}): body {:?} {:.3} %, handle {:?} {:.3} %, {} parameters, {:.2} s",
+        "cup ({how}): body {:?} {:.3} %, handle {:?} {:.3} %, {} parameters, joint D {:?} mm (before, after the joint refinement), {:.2} s",
         chosen(&fit.model.parts[0].1),
         e[0],
         chosen(&fit.model.parts[1].1),
         e[1],
         fit.model.parameter_count(),
+        fit.joint_d,
         fit.seconds
     );
     assert!(e[0] <= 0.5 && e[1] <= 0.5, "{how}: {e:?}");
@@ -127,19 +156,49 @@ fn cup_parts_recover_their_truth_with_a_user_segmentation() {
 }
 
 #[test]
-#[ignore = "known failure: fragile; measured handle 0.93 % / body 0.27 % (99.0 % of points on their part) and, after an engine change, handle 19 % / body 4.9 % (89.8 %): the body claims the handle's end where they meet"]
 fn cup_parts_recover_their_truth_split_by_the_initial_guess() {
     let (pts, labels) = cup_points();
     let cup = CompositeHierarchy::load("cup").unwrap();
     let fit = CompositeFitter::default().fit(&pts, &cup, None).unwrap();
-    let agree = fit
-        .labels
-        .iter()
-        .zip(&labels)
-        .filter(|(a, b)| a == b)
-        .count() as f64
-        / labels.len() as f64;
+    let agree = agreement(&fit, &labels);
     eprintln!("cup: {:.2} % of points on their true part", 100.0 * agree);
     check_cup(&fit, "initial guess");
-    assert!(agree >= 0.98, "{agree}");
+    assert!(agree >= 0.995, "{agree}");
+}
+
+/// The fraction of points given their true part.
+fn agreement(fit: &CompositeFit, labels: &[usize]) -> f64 {
+    fit.labels
+        .iter()
+        .zip(labels)
+        .filter(|(a, b)| a == b)
+        .count() as f64
+        / labels.len() as f64
+}
+
+#[test]
+fn cup_split_by_the_initial_guess_copes_with_a_touching_handle_and_noise() {
+    // The handle 1.5 mm nearer the cup, its ends sunk 0.5 mm into the wall,
+    // and Gaussian noise σ = 0.5 mm on every coordinate.
+    let mut t = truth::cup();
+    t.parts[1].1.translation[0] -= 1.5;
+    let (pts, labels) = cup_points_of(&t);
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(6);
+    let mut gauss = move || {
+        let (a, b): (f64, f64) = (rng.random::<f64>().max(1e-300), rng.random::<f64>());
+        (-2.0 * a.ln()).sqrt() * (std::f64::consts::TAU * b).cos()
+    };
+    let pts: Vec<[f64; 3]> = pts
+        .into_iter()
+        .map(|p| p.map(|x| x + 0.5 * gauss()))
+        .collect();
+    let cup = CompositeHierarchy::load("cup").unwrap();
+    let fit = CompositeFitter::default().fit(&pts, &cup, None).unwrap();
+    let agree = agreement(&fit, &labels);
+    eprintln!(
+        "touching noisy cup: {:.2} % of points on their true part",
+        100.0 * agree
+    );
+    check_cup_against(&t, &fit, "touching handle, noise");
+    assert!(agree >= 0.995, "{agree}");
 }

@@ -105,9 +105,10 @@ fn trial(seed: u64, n: usize, keep: f64) -> Trial {
     }
     let pts: Vec<([f64; 3], [f64; 3])> = (0..n * 4)
         .map(|_| {
-            let i = cum
-                .partition_point(|&c| c < rng.random_range(0.0..total))
-                .min(tri.len() - 1);
+            // One draw per point (a draw inside the predicate would bias
+            // the binary search away from both ends of the list: the poles).
+            let x = rng.random_range(0.0..total);
+            let i = cum.partition_point(|&c| c < x).min(tri.len() - 1);
             let (a, b, c, nn, _) = tri[i];
             let (mut s, mut t): (f64, f64) = (rng.random(), rng.random());
             if s + t > 1.0 {
@@ -207,7 +208,7 @@ fn run_trials(trials: u64, keep: f64, n: usize, visibility: bool) -> Vec<f64> {
 }
 
 #[test]
-#[ignore = "known failure: 0/40 below 0.05, median 0.254, 80th pct 0.301 (with behind-the-view root candidates; the fit still settles on a smaller model shifted toward the sensor)"]
+#[ignore = "known failure: 13/40 below 0.05, median 0.067, 80th pct 0.200, max 0.301, 6.8 s per trial (with inside-outside starts; the inside-outside fit alone reaches 0.003 in 9/10, but the paper's point-to-point Φ at 48 × 48 samples scores those near-exact shapes worse than wrong ones, so the fitter leaves them and rarely buys taper or bend)"]
 fn superquadrics_from_partial_views_within_5_percent_chamfer() {
     let r = run_trials(40, 0.3, 1500, true);
     let pass = r.iter().filter(|&&x| x < 0.05).count();
@@ -227,4 +228,27 @@ fn superquadrics_from_partial_views_without_visibility() {
 fn superquadrics_from_whole_surfaces_median_below_5_percent_chamfer() {
     let r = run_trials(6, 1.0, 2000, false);
     assert!(percentile(&r, 0.5) < 0.05 && r[r.len() - 1] < 0.08, "{r:?}");
+}
+
+/// The inside–outside initialiser alone (not the bar, which is on
+/// the fitter's result): the best radial-distance fit with free space
+/// recovers the partial-view superquadric in at least 8 of 10 trials.
+#[test]
+fn inside_outside_initialiser_recovers_partial_views() {
+    let h = builtin::by_name("superquadric").unwrap();
+    let mut ratios = Vec::new();
+    for seed in 0..10 {
+        let t = trial(seed, 1500, 0.3);
+        let fits = genscan_fit::recognise::superquadric_starts(
+            &t.points,
+            std::slice::from_ref(&t.sensor),
+            &h,
+            &Default::default(),
+        )
+        .expect("starts");
+        ratios.push(chamfer(&t.truth, &fits[0].1, 48) / t.mean_axis);
+    }
+    let pass = ratios.iter().filter(|&&r| r < 0.05).count();
+    eprintln!("inside-outside starts: {pass}/10 below 0.05: {ratios:?}");
+    assert!(pass >= 8, "{pass}/10: {ratios:?}");
 }

@@ -1,10 +1,11 @@
 //! `genscan demo [--out DIR]`: the whole job on built-in data. Renders two
 //! synthetic scenes — the fit crate's truth spoon on a desk under Gray-code
 //! structured light, seen from four turntable views, and its truth banana
-//! on a desk under a desk lamp's shadow sweep, swept, turned over and swept
-//! again — runs the scan pipeline on each (the views merged by their known
-//! poses), prints the recognition trees and the accuracy against the known
-//! truth, and says where the reports are.
+//! on a desk under a desk lamp's shadow sweep, swept four times (rolled
+//! over and turned end for end between sweeps) — runs the scan pipeline on
+//! each (the views merged by their known poses), prints the recognition
+//! trees and the accuracy against the known truth, and says where the
+//! reports are. `--case bowl` scans the truth bowl the same way.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -30,11 +31,13 @@ type BoxError = Box<dyn std::error::Error + Send + Sync>;
 type CaseFn = fn(&Path, (u32, u32)) -> Result<DemoCase, BoxError>;
 
 /// Complexity penalty of the demo's fits (unit size). The paper's 0.01
-/// asks a curve to lower D by 0.5 % of the object's size; the merged spoon
-/// views lower D by 0.006 with the `bend` curve (0.0172 → 0.0110), so at
-/// 0.01 the spoon stops at width + depth (2.4 % from the truth). The data
-/// are far finer than that (0.13 mm RMS on a 137 mm spoon, 0.1 %), so the
-/// demo asks for a quarter-percent step instead (`genscan scan --q`).
+/// asks a curve to lower the cost by 0.5 % of the object's size. With the
+/// floor-corrected cost the merged spoon views gain 0.0078 from the `bend`
+/// curve (√(D² − F²): 0.0137 → 0.0059), so at 0.01 the spoon still stops at
+/// width + depth (1.69 % from the truth; the banana keeps all three curves
+/// at either Q). The data are far finer than that (0.13 mm RMS on a 137 mm
+/// spoon, 0.1 %), so the demo asks for a quarter-percent step instead
+/// (`genscan scan --q`).
 pub const DEMO_Q: f64 = 0.005;
 
 /// Object points given to the fitter: the voxel-averaged cloud's spacing
@@ -68,8 +71,10 @@ pub struct DemoArgs {
     /// Camera image size of the renders.
     #[arg(long, value_parser = super::util::parse_size, default_value = "320x240")]
     pub size: (u32, u32),
-    /// Only this case: `spoon` (structured light) or `banana` (shadow sweep).
-    #[arg(long, value_parser = ["spoon", "banana"])]
+    /// Only this case: `spoon` (structured light), `banana` or `bowl`
+    /// (shadow sweeps). Without it the demo runs the spoon and the banana
+    /// (--render-only renders all three).
+    #[arg(long, value_parser = ["spoon", "banana", "bowl"])]
     pub case: Option<String>,
     /// Only render the captures (and truth model files) and print the
     /// `genscan scan` command for each, to run the pipeline yourself (also
@@ -194,12 +199,31 @@ pub fn spoon_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
     })
 }
 
+/// How the demo places the banana for each shadow sweep: (roll about its
+/// length, turn about the vertical), degrees, applied to its first pose.
+/// The lamp and the camera are above the desk, so one sweep measures only
+/// a band of a lying banana (a third of its surface): the top and the
+/// upper part of the side facing lamp and camera. Rolling it over shows
+/// the underside; turning it end for end shows the other side and the
+/// other end (each end faces away from the lamp or from the camera in one
+/// heading). Four sweeps measure 89 % of the surface (0.46 % error, all
+/// three curves). Two sweeps, only rolled over, measured 61 %: bands along
+/// both sides were missing and the fit traded the bend for an off-centre
+/// cross-section (node scale + cross_section, 1.26 %).
+pub const BANANA_SWEEPS: [(f64, f64); 4] = [(0.0, 0.0), (180.0, 0.0), (0.0, 180.0), (180.0, 180.0)];
+
+/// The banana's heading on the desk (degrees about the vertical from the
+/// desk's x axis). The lamp shines from −x and the camera looks from −y:
+/// at heading 0° a long side faces the camera but takes the lamp's light
+/// at grazing incidence; at −45° it faces both.
+pub const BANANA_HEADING_DEG: f64 = -45.0;
+
 /// The banana (Snyder's rotating generalized cylinder) lying on a desk,
 /// scanned by the shadow of a stick under a desk lamp. The lamp shines from
 /// above, so a banana lying on the desk never shows its lower half lit (a
-/// turntable does not help). As a person would, the demo scans it, turns
-/// it over about its length, and scans it again; the second scan's pose is
-/// written to a poses file.
+/// turntable does not help). As a person would, the demo sweeps it, rolls
+/// it over about its length or turns it end for end, and sweeps again
+/// ([`BANANA_SWEEPS`]); every sweep's pose is written to a poses file.
 pub fn banana_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
     let mut s = presets::scene("desk-lamp-shadow")?;
     s.objects.clear();
@@ -207,17 +231,26 @@ pub fn banana_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
     s.camera.target = [0.0, 0.0, 0.0];
     let mut s = s.with_size(size.0, size.1);
     // Canonical axis (z) along the desk's x, the bend (canonical x) in the
-    // desk plane, canonical y up: a 120° turn about (1, 1, 1).
-    let a = 120.0 / 3f64.sqrt();
+    // desk plane, canonical y up: a 120° turn about (1, 1, 1); then turned
+    // to its heading about the vertical.
+    let a = (120f64 / 3f64.sqrt()).to_radians();
+    let lay = nalgebra::Rotation3::new(Vector3::new(a, a, a));
+    let head =
+        nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), BANANA_HEADING_DEG.to_radians());
+    let turn = nalgebra::UnitQuaternion::from_rotation_matrix(&(head * lay));
     let world = on_desk(
         &genscan_fit::truth::banana(),
-        Vector3::new(a, a, a),
+        turn.scaled_axis().map(f64::to_degrees),
         0.0,
         10.0,
         0.5,
     );
     s.objects.push(mesh_object("banana", &world, dir, 0.8)?);
-    let flip = turned_over(&world, 0.5);
+    let length = head * Vector3::x();
+    let moves = BANANA_SWEEPS
+        .iter()
+        .map(|&(roll, turn)| placed(&world, &length, roll.to_radians(), turn.to_radians(), 0.5))
+        .collect();
     let truth = transform_model(&world, &s.camera.pose()?);
     Ok(DemoCase {
         name: "banana-shadow-sweep",
@@ -226,28 +259,82 @@ pub fn banana_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
         truth,
         hierarchy: "banana",
         truth_node: vec!["rotation".into(), "scale".into(), "cross_section".into()],
-        moves: vec![Pose::identity(), flip],
+        moves,
     })
 }
 
-/// The rigid motion (world frame) that turns `m` over about the desk's x
-/// axis through its centre and sets it back on the desk, lowest point
-/// `lift` above it.
-fn turned_over(m: &GenerativeModel, lift: f64) -> Pose {
+/// How the demo places the bowl for each shadow sweep (roll about the
+/// desk's x axis, turn about the vertical; degrees): mouth up, then turned
+/// upside down. A turn about the vertical alone would show a surface of
+/// revolution exactly as before.
+pub const BOWL_SWEEPS: [(f64, f64); 2] = [(0.0, 0.0), (180.0, 0.0)];
+
+/// The fit crate's truth bowl (a surface of revolution in the banana
+/// hierarchy, node `scale`) standing on the desk, mouth up, under the same
+/// lamp and stick as the banana; swept, turned upside down and swept again.
+pub fn bowl_case(dir: &Path, size: (u32, u32)) -> Result<DemoCase, BoxError> {
+    let mut s = presets::scene("desk-lamp-shadow")?;
+    s.objects.clear();
+    s.camera.eye = [0.0, -300.0, 330.0];
+    s.camera.target = [0.0, 0.0, 0.0];
+    let mut s = s.with_size(size.0, size.1);
+    // The truth's mouth faces −z (toward a camera looking along +z): a
+    // half turn about x stands it on the desk, mouth up.
+    let world = on_desk(
+        &genscan_fit::truth::bowl(),
+        Vector3::new(180.0, 0.0, 0.0),
+        0.0,
+        10.0,
+        0.5,
+    );
+    s.objects.push(mesh_object("bowl", &world, dir, 0.8)?);
+    let moves = BOWL_SWEEPS
+        .iter()
+        .map(|&(roll, turn)| {
+            placed(
+                &world,
+                &Vector3::x(),
+                roll.to_radians(),
+                turn.to_radians(),
+                0.5,
+            )
+        })
+        .collect();
+    let truth = transform_model(&world, &s.camera.pose()?);
+    Ok(DemoCase {
+        name: "bowl-shadow-sweep",
+        kind: Kind::Shadow,
+        scene: s,
+        truth,
+        hierarchy: "banana",
+        truth_node: vec!["scale".into()],
+        moves,
+    })
+}
+
+/// The rigid motion (world frame) that rolls `m` by `roll` about the
+/// horizontal direction `axis` through its centre, turns it by `turn`
+/// about the vertical through its centre, and sets it back on the desk,
+/// lowest point `lift` above it. The identity for no roll and no turn.
+fn placed(m: &GenerativeModel, axis: &Vector3<f64>, roll: f64, turn: f64, lift: f64) -> Pose {
+    if roll == 0.0 && turn == 0.0 {
+        return Pose::identity();
+    }
     let pts = m.sample_grid(120, 120);
     let n = pts.len() as f64;
     let c = pts.iter().fold(Vector3::zeros(), |a, p| {
         a + Vector3::new(p[0], p[1], p[2]) / n
     });
-    let r = nalgebra::Rotation3::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI);
-    let turn = Pose::new(*r.matrix(), c - r * c);
+    let r = nalgebra::Rotation3::from_axis_angle(&Vector3::z_axis(), turn)
+        * nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(*axis), roll);
+    let moved = Pose::new(*r.matrix(), c - r * c);
     let lo = pts
         .iter()
-        .map(|p| turn.apply(&nalgebra::Point3::new(p[0], p[1], p[2])).z)
+        .map(|p| moved.apply(&nalgebra::Point3::new(p[0], p[1], p[2])).z)
         .fold(f64::INFINITY, f64::min);
     Pose::new(
-        turn.rotation,
-        turn.translation + Vector3::new(0.0, 0.0, lift - lo),
+        moved.rotation,
+        moved.translation + Vector3::new(0.0, 0.0, lift - lo),
     )
 }
 
@@ -471,12 +558,18 @@ pub fn run(a: DemoArgs) -> CliResult {
     let staging = Staging::new(&a.out, a.force || earlier_demo, &[])?;
     let root = staging.path().to_path_buf();
     let mut results = Vec::new();
-    let cases: [(&str, &str, CaseFn); 2] = [
-        ("spoon", "spoon-structured-light", spoon_case),
-        ("banana", "banana-shadow-sweep", banana_case),
+    // (short name, folder, scene, run by default)
+    let cases: [(&str, &str, CaseFn, bool); 3] = [
+        ("spoon", "spoon-structured-light", spoon_case, true),
+        ("banana", "banana-shadow-sweep", banana_case, true),
+        ("bowl", "bowl-shadow-sweep", bowl_case, false),
     ];
-    for (short, name, make) in cases {
-        if a.case.as_deref().is_some_and(|c| c != short) {
+    for (short, name, make, default) in cases {
+        let wanted = match a.case.as_deref() {
+            Some(c) => c == short,
+            None => default || a.render_only,
+        };
+        if !wanted {
             continue;
         }
         let dir = root.join(name);

@@ -27,6 +27,8 @@ fn demo_runs_and_writes_both_reports() {
         stdout.contains("recognition tree") && stdout.contains("accuracy vs truth"),
         "{stdout}"
     );
+    // The bowl runs only when asked for (`--case bowl`).
+    assert!(!out.join("bowl-shadow-sweep").exists());
     // A second run replaces the earlier demo.
     ok(&["demo", "--out", o, "--case", "spoon"]);
     assert!(!out.join("banana-shadow-sweep").exists());

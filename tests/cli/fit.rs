@@ -171,7 +171,7 @@ fn fit_recovers_a_deformed_superquadric() {
 }
 
 #[test]
-fn fit_a_composite_cup_with_a_segmentation() {
+fn fit_a_composite_cup_with_a_segmentation_and_by_the_initial_guess() {
     let dir = tempfile::tempdir().unwrap();
     let truth = genscan_fit::truth::cup();
     let mut pts = genscan_fit::metrics::sample_random(&truth.parts[0].1, 6000, 2);
@@ -213,6 +213,23 @@ fn fit_a_composite_cup_with_a_segmentation() {
     assert!(mesh.exists());
     let shown = ok(&["model", "show", model.to_str().unwrap()]);
     assert!(shown.contains("composite cup"), "{shown}");
+    // Without a segmentation: the split by the initial guess.
+    let guessed = dir.path().join("guess.model.json");
+    ok(&[
+        "fit",
+        ply.to_str().unwrap(),
+        "--hierarchy",
+        "cup",
+        "-o",
+        guessed.to_str().unwrap(),
+    ]);
+    let f = genscan_fit::composite::CompositeModelFile::read(&guessed).unwrap();
+    let e = genscan_fit::composite::part_errors_percent(&truth, &f.model());
+    eprintln!(
+        "cup through the CLI, split by the initial guess: body {:.3} %, handle {:.3} %",
+        e[0], e[1]
+    );
+    assert!(e[0] <= 0.5 && e[1] <= 0.5, "{e:?}");
     // A label that names no part.
     std::fs::write(&seg, "body\nspout\n").unwrap();
     let e = fails(&[
@@ -284,4 +301,49 @@ fn fit_takes_search_robust_visibility_and_cost_options() {
         ]);
         assert!(e.contains(says), "{flag} {bad}: {e}");
     }
+}
+
+/// Fits `points` with `genscan fit --hierarchy name` and returns the model
+/// file's error against `truth` (% of its major axis, metrics::error_percent).
+fn fit_error_through_the_cli(
+    name: &str,
+    truth: &genscan_fit::GenerativeModel,
+    points: &[[f64; 3]],
+) -> f64 {
+    let dir = tempfile::tempdir().unwrap();
+    let ply = dir.path().join(format!("{name}.ply"));
+    write_ascii_ply(&ply, points);
+    let model = dir.path().join(format!("{name}.model.json"));
+    let out = ok(&[
+        "fit",
+        ply.to_str().unwrap(),
+        "--hierarchy",
+        name,
+        "-o",
+        model.to_str().unwrap(),
+    ]);
+    assert!(out.contains("recognition tree"), "{out}");
+    let f = genscan_fit::file::ModelFile::read(&model).unwrap();
+    assert_eq!(f.hierarchy, name);
+    let err = genscan_fit::metrics::error_percent(truth, &f.model);
+    let mut node = f.model.node_names();
+    node.sort();
+    eprintln!("{name} through the CLI: node {node:?}, error {err:.3} %");
+    err
+}
+
+#[test]
+fn fit_recovers_the_ladle_through_the_cli() {
+    let truth = genscan_fit::truth::ladle();
+    let pts = genscan_fit::metrics::sample_random(&truth, 8000, 5);
+    let err = fit_error_through_the_cli("ladle", &truth, &pts);
+    assert!(err <= 0.5, "ladle error {err:.3} %");
+}
+
+#[test]
+fn fit_recovers_the_blend_through_the_cli() {
+    let truth = genscan_fit::truth::blend();
+    let pts = genscan_fit::metrics::sample_random(&truth, 4000, 5);
+    let err = fit_error_through_the_cli("blend", &truth, &pts);
+    assert!(err <= 0.5, "blend error {err:.3} %");
 }

@@ -233,13 +233,14 @@ fn shadow_scan_writes_every_output_and_a_banana_model() {
         model.tree.len() >= 4,
         "root and its three children at least"
     );
-    // Two sweeps, the banana turned over between them: the desk is removed
-    // in each view's own frame, and the merged halves give 1.36 % (one view
-    // alone: 6.9 %, its lower half never lit).
-    assert!(out.lines().any(|l| l.starts_with("capture 1")), "{out}");
+    // Four sweeps, the banana rolled over and turned end for end between
+    // them: the desk is removed in each view's own frame.
+    for stage in ["capture 1", "capture 2", "capture 3"] {
+        assert!(out.lines().any(|l| l.starts_with(stage)), "{stage}:\n{out}");
+    }
     assert!(out.contains("removed in each view's own frame"), "{out}");
     assert!(
-        err.is_finite() && err < 2.0,
+        err.is_finite() && err < 1.0,
         "error {err:.3} %; stdout:\n{out}"
     );
 }
@@ -266,21 +267,39 @@ fn structured_light_spoon_is_recovered_within_one_percent() {
     );
 }
 
-// The demo scans the banana twice, turned over between the sweeps (the
-// desk lamp never lights the lower half of a banana lying on the desk), and
-// merges the two with the known pose: object points 0.14 mm RMS from the
-// truth, error 1.262 % at node scale + cross_section with the
-// floor-corrected cost (1.36 % with the paper's; the rotation child lowers
-// D by only 0.0009, below any sensible Q). Stays in the suite for
-// `cargo test -- --ignored` until the fitter's last child gets closer.
+/// The demo's banana: four shadow sweeps under a desk lamp (rolled over
+/// about its length, and turned end for end; a lamp and a camera above
+/// the desk see only a band of a lying banana per sweep), merged with the
+/// known poses: 89 % of the true surface measured, object points 0.13 mm
+/// RMS from the truth; 0.46 % at the true node. Two sweeps, only rolled
+/// over, left both sides unmeasured (61 % covered) and the fit traded the
+/// bend for an off-centre cross-section (scale + cross_section, 1.26 %).
 #[test]
-#[ignore = "1.262 % at node scale + cross_section (see above)"]
 fn shadow_sweep_banana_is_recovered_within_one_percent() {
     let (model, err, out) = scan_case("banana-shadow-sweep", "banana");
     assert_eq!(model.hierarchy, "banana");
     assert!(
         model.node == ["rotation", "scale", "cross_section"] && err <= 1.0,
         "chosen node {:?} (truth: rotation + scale + cross_section), error {err:.3} % of the major axis (≤ 1 % wanted); stdout:\n{out}",
+        model.node
+    );
+}
+
+/// The demo's bowl (`genscan demo --case bowl`): the truth bowl of the
+/// banana hierarchy (a surface of revolution, node `scale`) swept upright
+/// and upside down. Its points are 0.12 mm RMS from the truth, but the two
+/// placements measure 71 % of the surface (a sector of the wall, 40 % of
+/// the way round, is neither lit nor seen from above in either; turning a
+/// bowl about its own axis shows the same picture again) and the fit ends
+/// at scale + cross_section, 4.8 %. Kept for `cargo test -- --ignored`.
+#[test]
+#[ignore = "4.8 % at node scale + cross_section (see above)"]
+fn shadow_sweep_bowl_is_recovered_within_one_percent() {
+    let (model, err, out) = scan_case("bowl-shadow-sweep", "banana");
+    assert_eq!(model.hierarchy, "banana");
+    assert!(
+        model.node == ["scale"] && err <= 1.0,
+        "chosen node {:?} (truth: scale), error {err:.3} % of the major axis (≤ 1 % wanted); stdout:\n{out}",
         model.node
     );
 }

@@ -142,6 +142,9 @@ fn scan_preset(
     if std::env::var("DIAG_TEMPORAL").is_ok() {
         s.decoder.spatial_times = false;
     }
+    if std::env::var("DIAG_EXTREME_LEVELS").is_ok() {
+        s.decoder.robust_levels = None;
+    }
     let scan = s.scan_files(&files, &regions, &calib).unwrap();
     let truth = Truth::read(&dir).unwrap();
     (scan, truth, calib, dir, tmp)
@@ -152,8 +155,64 @@ fn scan_preset(
 /// than 0.1 % of the points off by more than that, and coverage ≥ 95 % of
 /// the pixels the shadow passes and the lamp lights.
 fn check(preset: &str, noise_free: bool, rms_bound: f64) -> Accuracy {
-    let (scan, truth, _, dir, _tmp) = scan_preset(preset, noise_free);
+    check_scan(preset, noise_free, rms_bound).0
+}
+
+/// Mean and RMS of the decoded minus the true entering and leaving times
+/// (frames) over the pixels timed within 2 frames of the truth.
+fn timing_errors(scan: &ShadowScan, truth: &Truth) -> [(f64, f64); 2] {
+    let tm = &scan.decoding.times;
+    let mut d = [Vec::new(), Vec::new()];
+    for v in 0..tm.height {
+        for u in 0..tm.width {
+            let i = (v * tm.width + u) as usize;
+            if let Some(t) = truth.shadow_times(u, v) {
+                for (k, got) in [tm.t_enter[i], tm.t_leave[i]].into_iter().enumerate() {
+                    let e = got as f64 - t[k];
+                    if e.abs() < 2.0 && t[k] > 1.0 && t[k] < tm.frames as f64 - 2.0 {
+                        d[k].push(e);
+                    }
+                }
+            }
+        }
+    }
+    d.map(|v| {
+        let n = v.len().max(1) as f64;
+        (
+            v.iter().sum::<f64>() / n,
+            (v.iter().map(|e| e * e).sum::<f64>() / n).sqrt(),
+        )
+    })
+}
+
+/// The lamp estimated from the sweep's planes against the rig's true lamp:
+/// the error as a fraction of the lamp's distance, and whether the planes
+/// determined it.
+fn lamp_error(scan: &ShadowScan, dir: &Path) -> (f64, bool) {
+    let lamp = TrueSweep::read(dir).lamp;
+    let est = scan.planes.lamp_estimate.expect("a lamp estimate");
+    let err = (est.position - lamp).norm() / lamp.coords.norm();
+    eprintln!(
+        "lamp: true {lamp:?}, estimated {:?} from {} planes ({:.3} % of its distance; normal spread {:.4} rad)",
+        est.position,
+        est.planes,
+        100.0 * err,
+        est.spread
+    );
+    (err, est.determined)
+}
+
+fn check_scan(
+    preset: &str,
+    noise_free: bool,
+    rms_bound: f64,
+) -> (Accuracy, ShadowScan, PathBuf, tempfile::TempDir) {
+    let (scan, truth, _, dir, tmp) = scan_preset(preset, noise_free);
     let a = accuracy(&scan, &truth, &object_ids(&dir));
+    let [(me, re), (ml, rl)] = timing_errors(&scan, &truth);
+    eprintln!(
+        "{preset} (noise-free: {noise_free}): times vs truth: entering mean {me:+.4} RMS {re:.4}, leaving mean {ml:+.4} RMS {rl:.4} frames"
+    );
     let rel = 100.0 * a.rms / a.distance;
     let rel_in = 100.0 * a.rms_inliers / a.distance;
     eprintln!(
@@ -179,7 +238,7 @@ fn check(preset: &str, noise_free: bool, rms_bound: f64) -> Accuracy {
         "{preset}: coverage {:.2} %",
         100.0 * a.coverage
     );
-    a
+    (a, scan, dir, tmp)
 }
 
 #[test]
@@ -245,17 +304,8 @@ fn two_plane_sweep_is_accurate_and_recovers_the_lamp() {
     // The rig's true lamp (the renderer's truth). The preset's stick tilts
     // more and more as it moves, so the shadow planes share no line and
     // their common point is the lamp.
-    let lamp = TrueSweep::read(&dir).lamp;
-    let est = scan.planes.lamp_estimate.expect("a lamp estimate");
-    let err = (est.position - lamp).norm() / lamp.coords.norm();
-    eprintln!(
-        "lamp: true {lamp:?}, estimated {:?} from {} planes ({:.3} % of its distance; normal spread {:.4} rad)",
-        est.position,
-        est.planes,
-        100.0 * err,
-        est.spread
-    );
-    assert!(est.determined, "normal spread {}", est.spread);
+    let (err, determined) = lamp_error(&scan, &dir);
+    assert!(determined, "lamp undetermined");
     assert!(
         err < 0.01,
         "lamp off by {:.3} % of its distance",
@@ -265,7 +315,17 @@ fn two_plane_sweep_is_accurate_and_recovers_the_lamp() {
 
 #[test]
 fn two_plane_sweep_is_accurate_with_noise() {
-    check("two-plane-shadow", false, 0.05);
+    let (_, scan, dir, _tmp) = check_scan("two-plane-shadow", false, 0.05);
+    // With the robust shadow/lit levels the noise no longer biases the
+    // times (−0.040 → −0.002 frames), and the lamp comes out within 1 %
+    // at default noise too (0.885 %; with the extremes it was 1.58 %).
+    let (err, determined) = lamp_error(&scan, &dir);
+    assert!(determined, "lamp undetermined");
+    assert!(
+        err < 0.01,
+        "lamp off by {:.3} % of its distance",
+        100.0 * err
+    );
 }
 
 #[test]

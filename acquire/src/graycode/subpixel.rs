@@ -17,11 +17,13 @@
 //! a fit that is degenerate or lands outside the pixel's own code interval
 //! (±½, plus a tolerance) leaves the integer code.
 
-use nalgebra::{Matrix3, Vector3};
 use rayon::prelude::*;
 
 use super::{Axis, GrayCodeLayout};
 use crate::AcquireError;
+
+#[cfg(test)]
+mod reference;
 
 /// Settings of the stripe-edge refinement.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,12 +78,40 @@ impl Default for SubpixelRefinement {
     }
 }
 
-/// A stripe-edge crossing: the offset t in 0..1 from the pixel towards its
-/// right (or lower) neighbour, and the projector coordinate there.
+/// One anchor handed to the fit: its offset (dx, dy) from the pixel's
+/// centre in camera pixels and its projector coordinate u (computed in f32,
+/// widened once for the f64 sums).
+type Anchor = (f64, f64, f64);
+
+/// A stripe-edge crossing in a row's list: its cell's column, its offset
+/// from the cell's centre (t in 0..1 towards the right neighbour for a
+/// crossing along the row, towards the lower one for a crossing down the
+/// column; the other offset is 0) and the projector coordinate there.
 #[derive(Debug, Clone, Copy)]
-struct Anchors {
-    h: Option<(f32, f32)>,
-    v: Option<(f32, f32)>,
+struct Crossing {
+    cell: f32,
+    tx: f32,
+    ty: f32,
+    u: f32,
+}
+
+/// Every row's crossings in cell order (a cell's crossing along the row
+/// before the one down its column), and per row and column the index of the
+/// row's first crossing at or right of that column: a window's crossings in
+/// one row are a contiguous run, so the gather touches only real anchors
+/// (about one in three of the window's 2 × (2r + 1)² slots).
+struct CrossingRows {
+    rows: Vec<Vec<Crossing>>,
+    /// (w + 1) entries per row.
+    first: Vec<u32>,
+    w: usize,
+}
+
+impl CrossingRows {
+    fn run(&self, y: usize, x0: usize, x1: usize) -> &[Crossing] {
+        let f = &self.first[y * (self.w + 1)..];
+        &self.rows[y][f[x0] as usize..f[x1 + 1] as usize]
+    }
 }
 
 impl SubpixelRefinement {
@@ -120,6 +150,9 @@ impl SubpixelRefinement {
     /// decoded); `diffs` the kept pattern − inverse differences by bit.
     /// Returns the map (NaN where not decoded) and how many pixels got a
     /// sub-pixel value.
+    ///
+    /// Every pixel's value depends only on its own window, so rows are
+    /// refined in parallel and the result is the same for any thread count.
     pub(crate) fn refine(
         &self,
         layout: &GrayCodeLayout,
@@ -130,6 +163,9 @@ impl SubpixelRefinement {
         diffs: &[(u32, Vec<f32>)],
     ) -> (Vec<f32>, usize) {
         let (w, h) = (width as usize, height as usize);
+        if w == 0 || h == 0 {
+            return (Vec::new(), 0);
+        }
         let n = layout.bits(axis);
         let mut by_bit: Vec<Option<&[f32]>> = vec![None; n as usize];
         for (bit, d) in diffs {
@@ -151,63 +187,118 @@ impl SubpixelRefinement {
             }
             Some((d0 / (d0 - d1), lo as f32 + 0.5))
         };
-        let anchors: Vec<Anchors> = (0..w * h)
-            .into_par_iter()
-            .map(|i| {
-                let (x, y) = (i % w, i / w);
-                Anchors {
-                    h: if x + 1 < w { crossing(i, i + 1) } else { None },
-                    v: if y + 1 < h { crossing(i, i + w) } else { None },
+        let mut first = vec![0u32; h * (w + 1)];
+        let rows: Vec<Vec<Crossing>> = first
+            .par_chunks_mut(w + 1)
+            .enumerate()
+            .map(|(y, first)| {
+                let mut row = Vec::new();
+                for x in 0..w {
+                    first[x] = row.len() as u32;
+                    let i = y * w + x;
+                    if codes[i] < 0 {
+                        continue;
+                    }
+                    let cell = x as f32;
+                    if x + 1 < w {
+                        if let Some((t, u)) = crossing(i, i + 1) {
+                            row.push(Crossing {
+                                cell,
+                                tx: t,
+                                ty: 0.0,
+                                u,
+                            });
+                        }
+                    }
+                    if y + 1 < h {
+                        if let Some((t, u)) = crossing(i, i + w) {
+                            row.push(Crossing {
+                                cell,
+                                tx: 0.0,
+                                ty: t,
+                                u,
+                            });
+                        }
+                    }
                 }
+                first[w] = row.len() as u32;
+                row
             })
             .collect();
+        let anchors = CrossingRows { rows, first, w };
 
-        let g = self.max_gradient;
-        let out: Vec<(f32, bool)> = (0..w * h)
-            .into_par_iter()
+        // At most two anchors per window cell at the largest radius.
+        let side = 2 * self.max_radius as usize + 1;
+        let capacity = 2 * side * side;
+        let mut map = vec![f32::NAN; w * h];
+        let refined: usize = map
+            .par_chunks_mut(w)
+            .enumerate()
             .map_init(
-                || Vec::<(f32, f32, f32)>::with_capacity(256),
-                |pts, i| {
-                    let c = codes[i];
-                    if c < 0 {
-                        return (f32::NAN, false);
+                || vec![(0f64, 0f64, 0f64); capacity],
+                |pts, (y, out)| {
+                    let mut refined = 0;
+                    for (x, o) in out.iter_mut().enumerate() {
+                        let c = codes[y * w + x];
+                        if c < 0 {
+                            continue;
+                        }
+                        let (v, ok) = self.refine_pixel(&anchors, w, h, x, y, c, pts);
+                        *o = v;
+                        refined += ok as usize;
                     }
-                    let (x, y) = ((i % w) as i64, (i / w) as i64);
-                    let mut r = self.radius as i64;
-                    loop {
-                        pts.clear();
-                        for yy in (y - r).max(0)..=(y + r).min(h as i64 - 1) {
-                            for xx in (x - r).max(0)..=(x + r).min(w as i64 - 1) {
-                                let a = anchors[yy as usize * w + xx as usize];
-                                let (dx, dy) = ((xx - x) as f32, (yy - y) as f32);
-                                let reach = 1.0 + g * (dx.abs() + dy.abs() + 1.0);
-                                if let Some((t, u)) = a.h {
-                                    if (u - c as f32).abs() <= reach {
-                                        pts.push((dx + t, dy, u));
-                                    }
-                                }
-                                if let Some((t, u)) = a.v {
-                                    if (u - c as f32).abs() <= reach {
-                                        pts.push((dx, dy + t, u));
-                                    }
-                                }
-                            }
-                        }
-                        match self.fit(pts, c as f32) {
-                            Fit::Value(v) => return (v, true),
-                            Fit::Inconsistent => return (f32::NAN, false),
-                            Fit::None => {}
-                        }
-                        if r >= self.max_radius as i64 {
-                            return (c as f32, false);
-                        }
-                        r = (r * 2).min(self.max_radius as i64);
-                    }
+                    refined
                 },
             )
-            .collect();
-        let refined = out.iter().filter(|o| o.1).count();
-        (out.into_iter().map(|o| o.0).collect(), refined)
+            .sum();
+        (map, refined)
+    }
+
+    /// One decoded pixel: gathers the window's anchors (doubling the
+    /// window while they are too few) and fits them. Returns the value and
+    /// whether it is a sub-pixel one.
+    #[allow(clippy::too_many_arguments)]
+    fn refine_pixel(
+        &self,
+        anchors: &CrossingRows,
+        w: usize,
+        h: usize,
+        x: usize,
+        y: usize,
+        c: i32,
+        pts: &mut [Anchor],
+    ) -> (f32, bool) {
+        let g = self.max_gradient;
+        let cf = c as f32;
+        let mut r = self.radius as usize;
+        loop {
+            let (x0, x1) = (x.saturating_sub(r), (x + r).min(w - 1));
+            let (y0, y1) = (y.saturating_sub(r), (y + r).min(h - 1));
+            let mut len = 0;
+            for yy in y0..=y1 {
+                let dy = yy as f32 - y as f32;
+                for a in anchors.run(yy, x0, x1) {
+                    let dx = a.cell - x as f32;
+                    // Anchors beyond what the steepest expected code
+                    // change allows belong to another surface.
+                    let reach = 1.0 + g * (dx.abs() + dy.abs() + 1.0);
+                    if (a.u - cf).abs() <= reach {
+                        pts[len] = ((dx + a.tx) as f64, (dy + a.ty) as f64, a.u as f64);
+                        len += 1;
+                    }
+                }
+            }
+            let pts = &mut pts[..len];
+            match self.fit(pts, &Moments::of(pts), cf) {
+                Fit::Value(v) => return (v, true),
+                Fit::Inconsistent => return (f32::NAN, false),
+                Fit::None => {}
+            }
+            if r >= self.max_radius as usize {
+                return (cf, false);
+            }
+            r = (r * 2).min(self.max_radius as usize);
+        }
     }
 
     /// Least-squares surface through the anchors, value at the origin; one
@@ -216,32 +307,52 @@ impl SubpixelRefinement {
     /// is biased by about u''·σ²/2 at the centre (σ² the anchors' spread),
     /// several hundredths of a projector pixel on a small sphere; the
     /// quadratic removes that. Too few or badly spread anchors give a plane.
-    fn fit(&self, pts: &mut Vec<(f32, f32, f32)>, code: f32) -> Fit {
+    fn fit(&self, pts: &mut [Anchor], moments: &Moments, code: f32) -> Fit {
         let min = self.min_anchors as usize;
         let q = self.quadratic;
-        let Some(mut sol) = surface_fit(pts, min, q) else {
+        let Some(mut sol) = surface_fit(moments, min, q) else {
             return Fit::None;
         };
-        let before = pts.len();
-        pts.retain(|p| (eval(&sol, p) - p.2 as f64).abs() <= self.max_residual as f64);
-        if pts.len() < before {
-            match surface_fit(pts, min, q) {
+        let limit = self.max_residual as f64;
+        // One pass gives the residual sum of squares and whether any anchor
+        // is an outlier; usually none is, and the sum is the final one.
+        let mut ss = 0f64;
+        let mut outlier = false;
+        for p in pts.iter() {
+            let e = eval(&sol, p) - p.2;
+            ss += e * e;
+            // `!(≤)` so a NaN residual counts as an outlier too.
+            outlier |= !(e.abs() <= limit);
+        }
+        let mut n = pts.len();
+        if outlier {
+            n = 0;
+            for i in 0..pts.len() {
+                if (eval(&sol, &pts[i]) - pts[i].2).abs() <= limit {
+                    pts[n] = pts[i];
+                    n += 1;
+                }
+            }
+            let kept = &pts[..n];
+            match surface_fit(&Moments::of(kept), min, q) {
                 Some(s) => sol = s,
                 None => return Fit::None,
             }
+            ss = kept.iter().map(|p| (eval(&sol, p) - p.2).powi(2)).sum();
         }
         let v = sol[0] as f32;
-        let ss: f64 = pts
-            .iter()
-            .map(|p| (eval(&sol, p) - p.2 as f64).powi(2))
-            .sum();
-        let rms = (ss / pts.len() as f64).sqrt();
+        let rms = (ss / n as f64).sqrt();
         // Where stripes are finer than camera pixels (code gradient g > 1
         // projector pixel per camera pixel) a pixel's footprint spans g
         // codes, so its integer code may sit anywhere within ±g/2 of the
         // value at its centre, and the anchors' camera-pixel-scale position
         // errors grow by g in projector pixels: both limits scale with g.
-        let g = (sol[1].hypot(sol[2]) as f32).max(1.0);
+        // (|a| + |b| ≤ 1 bounds the gradient's length by 1: no hypot needed.)
+        let g = if sol[1].abs() + sol[2].abs() <= 1.0 {
+            1.0
+        } else {
+            (sol[1].hypot(sol[2]) as f32).max(1.0)
+        };
         if (v - code).abs() <= 0.5 * g + self.tolerance && rms <= (self.max_rms * g) as f64 {
             Fit::Value(v)
         } else {
@@ -262,44 +373,52 @@ enum Fit {
 /// Fewest anchors for the quadratic (6 unknowns, with redundancy).
 const QUADRATIC_MIN: usize = 12;
 
-type Coeffs = nalgebra::SVector<f64, 6>;
+/// Coefficients of u = c0 + c1·x + c2·y + c3·x² + c4·xy + c5·y².
+type Coeffs = [f64; 6];
 
-fn eval(c: &Coeffs, p: &(f32, f32, f32)) -> f64 {
-    let (x, y) = (p.0 as f64, p.1 as f64);
+#[inline]
+fn eval(c: &Coeffs, p: &Anchor) -> f64 {
+    let (x, y) = (p.0, p.1);
     c[0] + c[1] * x + c[2] * y + c[3] * x * x + c[4] * x * y + c[5] * y * y
 }
 
-/// Quadratic when possible, else a plane (with zero quadratic terms); None
-/// when there are too few points, a single projector value (all on one
-/// iso-line: the gradient is undetermined) or the plane is ill-conditioned.
-fn surface_fit(pts: &[(f32, f32, f32)], min: usize, quadratic: bool) -> Option<Coeffs> {
-    if pts.len() < min {
-        return None;
-    }
-    let (umin, umax) = pts
-        .iter()
-        .fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), p| {
-            (a.min(p.2), b.max(p.2))
-        });
-    if umax - umin < 0.5 {
-        return None;
-    }
-    if quadratic && pts.len() >= QUADRATIC_MIN && umax - umin >= 1.5 {
-        if let Some(c) = quadratic_fit(pts) {
-            return Some(c);
-        }
-    }
-    let p = plane_fit(pts)?;
-    Some(Coeffs::from([p[0], p[1], p[2], 0.0, 0.0, 0.0]))
+/// The sums a least-squares surface fit needs, gathered in one pass over
+/// the anchors: the 15 moments Σ xⁱyʲ (i + j ≤ 4) for the normal matrix
+/// (cheaper than 36-entry outer products per anchor), Σ u·(1, x, y, x²,
+/// xy, y²) and the range of u.
+#[derive(Debug, Clone, Copy)]
+struct Moments {
+    n: usize,
+    mo: [f64; 15],
+    b: [f64; 6],
+    umin: f64,
+    umax: f64,
 }
 
-fn quadratic_fit(pts: &[(f32, f32, f32)]) -> Option<Coeffs> {
-    // The normal matrix from the 15 moments Σ xⁱyʲ (i + j ≤ 4), cheaper
-    // than 36-entry outer products per anchor.
-    let mut mo = [0f64; 15];
-    let mut b = Coeffs::zeros();
-    for &(x, y, u) in pts {
-        let (x, y, u) = (x as f64, y as f64, u as f64);
+impl Moments {
+    fn new() -> Self {
+        Self {
+            n: 0,
+            mo: [0.0; 15],
+            b: [0.0; 6],
+            umin: f64::INFINITY,
+            umax: f64::NEG_INFINITY,
+        }
+    }
+
+    fn of(pts: &[Anchor]) -> Self {
+        let mut m = Self::new();
+        for p in pts {
+            m.add(p);
+        }
+        m
+    }
+
+    #[inline(always)]
+    fn add(&mut self, &(x, y, u): &Anchor) {
+        self.n += 1;
+        self.umin = self.umin.min(u);
+        self.umax = self.umax.max(u);
         let (x2, y2, xy) = (x * x, y * y, x * y);
         let m = [
             1.0,
@@ -318,43 +437,123 @@ fn quadratic_fit(pts: &[(f32, f32, f32)]) -> Option<Coeffs> {
             xy * y2,
             y2 * y2,
         ];
-        for (a, v) in mo.iter_mut().zip(m) {
+        for (a, v) in self.mo.iter_mut().zip(m) {
             *a += v;
         }
-        b += Coeffs::from([u, u * x, u * y, u * x2, u * xy, u * y2]);
+        for (a, v) in self
+            .b
+            .iter_mut()
+            .zip([u, u * x, u * y, u * x2, u * xy, u * y2])
+        {
+            *a += v;
+        }
     }
-    // Index of the moment of each monomial product (1, x, y, x², xy, y²)².
-    const IDX: [[usize; 6]; 6] = [
-        [0, 1, 2, 3, 4, 5],
-        [1, 3, 4, 6, 7, 8],
-        [2, 4, 5, 7, 8, 9],
-        [3, 6, 7, 10, 11, 12],
-        [4, 7, 8, 11, 12, 13],
-        [5, 8, 9, 12, 13, 14],
-    ];
-    let m = nalgebra::SMatrix::<f64, 6, 6>::from_fn(|r, c| mo[IDX[r][c]]);
-    let chol = m.cholesky()?;
-    let diag = chol.l_dirty().diagonal();
-    if diag.iter().any(|&d| d < 0.05 * (pts.len() as f64).sqrt()) {
-        return None;
-    }
-    Some(chol.solve(&b))
 }
 
-/// Solves the 3×3 normal equations of u = a + b·x + c·y.
-fn plane_fit(pts: &[(f32, f32, f32)]) -> Option<Vector3<f64>> {
-    let mut m = Matrix3::<f64>::zeros();
-    let mut b = Vector3::<f64>::zeros();
-    for &(x, y, u) in pts {
-        let row = Vector3::new(1.0, x as f64, y as f64);
-        m += row * row.transpose();
-        b += row * u as f64;
-    }
-    let chol = m.cholesky()?;
-    // Reject near-singular systems (anchors nearly collinear in the image).
-    let diag = chol.l_dirty().diagonal();
-    if diag.iter().any(|&d| d < 1e-3 * (pts.len() as f64).sqrt()) {
+/// Quadratic when possible, else a plane (with zero quadratic terms); None
+/// when there are too few points, a single projector value (all on one
+/// iso-line: the gradient is undetermined) or the plane is ill-conditioned.
+fn surface_fit(m: &Moments, min: usize, quadratic: bool) -> Option<Coeffs> {
+    if m.n < min {
         return None;
     }
-    Some(chol.solve(&b))
+    if m.umax - m.umin < 0.5 {
+        return None;
+    }
+    if quadratic && m.n >= QUADRATIC_MIN && m.umax - m.umin >= 1.5 {
+        if let Some(c) = quadratic_fit(m) {
+            return Some(c);
+        }
+    }
+    let p = plane_fit(m)?;
+    Some([p[0], p[1], p[2], 0.0, 0.0, 0.0])
+}
+
+/// Index of the moment of each monomial product (1, x, y, x², xy, y²)².
+const IDX: [[usize; 6]; 6] = [
+    [0, 1, 2, 3, 4, 5],
+    [1, 3, 4, 6, 7, 8],
+    [2, 4, 5, 7, 8, 9],
+    [3, 6, 7, 10, 11, 12],
+    [4, 7, 8, 11, 12, 13],
+    [5, 8, 9, 12, 13, 14],
+];
+
+fn quadratic_fit(mo: &Moments) -> Option<Coeffs> {
+    let mut m = [[0f64; 6]; 6];
+    for (r, row) in m.iter_mut().enumerate() {
+        for (c, e) in row.iter_mut().enumerate() {
+            *e = mo.mo[IDX[r][c]];
+        }
+    }
+    let l = cholesky(m)?;
+    if (0..6).any(|k| l[k][k] < 0.05 * (mo.n as f64).sqrt()) {
+        return None;
+    }
+    Some(cholesky_solve(&l, mo.b))
+}
+
+/// Solves the 3×3 normal equations of u = a + b·x + c·y (the moments of
+/// 1, x, y are the first entries of the quadratic's: the same sums).
+fn plane_fit(mo: &Moments) -> Option<[f64; 3]> {
+    let mut m = [[0f64; 3]; 3];
+    for (r, row) in m.iter_mut().enumerate() {
+        for (c, e) in row.iter_mut().enumerate() {
+            *e = mo.mo[IDX[r][c]];
+        }
+    }
+    let l = cholesky(m)?;
+    // Reject near-singular systems (anchors nearly collinear in the image).
+    if (0..3).any(|k| l[k][k] < 1e-3 * (mo.n as f64).sqrt()) {
+        return None;
+    }
+    Some(cholesky_solve(&l, [mo.b[0], mo.b[1], mo.b[2]]))
+}
+
+/// The Cholesky factor L (lower triangle; L·Lᵀ = m) of a symmetric matrix,
+/// None unless positive definite. Column by column in the order of
+/// nalgebra's `Cholesky::new` (which this replaces in the per-pixel hot
+/// loop, where its generic views cost more than the arithmetic), so the
+/// results are the same to the bit.
+#[inline]
+fn cholesky<const N: usize>(mut m: [[f64; N]; N]) -> Option<[[f64; N]; N]> {
+    for j in 0..N {
+        for k in 0..j {
+            let factor = -m[j][k];
+            for i in j..N {
+                m[i][j] = factor * m[i][k] + m[i][j];
+            }
+        }
+        let diag = m[j][j];
+        // Zero, negative or NaN: not positive definite.
+        if diag.is_nan() || diag <= 0.0 {
+            return None;
+        }
+        let denom = diag.sqrt();
+        m[j][j] = denom;
+        for i in j + 1..N {
+            m[i][j] /= denom;
+        }
+    }
+    Some(m)
+}
+
+/// Solves L·Lᵀ·x = b by forward then backward substitution.
+#[inline]
+fn cholesky_solve<const N: usize>(l: &[[f64; N]; N], mut b: [f64; N]) -> [f64; N] {
+    for i in 0..N {
+        let coeff = b[i] / l[i][i];
+        b[i] = coeff;
+        for k in i + 1..N {
+            b[k] = -coeff * l[k][i] + b[k];
+        }
+    }
+    for i in (0..N).rev() {
+        let mut dot = 0.0;
+        for k in i + 1..N {
+            dot += l[k][i] * b[k];
+        }
+        b[i] = (b[i] - dot) / l[i][i];
+    }
+    b
 }

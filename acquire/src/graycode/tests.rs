@@ -442,3 +442,176 @@ fn stripes_finer_than_pixels_still_decode() {
     // Well under the pixel's own footprint of 2.5 columns.
     assert!(rms <= 0.5, "RMS {rms} projector pixels");
 }
+
+/// The integer codes and the kept finest-bit differences of one axis, as
+/// the decoder hands them to the sub-pixel refinement.
+fn refine_inputs(
+    l: &GrayCodeLayout,
+    frames: &MemoryFrames,
+    axis: Axis,
+    bits: u32,
+) -> (Vec<i32>, Vec<(u32, Vec<f32>)>) {
+    let integer = GrayCodeDecoder {
+        subpixel: None,
+        ..Default::default()
+    }
+    .decode(l, frames)
+    .unwrap();
+    let map = match axis {
+        Axis::Column => integer.column,
+        Axis::Row => integer.row.unwrap(),
+    };
+    let codes = map
+        .iter()
+        .map(|&c| if c.is_finite() { c as i32 } else { -1 })
+        .collect();
+    let n = l.bits(axis);
+    let diffs = (n - bits..n)
+        .map(|bit| {
+            let p = &frames.frames[&FrameRole::Pattern {
+                axis,
+                bit,
+                inverse: false,
+            }];
+            let q = &frames.frames[&FrameRole::Pattern {
+                axis,
+                bit,
+                inverse: true,
+            }];
+            let d = p.data.iter().zip(&q.data).map(|(a, b)| a - b).collect();
+            (bit, d)
+        })
+        .collect();
+    (codes, diffs)
+}
+
+/// The optimised refinement reproduces the straightforward one (kept in
+/// `subpixel/reference.rs`) to the bit: smooth, noisy, finer-than-pixel
+/// and depth-step scenes, plane-only fits and a wider window, so outlier
+/// rejection, rejection of inconsistent fits and window growth all run.
+#[test]
+fn subpixel_refinement_matches_the_reference_bit_for_bit() {
+    let step = |x: f64, y: f64| {
+        let (u, v) = warp(x, y);
+        if x + 0.3 * y > 90.0 {
+            (u + 6.5, v - 3.0)
+        } else {
+            (u, v)
+        }
+    };
+    let fine = |x: f64, y: f64| (2.5 * x + 0.1 * y + 3.0, 0.1 * x + 2.2 * y + 2.0);
+    let wide = |x: f64, y: f64| (0.12 * x + 0.01 * y + 2.0, 0.02 * x + 0.1 * y + 1.0);
+    type Map = Box<dyn Fn(f64, f64) -> (f64, f64) + Sync>;
+    let scenes: Vec<(&str, GrayCodeLayout, Map, f32)> = vec![
+        ("smooth", layout(), Box::new(warp), 0.0),
+        ("noisy", layout(), Box::new(warp), 0.03),
+        ("step", layout(), Box::new(step), 0.02),
+        (
+            "fine",
+            GrayCodeLayout::opencv(420, 280),
+            Box::new(fine),
+            0.01,
+        ),
+        ("wide", layout(), Box::new(wide), 0.01),
+    ];
+    let settings = [
+        SubpixelRefinement::default(),
+        SubpixelRefinement {
+            quadratic: false,
+            radius: 3,
+            max_residual: 0.2,
+            ..Default::default()
+        },
+    ];
+    for (name, l, map, sigma) in &scenes {
+        let mut frames = MemoryFrames::render(l, W, H, 2, map);
+        add_noise(&mut frames, *sigma);
+        for s in &settings {
+            for axis in [Axis::Column, Axis::Row] {
+                let (codes, diffs) = refine_inputs(l, &frames, axis, s.bits);
+                let (fast, nf) = s.refine(l, axis, W, H, &codes, &diffs);
+                let (slow, ns) = s.refine_reference(l, axis, W, H, &codes, &diffs);
+                assert_eq!(nf, ns, "{name} {axis:?}: refined counts");
+                let differ = fast
+                    .iter()
+                    .zip(&slow)
+                    .filter(|(a, b)| a.to_bits() != b.to_bits())
+                    .count();
+                assert_eq!(differ, 0, "{name} {axis:?} {s:?}: {differ} pixels differ");
+                let rejected = fast
+                    .iter()
+                    .zip(&codes)
+                    .filter(|(v, &c)| c >= 0 && v.is_nan())
+                    .count();
+                eprintln!("{name} {axis:?}: refined {nf}, rejected {rejected}, identical");
+            }
+        }
+    }
+}
+
+/// Measurement run (not a check): the optimised and the reference
+/// refinement on the benchmark's 1280×1024 capture of a 1280×800 projector,
+/// timed alternately in one process so machine load affects both alike.
+/// `cargo test -p genscan-acquire --release -- --ignored subpixel_speed --nocapture`
+#[test]
+#[ignore = "measurement run: prints timings"]
+fn subpixel_speed_against_the_reference() {
+    let l = GrayCodeLayout::opencv(1280, 800);
+    let warp = |x: f64, y: f64| {
+        let w = 1.0 + 0.0001 * x;
+        (
+            (0.95 * x + 0.03 * y + 20.0) / w,
+            (0.02 * x + 0.76 * y + 10.0) / w,
+        )
+    };
+    let frames = MemoryFrames::render(&l, 1280, 1024, 2, warp);
+    let s = SubpixelRefinement::default();
+    let inputs: Vec<_> = [Axis::Column, Axis::Row]
+        .into_iter()
+        .map(|a| (a, refine_inputs(&l, &frames, a, s.bits)))
+        .collect();
+    // Process CPU time (all threads) besides wall time: on a shared,
+    // loaded machine the wall time swings, the CPU time much less.
+    let cpu = || -> f64 {
+        let stat = std::fs::read_to_string("/proc/self/stat").unwrap_or_default();
+        let after = stat.rsplit(')').next().unwrap_or("");
+        let f: Vec<f64> = after
+            .split_whitespace()
+            .map(|v| v.parse().unwrap_or(0.0))
+            .collect();
+        // utime + stime (fields 14, 15), in clock ticks (100 per second).
+        f.get(11)
+            .zip(f.get(12))
+            .map_or(0.0, |(u, s)| (u + s) / 100.0)
+    };
+    let (mut fast, mut slow, mut fast_cpu, mut slow_cpu) = (Vec::new(), Vec::new(), 0.0, 0.0);
+    for _ in 0..3 {
+        for (axis, (codes, diffs)) in &inputs {
+            let (t, c) = (std::time::Instant::now(), cpu());
+            let a = s.refine(&l, *axis, 1280, 1024, codes, diffs);
+            fast.push(t.elapsed().as_secs_f64());
+            fast_cpu += cpu() - c;
+            let (t, c) = (std::time::Instant::now(), cpu());
+            let b = s.refine_reference(&l, *axis, 1280, 1024, codes, diffs);
+            slow.push(t.elapsed().as_secs_f64());
+            slow_cpu += cpu() - c;
+            assert_eq!(a.1, b.1);
+            assert!(a
+                .0
+                .iter()
+                .zip(&b.0)
+                .all(|(x, y)| x.to_bits() == y.to_bits()));
+        }
+    }
+    let per_decode = |v: &[f64]| v.chunks(2).map(|c| c[0] + c[1]).fold(f64::MAX, f64::min);
+    let (f, r) = (per_decode(&fast), per_decode(&slow));
+    eprintln!(
+        "sub-pixel refinement, both axes, best of 3 ({} threads): optimised {f:.3} s, \
+         reference {r:.3} s, speed-up {:.2}x; CPU time per decode {:.3} s vs {:.3} s ({:.2}x)",
+        rayon::current_num_threads(),
+        r / f,
+        fast_cpu / 3.0,
+        slow_cpu / 3.0,
+        slow_cpu / fast_cpu
+    );
+}

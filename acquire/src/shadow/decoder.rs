@@ -1,4 +1,4 @@
-//! The two-pass streaming decoder.
+//! The streaming decoder: extremes, robust levels, then crossings and edges.
 
 use std::path::PathBuf;
 
@@ -39,6 +39,19 @@ pub struct ShadowDecoder {
     pub second_dip: Option<f32>,
     /// Smallest drop (0–1 scale) counted as a dip, above the noise.
     pub second_dip_floor: f32,
+    /// Robust lit and shadowed levels. The extremes over the sweep are
+    /// biased by noise: `Imax` is the largest of the many lit samples,
+    /// `Imin` the smallest of the few shadowed ones, so their midpoint sits
+    /// above the true half-way level and every crossing is timed a few
+    /// hundredths of a frame off. With `Some(band)` an extra streaming pass
+    /// replaces them by the means of the samples more than `band · (Imax −
+    /// Imin)` above (lit) or below (shadowed) the extremes' midpoint whose
+    /// neighbours in time are on the same side of it: that leaves out the
+    /// samples taken while the edge covered part of the pixel, which would
+    /// pull the means towards each other. A pixel with no such sample on
+    /// one side keeps that extreme. `None` uses
+    /// the extremes (Bouguet & Perona 1998, §2.2).
+    pub robust_levels: Option<f32>,
 }
 
 impl Default for ShadowDecoder {
@@ -51,6 +64,7 @@ impl Default for ShadowDecoder {
             spatial_search: 8,
             second_dip: Some(0.15),
             second_dip_floor: 0.08,
+            robust_levels: Some(0.25),
         }
     }
 }
@@ -80,6 +94,75 @@ struct PixelState {
     dips: u8,
 }
 
+/// Per-pixel sums of the robust-level pass, and the last two samples'
+/// sides of the extremes' midpoint: a sample is judged once the next one is
+/// seen, and counted only when both its neighbours in time lie on its own
+/// side (it is not next to a crossing, so the edge did not cover part of
+/// the pixel while it was taken).
+#[derive(Debug, Clone, Copy)]
+struct Levels {
+    lit_sum: f64,
+    dark_sum: f64,
+    lit_n: u32,
+    dark_n: u32,
+    /// The previous sample (NaN before the first).
+    prev: f32,
+    /// Sides (+1 above the midpoint, −1 below, 0 none) of the previous
+    /// sample and the one before it.
+    prev_side: i8,
+    prev_prev_side: i8,
+}
+
+impl Default for Levels {
+    fn default() -> Self {
+        Self {
+            lit_sum: 0.0,
+            dark_sum: 0.0,
+            lit_n: 0,
+            dark_n: 0,
+            prev: f32::NAN,
+            prev_side: 0,
+            prev_prev_side: 0,
+        }
+    }
+}
+
+impl Levels {
+    /// Takes sample `v` (the next in time) and judges the previous one.
+    fn add(&mut self, v: f32, lo: f32, hi: f32, band: f32) {
+        let side = if v >= 0.5 * (lo + hi) { 1 } else { -1 };
+        if self.prev_side == side {
+            self.judge(lo, hi, band);
+        }
+        self.prev_prev_side = self.prev_side;
+        self.prev_side = side;
+        self.prev = v;
+    }
+
+    /// Judges the last sample (no next one) at the end of the sweep.
+    fn finish(&mut self, lo: f32, hi: f32, band: f32) {
+        self.judge(lo, hi, band);
+    }
+
+    /// Counts the previous sample as lit or shadowed when the one before
+    /// it is on its side too and it lies more than `band · (hi − lo)` from
+    /// the extremes' midpoint.
+    fn judge(&mut self, lo: f32, hi: f32, band: f32) {
+        let (v, c) = (self.prev, hi - lo);
+        if !v.is_finite() || c <= 0.0 || self.prev_prev_side == -self.prev_side {
+            return;
+        }
+        let mid = 0.5 * (lo + hi);
+        if v >= mid + band * c {
+            self.lit_sum += v as f64;
+            self.lit_n += 1;
+        } else if v <= mid - band * c {
+            self.dark_sum += v as f64;
+            self.dark_n += 1;
+        }
+    }
+}
+
 /// The four candidate lines of a region in one frame, fitted before the
 /// sweep direction is known: [rows rising, rows falling, columns rising,
 /// columns falling].
@@ -97,6 +180,13 @@ impl ShadowDecoder {
             if !(f.is_finite() && f > 0.0 && f < 1.0) {
                 return Err(AcquireError::Layout(format!(
                     "second-dip fraction {f} must be in (0, 1)"
+                )));
+            }
+        }
+        if let Some(b) = self.robust_levels {
+            if !(b.is_finite() && b > 0.0 && b < 0.5) {
+                return Err(AcquireError::Layout(format!(
+                    "robust-level band {b} must be in (0, 0.5) (a fraction of Imax − Imin)"
                 )));
             }
         }
@@ -205,6 +295,36 @@ impl ShadowDecoder {
             }
         }
         let (width, height) = size.expect("n >= 3 frames were loaded");
+
+        // Pass 2 (optional): robust levels, the means of the clearly lit and
+        // the clearly shadowed samples. Sums and counts per pixel, folded in
+        // frame order: memory is independent of the sweep's length and the
+        // result of the thread count.
+        if let Some(band) = self.robust_levels {
+            let mut acc = vec![Levels::default(); imin.len()];
+            for start in (0..n).step_by(chunk) {
+                let frames = load_chunk(start)?;
+                for (j, f) in frames.iter().enumerate() {
+                    check(start + j, f, &mut size)?;
+                    acc.par_iter_mut()
+                        .zip(imin.par_iter().zip(imax.par_iter()))
+                        .zip(f.data.par_iter())
+                        .for_each(|((a, (&lo, &hi)), &v)| a.add(v, lo, hi, band));
+                }
+            }
+            imin.par_iter_mut()
+                .zip(imax.par_iter_mut())
+                .zip(acc.par_iter_mut())
+                .for_each(|((lo, hi), a)| {
+                    a.finish(*lo, *hi, band);
+                    if a.dark_n > 0 {
+                        *lo = (a.dark_sum / a.dark_n as f64) as f32;
+                    }
+                    if a.lit_n > 0 {
+                        *hi = (a.lit_sum / a.lit_n as f64) as f32;
+                    }
+                });
+        }
         for r in regions {
             let a = &r.area;
             if a.x0 > a.x1 || a.y0 > a.y1 || a.x1 >= width || a.y1 >= height {
@@ -220,7 +340,7 @@ impl ShadowDecoder {
         let thr = self.contrast_threshold;
         let w = width as usize;
 
-        // Pass 2: temporal crossings per pixel and spatial edges per region.
+        // Last pass: temporal crossings per pixel and spatial edges per region.
         let mut state: Vec<PixelState> = imin
             .iter()
             .zip(&imax)
@@ -844,6 +964,65 @@ mod tests {
         .unwrap();
         assert_eq!(keep.ambiguous, 0);
         assert!(keep.times.t_enter[17].is_finite());
+    }
+
+    /// Noise biases the extremes (the largest of ~45 lit samples sits
+    /// ~2σ above the lit level, the smallest of ~6 shadowed ones ~1.3σ
+    /// below), so the crossing threshold sits too high and the entering edge
+    /// is timed early, the leaving one late; the robust levels remove most
+    /// of that.
+    #[test]
+    fn robust_levels_remove_the_noise_bias_of_the_times() {
+        let (w, h, n, speed, bw) = (60u32, 20u32, 60usize, 1.0, 6.0);
+        let noisy = |k: usize| {
+            let mut f = band_frame(w, h, k, speed, 0.0, bw);
+            for (i, v) in f.data.iter_mut().enumerate() {
+                // Deterministic hash noise, σ ≈ 0.02 (sum of three uniforms).
+                let u = |j: u64| {
+                    let mut z = (i as u64 * 3 + j).wrapping_mul(0x9E37_79B9_7F4A_7C15)
+                        ^ (k as u64).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+                    z ^= z >> 31;
+                    z = z.wrapping_mul(0x94D0_49BB_1331_11EB);
+                    z ^= z >> 29;
+                    (z >> 11) as f32 / (1u64 << 53) as f32 * 2.0 - 1.0
+                };
+                *v += 0.02 * (u(0) + u(1) + u(2));
+            }
+            Ok(f)
+        };
+        let bias = |d: ShadowDecoder| {
+            let out = d.decode(n, noisy, &[], &ident).unwrap();
+            let (mut se, mut sl, mut m) = (0.0, 0.0, 0);
+            for y in 0..h {
+                for x in 5..w - 5 {
+                    let i = (y * w + x) as usize;
+                    let te = (x as f64 + 10.0) / speed;
+                    let (e, l) = (out.times.t_enter[i] as f64, out.times.t_leave[i] as f64);
+                    if te < 2.0 || te + bw / speed > (n - 3) as f64 || !(e + l).is_finite() {
+                        continue;
+                    }
+                    se += e - te;
+                    sl += l - (te + bw / speed);
+                    m += 1;
+                }
+            }
+            assert!(m > 500, "{m} pixels timed");
+            (se / m as f64, sl / m as f64)
+        };
+        // Temporal interpolation only, so the threshold alone sets the times.
+        let temporal = ShadowDecoder {
+            spatial_times: false,
+            second_dip: None,
+            ..Default::default()
+        };
+        let (re, rl) = bias(temporal);
+        let (ee, el) = bias(ShadowDecoder {
+            robust_levels: None,
+            ..temporal
+        });
+        eprintln!("mean time error: extremes {ee:+.4}/{el:+.4}, robust {re:+.4}/{rl:+.4} frames");
+        assert!(ee < -0.02 && el > 0.02, "the extremes' bias: {ee} {el}");
+        assert!(re.abs() < 0.01 && rl.abs() < 0.01, "robust: {re} {rl}");
     }
 
     #[test]

@@ -10,8 +10,11 @@
 //! sub-pixel crossings and a robust line fit; reconstruct turns those lines
 //! into shadow planes.
 //!
-//! Frames are streamed twice ([`ShadowDecoder::decode`]): pass 1 gathers
-//! `Imin`/`Imax`, pass 2 the crossings and the edges. Memory holds a handful
+//! Frames are streamed two or three times ([`ShadowDecoder::decode`]):
+//! pass 1 gathers the extremes `Imin`/`Imax`; pass 2 (by default,
+//! [`ShadowDecoder::robust_levels`]) replaces them by the means of the
+//! clearly shadowed and clearly lit samples, which noise does not bias; the
+//! last pass finds the crossings and the edges. Memory holds a handful
 //! of per-pixel arrays and never grows with the number of frames (apart from
 //! the few numbers of each frame's fitted lines).
 //!
