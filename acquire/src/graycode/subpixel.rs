@@ -193,8 +193,8 @@ impl SubpixelRefinement {
             .enumerate()
             .map(|(y, first)| {
                 let mut row = Vec::new();
-                for x in 0..w {
-                    first[x] = row.len() as u32;
+                for (x, start) in first[..w].iter_mut().enumerate() {
+                    *start = row.len() as u32;
                     let i = y * w + x;
                     if codes[i] < 0 {
                         continue;
@@ -321,8 +321,8 @@ impl SubpixelRefinement {
         for p in pts.iter() {
             let e = eval(&sol, p) - p.2;
             ss += e * e;
-            // `!(≤)` so a NaN residual counts as an outlier too.
-            outlier |= !(e.abs() <= limit);
+            // A NaN residual counts as an outlier too (the refit drops it).
+            outlier |= e.abs() > limit || e.is_nan();
         }
         let mut n = pts.len();
         if outlier {
@@ -520,8 +520,8 @@ fn cholesky<const N: usize>(mut m: [[f64; N]; N]) -> Option<[[f64; N]; N]> {
     for j in 0..N {
         for k in 0..j {
             let factor = -m[j][k];
-            for i in j..N {
-                m[i][j] = factor * m[i][k] + m[i][j];
+            for row in m.iter_mut().skip(j) {
+                row[j] += factor * row[k];
             }
         }
         let diag = m[j][j];
@@ -531,8 +531,8 @@ fn cholesky<const N: usize>(mut m: [[f64; N]; N]) -> Option<[[f64; N]; N]> {
         }
         let denom = diag.sqrt();
         m[j][j] = denom;
-        for i in j + 1..N {
-            m[i][j] /= denom;
+        for row in m.iter_mut().skip(j + 1) {
+            row[j] /= denom;
         }
     }
     Some(m)
@@ -545,7 +545,7 @@ fn cholesky_solve<const N: usize>(l: &[[f64; N]; N], mut b: [f64; N]) -> [f64; N
         let coeff = b[i] / l[i][i];
         b[i] = coeff;
         for k in i + 1..N {
-            b[k] = -coeff * l[k][i] + b[k];
+            b[k] -= coeff * l[k][i];
         }
     }
     for i in (0..N).rev() {
