@@ -318,7 +318,9 @@ fn two_plane_sweep_is_accurate_with_noise() {
     let (_, scan, dir, _tmp) = check_scan("two-plane-shadow", false, 0.05);
     // With the robust shadow/lit levels the noise no longer biases the
     // times (−0.040 → −0.002 frames), and the lamp comes out within 1 %
-    // at default noise too (0.885 %; with the extremes it was 1.58 %).
+    // at default noise too (0.907 %; with the extremes it was 1.58 %). The
+    // lamp is sensitive to small changes of the levels (f64 → f32 level
+    // sums moved it from 0.885 %), so the margin is thinner than it looks.
     let (err, determined) = lamp_error(&scan, &dir);
     assert!(determined, "lamp undetermined");
     assert!(

@@ -16,6 +16,14 @@
 //! with one round of outlier rejection;
 //! a fit that is degenerate or lands outside the pixel's own code interval
 //! (±½, plus a tolerance) leaves the integer code.
+//!
+//! This runs once per decoded pixel and axis, so it is written for speed
+//! while giving exactly the results of the plain version kept in
+//! `subpixel/reference.rs` (a test compares them bit for bit): the anchors
+//! are kept as compact per-row lists, so a window's gather reads only real
+//! anchors; one pass gives the fit's sums and another both the residuals and
+//! whether any is an outlier; the small Cholesky solves are unrolled in
+//! nalgebra's operation order.
 
 use rayon::prelude::*;
 

@@ -585,7 +585,12 @@ fn subpixel_speed_against_the_reference() {
             .map_or(0.0, |(u, s)| (u + s) / 100.0)
     };
     let (mut fast, mut slow, mut fast_cpu, mut slow_cpu) = (Vec::new(), Vec::new(), 0.0, 0.0);
+    let (mut whole, mut whole_cpu) = (f64::MAX, 0.0);
     for _ in 0..3 {
+        let (t, c) = (std::time::Instant::now(), cpu());
+        std::hint::black_box(GrayCodeDecoder::default().decode(&l, &frames).unwrap());
+        whole = whole.min(t.elapsed().as_secs_f64());
+        whole_cpu += cpu() - c;
         for (axis, (codes, diffs)) in &inputs {
             let (t, c) = (std::time::Instant::now(), cpu());
             let a = s.refine(&l, *axis, 1280, 1024, codes, diffs);
@@ -613,5 +618,15 @@ fn subpixel_speed_against_the_reference() {
         fast_cpu / 3.0,
         slow_cpu / 3.0,
         slow_cpu / fast_cpu
+    );
+    // The whole decode as it is, and as it was with the reference
+    // refinement in place of the optimised one.
+    let was = whole - f + r;
+    let was_cpu = (whole_cpu - fast_cpu + slow_cpu) / 3.0;
+    eprintln!(
+        "whole sub-pixel decode: {whole:.3} s (CPU {:.3} s); with the reference refinement \
+         {was:.3} s (CPU {was_cpu:.3} s): {:.2}x",
+        whole_cpu / 3.0,
+        was_cpu / (whole_cpu / 3.0)
     );
 }

@@ -101,8 +101,11 @@ struct PixelState {
 /// the pixel while it was taken).
 #[derive(Debug, Clone, Copy)]
 struct Levels {
-    lit_sum: f64,
-    dark_sum: f64,
+    // f32 sums keep the array small (this pass is bound by memory
+    // traffic); their rounding, ~1e-5 of a level over 1000 frames, is far
+    // below the noise.
+    lit_sum: f32,
+    dark_sum: f32,
     lit_n: u32,
     dark_n: u32,
     /// The previous sample (NaN before the first).
@@ -154,10 +157,10 @@ impl Levels {
         }
         let mid = 0.5 * (lo + hi);
         if v >= mid + band * c {
-            self.lit_sum += v as f64;
+            self.lit_sum += v;
             self.lit_n += 1;
         } else if v <= mid - band * c {
-            self.dark_sum += v as f64;
+            self.dark_sum += v;
             self.dark_n += 1;
         }
     }
@@ -318,10 +321,10 @@ impl ShadowDecoder {
                 .for_each(|((lo, hi), a)| {
                     a.finish(*lo, *hi, band);
                     if a.dark_n > 0 {
-                        *lo = (a.dark_sum / a.dark_n as f64) as f32;
+                        *lo = a.dark_sum / a.dark_n as f32;
                     }
                     if a.lit_n > 0 {
-                        *hi = (a.lit_sum / a.lit_n as f64) as f32;
+                        *hi = a.lit_sum / a.lit_n as f32;
                     }
                 });
         }

@@ -30,6 +30,9 @@ pub struct ShadowTimes {
     pub frames: usize,
     /// Index of the sweep's first frame in the capture (times count from it).
     pub first_frame: usize,
+    /// The pixel's shadowed and lit levels: the means of its clearly
+    /// shadowed / lit samples with the decoder's default robust levels, the
+    /// extremes over the sweep without them.
     pub imin: Vec<f32>,
     pub imax: Vec<f32>,
     /// Sub-frame time the shadow entered (intensity fell through Ishadow).
