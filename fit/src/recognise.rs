@@ -733,13 +733,20 @@ impl Fitter {
         let mut best = 0usize;
         let mut frontier = vec![0usize];
         loop {
-            // Children of the frontier (cheapest parent first); a set of
-            // curves reached from two parents is fitted once, from the
-            // cheaper. A parent whose children cost at least (level+1)·Q
+            // Children of the frontier (cheapest parent first). A set of
+            // curves reached from several parents is fitted from each and
+            // the cheapest fit kept: the cheaper parent is not always the
+            // better start (the demo banana's rotation + scale +
+            // cross_section fitted from scale + cross_section ended 0.0003
+            // above greedy's fit from rotation + scale, and beam:2 lost to
+            // greedy). A parent whose children cost at least (level+1)·Q
             // cannot beat the best node: pruned (not for greedy, which
             // compares with the parent only).
             let best_cost = tree[best].cost;
             let mut jobs: Vec<(usize, usize)> = Vec::new();
+            let mut job_sets: Vec<Vec<String>> = Vec::new();
+            let mut level_sets: std::collections::HashSet<Vec<String>> =
+                std::collections::HashSet::new();
             for &pi in &frontier {
                 let level = tree[pi].level + 1;
                 if o.search != Search::Greedy && level as f64 * o.q >= best_cost {
@@ -756,8 +763,11 @@ impl Fitter {
                     let Ok(child) = pm.refined_child(k) else {
                         continue;
                     };
-                    if seen.insert(curve_set(&child)) {
+                    let set = curve_set(&child);
+                    if !seen.contains(&set) {
+                        level_sets.insert(set.clone());
                         jobs.push((pi, k));
+                        job_sets.push(set);
                     }
                 }
             }
@@ -778,9 +788,35 @@ impl Fitter {
                     (m, dd, st, tk.elapsed().as_secs_f64())
                 })
                 .collect();
+            seen.extend(level_sets);
+            // Per set of curves, the cheapest of its fits (first on ties:
+            // jobs are in frontier order, so deterministic).
+            let mut keep: std::collections::HashMap<&[String], usize> =
+                std::collections::HashMap::new();
+            for (j, (r, set)) in results.iter().zip(&job_sets).enumerate() {
+                let level = tree[jobs[j].0].level + 1;
+                let cost = self.cost(r.1 .2, level);
+                match keep.entry(set.as_slice()) {
+                    std::collections::hash_map::Entry::Vacant(e) => {
+                        e.insert(j);
+                    }
+                    std::collections::hash_map::Entry::Occupied(mut e) => {
+                        let kept = &results[*e.get()];
+                        if cost < self.cost(kept.1 .2, level) {
+                            e.insert(j);
+                        }
+                    }
+                }
+            }
+            let kept: std::collections::HashSet<usize> = keep.into_values().collect();
             let mut level_nodes = Vec::new();
-            for ((m, (d, floor, error), st, secs), &(pi, _)) in results.into_iter().zip(&jobs) {
+            for (j, ((m, (d, floor, error), st, secs), &(pi, _))) in
+                results.into_iter().zip(&jobs).enumerate()
+            {
                 stats += st;
+                if !kept.contains(&j) {
+                    continue;
+                }
                 let level = tree[pi].level + 1;
                 tree.push(RecognitionNode {
                     parent: Some(pi),

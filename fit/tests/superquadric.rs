@@ -208,7 +208,7 @@ fn run_trials(trials: u64, keep: f64, n: usize, visibility: bool) -> Vec<f64> {
 }
 
 #[test]
-#[ignore = "known failure: 13/40 below 0.05, median 0.067, 80th pct 0.200, max 0.301, 6.8 s per trial (with inside-outside starts; the inside-outside fit alone reaches 0.003 in 9/10, but the paper's point-to-point Φ at 48 × 48 samples scores those near-exact shapes worse than wrong ones, so the fitter leaves them and rarely buys taper or bend)"]
+#[ignore = "known failure: 25/40 below 0.05 (needs 32), median 0.039, 80th pct 0.064, max 0.532, 4.1 s per trial (inside-outside starts, angle-uniform spherical-product parametrisation; was 13/40, median 0.067, with Barr's standard form, whose 48 × 48 samples crowd at edges and thin on faces so Φ preferred wrong shapes; the fitter still rarely buys taper or bend)"]
 fn superquadrics_from_partial_views_within_5_percent_chamfer() {
     let r = run_trials(40, 0.3, 1500, true);
     let pass = r.iter().filter(|&&x| x < 0.05).count();

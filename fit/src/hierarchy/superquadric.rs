@@ -3,13 +3,17 @@
 //! deformations of solid primitives"; Solina & Bajcsy 1990).
 //!
 //! Root: the superquadric with exponents ε1 (latitude) and ε2 (longitude)
-//! and semi-axes a1, a2, a3,
+//! and semi-axes a1, a2, a3, the surface F(x) = 1 of the inside–outside
+//! function
 //!
-//!   x0 = (a1·c(η)^ε1·c(ω)^ε2, a2·c(η)^ε1·s(ω)^ε2, a3·s(η)^ε1),
+//!   F(x) = (|x/a1|^(2/ε2) + |y/a2|^(2/ε2))^(ε2/ε1) + |z/a3|^(2/ε1),
 //!
-//! with c^ε = sgn(cos)|cos|^ε ([`Expr::SignedPow`]), η = π(v − ½),
-//! ω = 2πu. Deeper levels add Barr's deformations along z, each first as a
-//! global scalar ([`GlobalForm::Deferred`]) and then as a curve over v:
+//! the same surface as Barr's x0 = (a1·c(η)^ε1·c(ω)^ε2, a2·c(η)^ε1·s(ω)^ε2,
+//! a3·s(η)^ε1), η = π(v − ½), ω = 2πu, but as the spherical product of two
+//! radially parametrised superellipses, so samples spread evenly over
+//! angle (see [`surface`]). Deeper levels add Barr's deformations along z,
+//! each first as a global scalar ([`GlobalForm::Deferred`]) and then as a
+//! curve over v:
 //!
 //! - taper t: x and y scale by 1 + t·z/a3;
 //! - bend (bx, by): a circular bend of curvature k = |(bx, by)| in the plane
@@ -35,17 +39,49 @@ fn scalar(name: &str, doc: &str, global: GlobalForm, refinable: bool) -> SlotSpe
 
 /// The superquadric surface with taper and bend as expressions of the
 /// slot components (for the hierarchy and for tests).
+///
+/// Spherical product of two radially parametrised superellipses: the
+/// profile (ρ·ā, z) = R1(η)·(cos η, sin η) with semi-axes (ā, a3) and
+/// exponent ε1 (ā the mean of a1 and a2), the cross-section
+/// (x, y) = ρ·R2(ω)·(cos ω, sin ω) with semi-axes (a1, a2) and exponent ε2,
+/// R the superellipse's radius along the direction. On the surface
+/// F(x) = ρ^(2/ε1) + |z/a3|^(2/ε1) = 1: Barr's superquadric, but the (u, v)
+/// grid samples it evenly in angle instead of crowding samples at edges and
+/// corners and thinning them on flat faces (which matters for the
+/// point-to-point Φ against a fixed grid of samples: 25/40 partial-view
+/// trials within 5 % Chamfer against 13/40 with Barr's form). For an
+/// ellipsoid of revolution this is the fully radial F(d)^(−ε1/2)·d. Each v
+/// is still one height z (so the taper and bend curves over v act on planar
+/// cross-sections), and each octant maps to itself in the same order, so the
+/// outward normal keeps its orientation.
 pub fn surface() -> [Expr; 3] {
     let eta = c(PI) * (v() - c(0.5));
     let omega = c(2.0 * PI) * u();
     let e1 = || slot("eps1", 0);
     let e2 = || slot("eps2", 0);
-    let f1 = || spow(cos(eta.clone()), e1());
-    let zn = spow(sin(eta.clone()), e1());
-    let x0 = slot("a1", 0) * f1() * spow(cos(omega.clone()), e2());
-    let y0 = slot("a2", 0) * f1() * spow(sin(omega), e2());
-    let z = || slot("a3", 0) * zn.clone();
-    // Barr's linear taper along z (z/a3 = zn, no division by a3).
+    // |q|^p through the signed power of |q| (derivatives guarded at q = 0,
+    // where p = 2/ε > 1 for ε < 2 makes them vanish anyway).
+    let pw = |q: Expr, p: Expr| spow(abs(q), p);
+    // R(θ) = (|cos θ/a|^(2/ε) + |sin θ/b|^(2/ε))^(−ε/2): the radius of the
+    // superellipse with semi-axes a, b along the direction θ.
+    let radius = |th: &Expr, a: Expr, b: Expr, e: &dyn Fn() -> Expr| {
+        let p = || c(2.0) / e();
+        let f = pw(cos(th.clone()) / a, p()) + pw(sin(th.clone()) / b, p());
+        // f > 0 for every θ (ln guarded anyway).
+        exp(c(-0.5) * e() * ln(f))
+    };
+    // Profile in (ρ·ā, z), ā the mean lateral semi-axis so the profile's
+    // directions are spread in physical units; ρ ∈ [0, 1] scales the
+    // cross-section.
+    let abar = || c(0.5) * (slot("a1", 0) + slot("a2", 0));
+    let r1 = radius(&eta, abar(), slot("a3", 0), &e1);
+    let rho = r1.clone() * cos(eta.clone()) / abar();
+    let zn = r1.clone() * sin(eta.clone()) / slot("a3", 0);
+    let r2 = radius(&omega, slot("a1", 0), slot("a2", 0), &e2);
+    let x0 = rho.clone() * r2.clone() * cos(omega.clone());
+    let y0 = rho * r2 * sin(omega);
+    let z = || r1.clone() * sin(eta.clone());
+    // Barr's linear taper along z (zn = z/a3).
     let s = || c(1.0) + slot("taper", 0) * zn.clone();
     let x1 = || s() * x0.clone();
     let y1 = || s() * y0.clone();
