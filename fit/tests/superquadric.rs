@@ -152,8 +152,8 @@ fn trial(seed: u64, n: usize, keep: f64) -> Trial {
 
 fn options() -> FitOptions {
     FitOptions {
-        samples: (48, 48),
-        final_samples: (64, 64),
+        // The default sampling (64 × 64, final 80 × 80): 29/40 within the
+        // bar against 25/40 at 48 × 48.
         // A scanner returns few points at grazing angles; with the default
         // 0.1 the model's silhouette band counts as seen but has no data,
         // and pulls the unseen back forward.
@@ -208,7 +208,7 @@ fn run_trials(trials: u64, keep: f64, n: usize, visibility: bool) -> Vec<f64> {
 }
 
 #[test]
-#[ignore = "known failure: 25/40 below 0.05 (needs 32), median 0.039, 80th pct 0.064, max 0.532, 4.1 s per trial (inside-outside starts, angle-uniform spherical-product parametrisation; was 13/40, median 0.067, with Barr's standard form, whose 48 × 48 samples crowd at edges and thin on faces so Φ preferred wrong shapes; the fitter still rarely buys taper or bend)"]
+#[ignore = "known failure: 29/40 below 0.05 (needs 32), median 0.032, 80th pct 0.057, max 0.67, 3.5 s per trial at the default 64 × 64 / 80 × 80 samples (25/40 at 48 × 48; 13/40 with Barr's standard parametrisation, whose samples crowd at edges; Q = 0.005 also 29/40); every trial stays at the root: taper and bend never pay, and the misses sit at 0.05–0.075"]
 fn superquadrics_from_partial_views_within_5_percent_chamfer() {
     let r = run_trials(40, 0.3, 1500, true);
     let pass = r.iter().filter(|&&x| x < 0.05).count();
