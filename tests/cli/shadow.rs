@@ -188,6 +188,19 @@ fn timing_errors(scan: &ShadowScan, truth: &Truth) -> [(f64, f64); 2] {
 /// The lamp estimated from the sweep's planes against the rig's true lamp:
 /// the error as a fraction of the lamp's distance, and whether the planes
 /// determined it.
+/// Asserts that the sweep determined the lamp, within `bound` of its
+/// distance (relative).
+fn assert_lamp_within(scan: &ShadowScan, dir: &Path, bound: f64) {
+    let (err, determined) = lamp_error(scan, dir);
+    assert!(determined, "lamp undetermined");
+    assert!(
+        err < bound,
+        "lamp off by {:.3} % of its distance (≤ {:.1} % wanted)",
+        100.0 * err,
+        100.0 * bound
+    );
+}
+
 fn lamp_error(scan: &ShadowScan, dir: &Path) -> (f64, bool) {
     let lamp = TrueSweep::read(dir).lamp;
     let est = scan.planes.lamp_estimate.expect("a lamp estimate");
@@ -304,13 +317,7 @@ fn two_plane_sweep_is_accurate_and_recovers_the_lamp() {
     // The rig's true lamp (the renderer's truth). The preset's stick tilts
     // more and more as it moves, so the shadow planes share no line and
     // their common point is the lamp.
-    let (err, determined) = lamp_error(&scan, &dir);
-    assert!(determined, "lamp undetermined");
-    assert!(
-        err < 0.01,
-        "lamp off by {:.3} % of its distance",
-        100.0 * err
-    );
+    assert_lamp_within(&scan, &dir, 0.01);
 }
 
 #[test]
@@ -321,13 +328,7 @@ fn two_plane_sweep_is_accurate_with_noise() {
     // at default noise too (0.907 %; with the extremes it was 1.58 %). The
     // lamp is sensitive to small changes of the levels (f64 → f32 level
     // sums moved it from 0.885 %), so the margin is thinner than it looks.
-    let (err, determined) = lamp_error(&scan, &dir);
-    assert!(determined, "lamp undetermined");
-    assert!(
-        err < 0.01,
-        "lamp off by {:.3} % of its distance",
-        100.0 * err
-    );
+    assert_lamp_within(&scan, &dir, 0.01);
 }
 
 #[test]
