@@ -595,12 +595,14 @@ fn distances_to_model(model: &GenerativeModel, pts: &[Point3<f64>]) -> Vec<f64> 
         .collect()
 }
 
-/// How the views were placed, in words.
-fn placement_text(p: &Placement, views: usize, unit: &str) -> String {
+/// How the views were placed, in words; a poses file is named relative to
+/// the output folder `out`, like the captures (so the report stays right
+/// when both move together, e.g. the demo's folder renamed into place).
+fn placement_text(p: &Placement, views: usize, unit: &str, out: &Path) -> String {
     match p {
         Placement::Identity if views == 1 => "one view: the camera's own frame".into(),
         Placement::Identity => format!("{views} views taken as sharing the first camera's frame"),
-        Placement::File(f) => format!("poses from {}", f.display()),
+        Placement::File(f) => format!("poses from {}", relative_to(out, f)),
         Placement::Turntable {
             axis,
             centre,
@@ -1092,7 +1094,7 @@ fn build_report(
             format!(
                 "{} capture(s): {}",
                 outcomes.len(),
-                placement_text(&cfg.placement, outcomes.len(), unit)
+                placement_text(&cfg.placement, outcomes.len(), unit, &cfg.out)
             ),
         ),
         ("total time".into(), format!("{seconds:.1} s")),
@@ -1127,7 +1129,7 @@ fn build_report(
             cfg.captures.iter().map(|c| relative_to(&cfg.out, c)).collect::<Vec<_>>().join(", "),
         ),
         ("calibration".into(), relative_to(&cfg.out, &cfg.calib)),
-        ("placement".into(), placement_text(&cfg.placement, outcomes.len(), unit)),
+        ("placement".into(), placement_text(&cfg.placement, outcomes.len(), unit, &cfg.out)),
         ("ICP".into(), cfg.icp.to_string()),
         (
             "discontinuity filter".into(),
