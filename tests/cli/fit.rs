@@ -13,26 +13,47 @@ fn write_ascii_ply(path: &std::path::Path, pts: &[[f64; 3]]) {
     std::fs::write(path, s).unwrap();
 }
 
+/// Writes `points` to `dir/NAME.ply`, runs `genscan fit` on it with
+/// `--hierarchy hierarchy` and the `extra` flags, writing
+/// `dir/NAME.model.json`; returns stdout and the model file read back.
+fn fit_cloud(
+    dir: &std::path::Path,
+    name: &str,
+    points: &[[f64; 3]],
+    hierarchy: &str,
+    extra: &[&str],
+) -> (String, genscan_fit::file::ModelFile) {
+    let ply = dir.join(format!("{name}.ply"));
+    write_ascii_ply(&ply, points);
+    let model = dir.join(format!("{name}.model.json"));
+    let mut args = vec![
+        "fit",
+        ply.to_str().unwrap(),
+        "--hierarchy",
+        hierarchy,
+        "-o",
+        model.to_str().unwrap(),
+    ];
+    args.extend_from_slice(extra);
+    let out = ok(&args);
+    assert!(out.contains("recognition tree"), "{out}");
+    (out, genscan_fit::file::ModelFile::read(&model).unwrap())
+}
+
 #[test]
 fn fit_writes_a_model_that_reloads_to_the_same_mesh() {
     let dir = tempfile::tempdir().unwrap();
     let truth = genscan_fit::truth::banana();
-    let ply = dir.path().join("banana.ply");
-    write_ascii_ply(&ply, &genscan_fit::metrics::sample_random(&truth, 3000, 1));
-    let model = dir.path().join("banana.model.json");
+    let pts = genscan_fit::metrics::sample_random(&truth, 3000, 1);
     let mesh = dir.path().join("banana.obj");
-    let out = ok(&[
-        "fit",
-        ply.to_str().unwrap(),
-        "--hierarchy",
+    let (_, f) = fit_cloud(
+        dir.path(),
         "banana",
-        "-o",
-        model.to_str().unwrap(),
-        "--mesh",
-        mesh.to_str().unwrap(),
-    ]);
-    assert!(out.contains("recognition tree"), "{out}");
-    let f = genscan_fit::file::ModelFile::read(&model).unwrap();
+        &pts,
+        "banana",
+        &["--mesh", mesh.to_str().unwrap()],
+    );
+    let model = dir.path().join("banana.model.json");
     assert_eq!(f.format, "genscan-model");
     assert!(!f.tree.is_empty() && f.stats.is_some());
     let err = genscan_fit::metrics::error_percent(&truth, &f.model);
@@ -94,8 +115,6 @@ fn fit_refuses_bad_input() {
 fn fit_with_a_hierarchy_file_recovers_the_cup_handle() {
     let dir = tempfile::tempdir().unwrap();
     let truth = genscan_fit::truth::cup_handle();
-    let ply = dir.path().join("handle.ply");
-    write_ascii_ply(&ply, &genscan_fit::metrics::sample_random(&truth, 8000, 1));
     // The shipped file, copied: loaded as a file, not by name.
     let file = dir.path().join("my_handle.toml");
     std::fs::write(
@@ -107,16 +126,12 @@ fn fit_with_a_hierarchy_file_recovers_the_cup_handle() {
             .1,
     )
     .unwrap();
-    let model = dir.path().join("handle.model.json");
-    ok(&[
-        "fit",
-        ply.to_str().unwrap(),
-        "--hierarchy",
-        file.to_str().unwrap(),
-        "-o",
-        model.to_str().unwrap(),
-    ]);
-    let f = genscan_fit::file::ModelFile::read(&model).unwrap();
+    let pts = genscan_fit::metrics::sample_random(&truth, 8000, 1);
+    let (_, f) = fit_cloud(dir.path(), "handle", &pts, file.to_str().unwrap(), &[]);
+    let (ply, model) = (
+        dir.path().join("handle.ply"),
+        dir.path().join("handle.model.json"),
+    );
     assert_eq!(f.hierarchy, "cup_handle");
     let err = genscan_fit::metrics::error_percent(&truth, &f.model);
     eprintln!("cup handle through the CLI: {err:.3} %");
@@ -150,19 +165,8 @@ fn fit_with_a_hierarchy_file_recovers_the_cup_handle() {
 fn fit_recovers_a_deformed_superquadric() {
     let dir = tempfile::tempdir().unwrap();
     let truth = genscan_fit::truth::superquadric();
-    let ply = dir.path().join("sq.ply");
-    write_ascii_ply(&ply, &genscan_fit::metrics::sample_random(&truth, 3000, 2));
-    let model = dir.path().join("sq.model.json");
-    let out = ok(&[
-        "fit",
-        ply.to_str().unwrap(),
-        "--hierarchy",
-        "superquadric",
-        "-o",
-        model.to_str().unwrap(),
-    ]);
-    assert!(out.contains("recognition tree"), "{out}");
-    let f = genscan_fit::file::ModelFile::read(&model).unwrap();
+    let pts = genscan_fit::metrics::sample_random(&truth, 3000, 2);
+    let (_, f) = fit_cloud(dir.path(), "sq", &pts, "superquadric", &[]);
     assert_eq!(f.hierarchy, "superquadric");
     // Chamfer distance over the truth's mean semi-axis (40 mm × 2/3).
     let ratio = genscan_fit::metrics::chamfer(&truth, &f.model, 48) / (40.0 * 2.0 / 3.0);
@@ -249,16 +253,8 @@ fn fit_a_composite_cup_with_a_segmentation_and_by_the_initial_guess() {
 fn fit_takes_search_robust_visibility_and_cost_options() {
     let dir = tempfile::tempdir().unwrap();
     let truth = genscan_fit::truth::banana();
-    let ply = dir.path().join("banana.ply");
-    write_ascii_ply(&ply, &genscan_fit::metrics::sample_random(&truth, 2000, 2));
-    let model = dir.path().join("b.model.json");
-    let out = ok(&[
-        "fit",
-        ply.to_str().unwrap(),
-        "--hierarchy",
-        "banana",
-        "-o",
-        model.to_str().unwrap(),
+    let pts = genscan_fit::metrics::sample_random(&truth, 2000, 2);
+    let options = [
         "--search",
         "beam:2",
         "--robust",
@@ -276,9 +272,12 @@ fn fit_takes_search_robust_visibility_and_cost_options() {
         "on",
         "--cost",
         "floor",
-    ]);
-    assert!(out.contains("recognition tree"), "{out}");
-    let f = genscan_fit::file::ModelFile::read(&model).unwrap();
+    ];
+    let (_, f) = fit_cloud(dir.path(), "banana", &pts, "banana", &options);
+    let (ply, model) = (
+        dir.path().join("banana.ply"),
+        dir.path().join("banana.model.json"),
+    );
     let err = genscan_fit::metrics::error_percent(&truth, &f.model);
     // 2 000 points: beam search with the floor-corrected cost settles for
     // scale + cross-section here (a lower C than greedy's three curves).
@@ -311,19 +310,7 @@ fn fit_error_through_the_cli(
     points: &[[f64; 3]],
 ) -> f64 {
     let dir = tempfile::tempdir().unwrap();
-    let ply = dir.path().join(format!("{name}.ply"));
-    write_ascii_ply(&ply, points);
-    let model = dir.path().join(format!("{name}.model.json"));
-    let out = ok(&[
-        "fit",
-        ply.to_str().unwrap(),
-        "--hierarchy",
-        name,
-        "-o",
-        model.to_str().unwrap(),
-    ]);
-    assert!(out.contains("recognition tree"), "{out}");
-    let f = genscan_fit::file::ModelFile::read(&model).unwrap();
+    let (_, f) = fit_cloud(dir.path(), name, points, name, &[]);
     assert_eq!(f.hierarchy, name);
     let err = genscan_fit::metrics::error_percent(truth, &f.model);
     let mut node = f.model.node_names();
