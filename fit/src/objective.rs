@@ -278,7 +278,7 @@ fn nearest_bounded(tree: &ImmutableKdTree<f64, 3>, p: &[f64; 3], r2: f64) -> Opt
     best.map(|(i, d)| (i as usize, d))
 }
 
-fn dist2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
+pub(crate) fn dist2(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     let d = [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
     dot(d, d)
 }

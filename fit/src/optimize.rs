@@ -9,8 +9,8 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::GenerativeModel;
 use crate::objective::{
-    correspond_with, curve_errors, evaluate, linearize, neighbours, objective, objective_at, Cloud,
-    Correspondence, Grid, Layout, Neighbours, Penalties, Residual, Weighting,
+    correspond_with, curve_errors, dist2, evaluate, linearize, neighbours, objective, objective_at,
+    Cloud, Correspondence, Grid, Layout, Neighbours, Penalties, Residual, Weighting,
 };
 
 /// Whether two models are the same surface: the same hierarchy, and every
@@ -218,6 +218,63 @@ impl<'a> Problem<'a> {
     pub fn phi_halves(&mut self) -> (f64, usize, f64, usize) {
         let c = self.fresh_point_to_point();
         (c.phi_model, c.n_model, c.phi - c.phi_model, c.n_data)
+    }
+
+    /// The sample grid's share of the data→model half's floor: the mean,
+    /// over data points, of the squared distance to its nearest sample that
+    /// a datum placed uniformly in that sample's cell would have. Local
+    /// spacings rather than one mean spacing: the grid is uneven (rings
+    /// shrink toward a pole, sweeps stretch along bends) and the data lie
+    /// where they lie, so the mean-spacing h²/6 underestimates what even the
+    /// true surface would score (by about 1.6× on a sphere seen from one side).
+    pub fn sample_spacing_floor(&mut self) -> f64 {
+        self.renew();
+        let r = self.renewals.last().expect("renewed");
+        let (nu, nv) = (self.grid.us.len(), self.grid.vs.len());
+        let (cu, cv) = (self.model.hierarchy.closed_u, self.model.hierarchy.closed_v);
+        let x = &r.x;
+        let d = |a: usize, b: usize| dist2(&x[a], &x[b]).sqrt();
+        // E[t²] for t uniform on [−a, b] (half-gaps to both neighbours).
+        let cell = |l: Option<f64>, h: Option<f64>| -> f64 {
+            let (a, b) = match (l, h) {
+                (Some(l), Some(h)) => (0.5 * l, 0.5 * h),
+                (Some(g), None) | (None, Some(g)) => (0.5 * g, 0.5 * g),
+                (None, None) => return 0.0,
+            };
+            if a + b > 0.0 {
+                (a * a * a + b * b * b) / (3.0 * (a + b))
+            } else {
+                0.0
+            }
+        };
+        let step = |i: usize, n: usize, closed: bool, up: bool| -> Option<usize> {
+            match (up, closed) {
+                (true, _) if i + 1 < n => Some(i + 1),
+                (true, true) => Some(0),
+                (false, _) if i > 0 => Some(i - 1),
+                (false, true) => Some(n - 1),
+                _ => None,
+            }
+        };
+        let n = r.nb.back.len().max(1) as f64;
+        r.nb.back
+            .iter()
+            .map(|&(s, _)| {
+                let s = s as usize;
+                let (iu, iv) = (s % nu, s / nu);
+                let at = |ju: usize, jv: usize| jv * nu + ju;
+                let hu = cell(
+                    step(iu, nu, cu, false).map(|j| d(s, at(j, iv))),
+                    step(iu, nu, cu, true).map(|j| d(s, at(j, iv))),
+                );
+                let hv = cell(
+                    step(iv, nv, cv, false).map(|j| d(s, at(iu, j))),
+                    step(iv, nv, cv, true).map(|j| d(s, at(iu, j))),
+                );
+                hu + hv
+            })
+            .sum::<f64>()
+            / n
     }
 
     /// Samples the current model and finds fresh point-to-point

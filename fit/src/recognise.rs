@@ -77,6 +77,15 @@ impl std::str::FromStr for RobustLoss {
 pub struct FitOptions {
     /// Complexity penalty per curve, Q of eq. 1, at unit size.
     pub q: f64,
+    /// The fraction of Q charged for a level that frees one held global
+    /// ([`crate::hierarchy::GlobalForm::Deferred`]: a superquadric's taper
+    /// or bend) instead of adding a curve. The paper's Δ(N) = N·Q counts
+    /// levels because each of its levels adds one curve of at least four
+    /// control values; such a level adds a single scalar, and at the full Q
+    /// a single view's evidence for it (e drops by 0.005–0.007 at unit size
+    /// on tapered and bent superquadrics seen 30 %) never pays. 1 charges
+    /// it as a curve.
+    pub global_level_weight: f64,
     /// Optimiser of every pass.
     pub optimizer: Optimizer,
     /// Model samples (u × v) during recognition (the paper: 64 × 64).
@@ -147,6 +156,7 @@ impl Default for FitOptions {
     fn default() -> Self {
         FitOptions {
             q: 0.01,
+            global_level_weight: 0.25,
             optimizer: Optimizer::LevenbergMarquardt,
             samples: (64, 64),
             final_samples: (80, 80),
@@ -177,15 +187,19 @@ pub struct RecognitionNode {
     pub parent: Option<usize>,
     /// Slots that are curves at this node.
     pub curves: Vec<String>,
-    /// Level N (number of curves).
+    /// Level N (refinements from the root: curves and freed globals).
     pub level: usize,
+    /// N of Δ(N) = N·Q: the level, with each freed global counted as
+    /// [`FitOptions::global_level_weight`] of a curve.
+    #[serde(default)]
+    pub complexity: f64,
     /// D of eq. 5 at unit size.
     pub d: f64,
     /// D's floor F (what the true surface would score with these data and
     /// samples). 0 when not estimated.
     #[serde(default)]
     pub floor: f64,
-    /// C = D + N·Q (eq. 1); with the floor-corrected cost, C = e + N·Q with
+    /// C = D + N·Q (eq. 1, N the complexity); with the floor-corrected cost, C = e + N·Q with
     /// e ≤ D the model's error above the floor (per half of Φ, the larger).
     pub cost: f64,
     /// Free parameters.
@@ -259,31 +273,6 @@ struct Ctx<'a> {
     /// values; e.g. the best inside–outside fit): children that release
     /// a deferred slot also start from it, with the parent's structure.
     estimate: Option<GenerativeModel>,
-}
-
-/// Mean spacing of an nu × nv sample grid of `m` along u and v.
-fn grid_spacing(m: &GenerativeModel, nu: usize, nv: usize) -> (f64, f64) {
-    let steps = 16;
-    let len = |f: &dyn Fn(f64) -> [f64; 3]| -> f64 {
-        (0..steps)
-            .map(|i| {
-                let a = f(i as f64 / steps as f64);
-                let b = f((i + 1) as f64 / steps as f64);
-                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-            })
-            .sum()
-    };
-    let (mut lu, mut lv) = (0.0, 0.0);
-    for k in 0..5 {
-        let t = (k as f64 + 0.5) / 5.0;
-        lu += len(&|u| m.eval(u, t)) / 5.0;
-        lv += len(&|v| m.eval(t, v)) / 5.0;
-    }
-    let gaps = |n: usize, closed: bool| if closed { n } else { n.saturating_sub(1).max(1) } as f64;
-    (
-        lu / gaps(nu, m.hierarchy.closed_u),
-        lv / gaps(nv, m.hierarchy.closed_v),
-    )
 }
 
 impl<'a> Ctx<'a> {
@@ -379,6 +368,9 @@ impl Fitter {
         };
         if !(o.q >= 0.0 && o.q.is_finite()) {
             return bad("q", "must be a finite number ≥ 0");
+        }
+        if !(o.global_level_weight > 0.0 && o.global_level_weight <= 1.0) {
+            return bad("global_level_weight", "must be in (0, 1]");
         }
         if !(o.tau > 0.0) {
             return bad("tau", "must be > 0");
@@ -577,9 +569,10 @@ impl Fitter {
             parent: None,
             curves: vec![],
             level: 0,
+            complexity: 0.0,
             d,
             floor,
-            cost: self.cost(error, 0),
+            cost: self.cost(error, 0.0),
             parameters: current.parameter_count(),
             iterations: root_stats.iterations,
             evaluations: root_stats.evaluations,
@@ -739,17 +732,27 @@ impl Fitter {
             // better start (the demo banana's rotation + scale +
             // cross_section fitted from scale + cross_section ended 0.0003
             // above greedy's fit from rotation + scale, and beam:2 lost to
-            // greedy). A parent whose children cost at least (level+1)·Q
-            // cannot beat the best node: pruned (not for greedy, which
-            // compares with the parent only).
+            // greedy). A parent whose children cost at least N·Q (its
+            // complexity plus the cheapest step) cannot beat the best node:
+            // pruned (not for greedy, which compares with the parent only).
             let best_cost = tree[best].cost;
             let mut jobs: Vec<(usize, usize)> = Vec::new();
             let mut job_sets: Vec<Vec<String>> = Vec::new();
             let mut level_sets: std::collections::HashSet<Vec<String>> =
                 std::collections::HashSet::new();
+            let cheapest_step = if h
+                .slots
+                .iter()
+                .any(|s| matches!(s.global, GlobalForm::Deferred(_)))
+            {
+                o.global_level_weight.min(1.0)
+            } else {
+                1.0
+            };
             for &pi in &frontier {
-                let level = tree[pi].level + 1;
-                if o.search != Search::Greedy && level as f64 * o.q >= best_cost {
+                if o.search != Search::Greedy
+                    && (tree[pi].complexity + cheapest_step) * o.q >= best_cost
+                {
                     continue;
                 }
                 let pm = &models[pi];
@@ -793,16 +796,20 @@ impl Fitter {
             // jobs are in frontier order, so deterministic).
             let mut keep: std::collections::HashMap<&[String], usize> =
                 std::collections::HashMap::new();
+            // Same set, same steps: the complexity is the set's.
+            let complexity: Vec<f64> = jobs
+                .iter()
+                .map(|&(pi, k)| tree[pi].complexity + self.step_weight(&models[pi], k))
+                .collect();
             for (j, (r, set)) in results.iter().zip(&job_sets).enumerate() {
-                let level = tree[jobs[j].0].level + 1;
-                let cost = self.cost(r.1 .2, level);
+                let cost = self.cost(r.1 .2, complexity[j]);
                 match keep.entry(set.as_slice()) {
                     std::collections::hash_map::Entry::Vacant(e) => {
                         e.insert(j);
                     }
                     std::collections::hash_map::Entry::Occupied(mut e) => {
                         let kept = &results[*e.get()];
-                        if cost < self.cost(kept.1 .2, level) {
+                        if cost < self.cost(kept.1 .2, complexity[*e.get()]) {
                             e.insert(j);
                         }
                     }
@@ -817,14 +824,14 @@ impl Fitter {
                 if !kept.contains(&j) {
                     continue;
                 }
-                let level = tree[pi].level + 1;
                 tree.push(RecognitionNode {
                     parent: Some(pi),
                     curves: m.node_names(),
-                    level,
+                    level: tree[pi].level + 1,
+                    complexity: complexity[j],
                     d,
                     floor,
-                    cost: self.cost(error, level),
+                    cost: self.cost(error, complexity[j]),
                     parameters: m.parameter_count(),
                     iterations: st.iterations,
                     evaluations: st.evaluations,
@@ -935,8 +942,7 @@ impl Fitter {
         let Some(fl) = ctx.floor else {
             return (d, 0.0, d);
         };
-        let (hu, hv) = grid_spacing(&p.model, p.grid.us.len(), p.grid.vs.len());
-        let (fm2, fd2) = (fl.surface_nn2, fl.noise2 + (hu * hu + hv * hv) / 12.0);
+        let (fm2, fd2) = (fl.surface_nn2, fl.noise2 + p.sample_spacing_floor());
         let f2 = (n_model as f64 * fm2 + n_data as f64 * fd2) / n;
         // Errors add in squares, so each half's excess over its own floor
         // estimates the model's squared error e². Noise along the normal
@@ -955,8 +961,17 @@ impl Fitter {
     /// (they agree without a floor): a floor F (noise, sparse data) in D
     /// shrinks the drop a curve buys from e to √(F² + e²) − F, and the
     /// paper's Q would refuse curves the data clearly need.
-    fn cost(&self, error: f64, level: usize) -> f64 {
-        error + level as f64 * self.options.q
+    fn cost(&self, error: f64, complexity: f64) -> f64 {
+        error + complexity * self.options.q
+    }
+
+    /// What refining slot `k` of `parent` adds to N: 1 for a curve,
+    /// [`FitOptions::global_level_weight`] for freeing a held global.
+    fn step_weight(&self, parent: &GenerativeModel, k: usize) -> f64 {
+        match parent.hierarchy.slots[k].global {
+            GlobalForm::Deferred(_) => self.options.global_level_weight,
+            _ => 1.0,
+        }
     }
 
     /// Step 5's refinement: Nc = E/τ new control points per curve (eq. 18–19),
@@ -1307,6 +1322,64 @@ fn behind_view_candidates(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The data→model half's grid floor is what the true surface itself
+    /// scores on dense noise-free data: on a sphere and a flat ellipsoid,
+    /// whose rings shrink toward the poles (the mean spacing put it 1.6×
+    /// low on the sphere).
+    #[test]
+    fn sample_spacing_floor_is_what_the_true_surface_scores() {
+        use crate::truth::{superquadric_with, SuperquadricShape};
+        for axes in [[1.0, 1.0, 1.0], [0.4, 0.7, 1.0]] {
+            let shape = SuperquadricShape {
+                eps: [1.0, 1.0],
+                axes,
+                taper: 0.0,
+                bend: [0.0, 0.0],
+            };
+            let m = superquadric_with(&shape, [0.0; 3], [1.0, 0.0, 0.0, 0.0]);
+            // Area-uniform on the sphere, mapped onto the ellipsoid (close
+            // enough to area-uniform for a spacing check).
+            let n = 20_000;
+            let pts: Vec<[f64; 3]> = (0..n)
+                .map(|i| {
+                    let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+                    let a = i as f64 * std::f64::consts::PI * (3.0 - 5f64.sqrt());
+                    let s = (1.0 - z * z).sqrt();
+                    [axes[0] * s * a.cos(), axes[1] * s * a.sin(), axes[2] * z]
+                })
+                .collect();
+            let cloud = Cloud::new(pts).unwrap();
+            let mut p = Problem::new(&cloud, m, 64, 64);
+            let (_, _, phi_d, n_d) = p.phi_halves();
+            let scored = phi_d / n_d as f64;
+            let floor = p.sample_spacing_floor();
+            assert!(
+                (floor / scored - 1.0).abs() < 0.1,
+                "axes {axes:?}: floor {floor:.3e}, true surface {scored:.3e}"
+            );
+        }
+    }
+
+    #[test]
+    fn global_level_weight_outside_zero_to_one_is_refused() {
+        let pts: Vec<[f64; 3]> = (0..50)
+            .map(|i| [i as f64, (i * i % 7) as f64, 0.5])
+            .collect();
+        let h = crate::hierarchy::builtin::by_name("superquadric").unwrap();
+        for w in [0.0, -0.5, 1.5, f64::NAN] {
+            let f = Fitter::new(FitOptions {
+                global_level_weight: w,
+                ..FitOptions::default()
+            });
+            match f.fit(&pts, &h) {
+                Err(FitError::InvalidOption { name, .. }) => {
+                    assert_eq!(name, "global_level_weight")
+                }
+                other => panic!("weight {w}: {:?}", other.map(|r| r.stats)),
+            }
+        }
+    }
 
     /// Seen from one side, a sphere's cap has its centroid well in front of
     /// the centre; one of the behind-the-view candidates starts near the

@@ -148,6 +148,8 @@ fn paper_cost_is_d_plus_n_q() {
         .expect("fit");
     for n in &r.tree {
         assert_eq!(n.floor, 0.0);
+        // No held globals in the spoon: N is the level, as in the paper.
+        assert_eq!(n.complexity, n.level as f64);
         assert!(
             (n.cost - (n.d + n.level as f64 * 0.01)).abs() < 1e-12,
             "{n:?}"

@@ -165,6 +165,24 @@ fn options() -> FitOptions {
     }
 }
 
+/// Every step adds 1 to N for a curve and the global level weight for a
+/// freed global (`taper (global)`); the root has N = 0.
+fn check_complexity(tree: &[genscan_fit::recognise::RecognitionNode], weight: f64) {
+    let freed = |n: &genscan_fit::recognise::RecognitionNode| {
+        n.curves.iter().filter(|c| c.ends_with("(global)")).count()
+    };
+    for n in tree {
+        let want = match n.parent {
+            None => 0.0,
+            Some(p) => {
+                let p = &tree[p];
+                p.complexity + if freed(n) > freed(p) { weight } else { 1.0 }
+            }
+        };
+        assert!((n.complexity - want).abs() < 1e-12, "{n:?} in {tree:?}");
+    }
+}
+
 fn percentile(sorted: &[f64], p: f64) -> f64 {
     sorted[((sorted.len() - 1) as f64 * p).round() as usize]
 }
@@ -177,6 +195,7 @@ fn run_trials(trials: u64, keep: f64, n: usize, visibility: bool) -> Vec<f64> {
     if !visibility {
         o.visibility = None;
     }
+    let o_weight = o.global_level_weight;
     let fitter = Fitter::new(o);
     let mut ratios = Vec::new();
     let mut seconds = 0.0;
@@ -187,6 +206,7 @@ fn run_trials(trials: u64, keep: f64, n: usize, visibility: bool) -> Vec<f64> {
             .fit_with_sensors(&t.points, std::slice::from_ref(&t.sensor), &h)
             .expect("fit succeeds");
         seconds += start.elapsed().as_secs_f64();
+        check_complexity(&r.tree, o_weight);
         let ratio = chamfer(&t.truth, &r.model, 48) / t.mean_axis;
         eprintln!(
             "trial {seed:2}: Chamfer / mean semi-axis {ratio:.4}, node {:?}",
@@ -207,8 +227,11 @@ fn run_trials(trials: u64, keep: f64, n: usize, visibility: bool) -> Vec<f64> {
     ratios
 }
 
+/// The bar: at least 80 % of 40 trials below 0.05. Measured 36/40
+/// (median 0.017, 80th percentile 0.028). The misses: two whose
+/// inside–outside start already lands in a wrong basin (0.27, 0.69), two
+/// untapered roots at 0.061 and 0.075.
 #[test]
-#[ignore = "known failure: 29/40 below 0.05 (needs 32), median 0.032, 80th pct 0.057, max 0.67, 3.5 s per trial at the default 64 × 64 / 80 × 80 samples (25/40 at 48 × 48; 13/40 with Barr's standard parametrisation, whose samples crowd at edges; Q = 0.005 also 29/40); every trial stays at the root: taper and bend never pay, and the misses sit at 0.05–0.075"]
 fn superquadrics_from_partial_views_within_5_percent_chamfer() {
     let r = run_trials(40, 0.3, 1500, true);
     let pass = r.iter().filter(|&&x| x < 0.05).count();

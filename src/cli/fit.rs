@@ -61,6 +61,10 @@ pub struct FitArgs {
     /// Complexity penalty Q per curve at unit size (eq. 1).
     #[arg(long, default_value_t = 0.01)]
     pub q: f64,
+    /// Fraction of Q charged for a level that frees one held global scalar
+    /// (a superquadric's taper or bend) rather than adding a curve.
+    #[arg(long, default_value_t = 0.25)]
+    pub global_level_weight: f64,
     /// Optimiser of every pass.
     #[arg(long, value_enum, default_value = "lm")]
     pub optimizer: OptimizerArg,
@@ -185,6 +189,7 @@ pub fn run_fit(a: FitArgs) -> CliResult {
     }
     let options = FitOptions {
         q: a.q,
+        global_level_weight: a.global_level_weight,
         optimizer: match a.optimizer {
             OptimizerArg::Cg => Optimizer::ConjugateGradient,
             OptimizerArg::Lm => Optimizer::LevenbergMarquardt,
