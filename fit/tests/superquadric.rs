@@ -240,7 +240,7 @@ fn superquadrics_from_partial_views_within_5_percent_chamfer() {
 
 /// The same trials without the visibility-aware error, for comparison.
 #[test]
-#[ignore = "measurement only (~70 s): the partial-view trials without visibility"]
+#[ignore = "measurement only (~3 min): the partial-view trials without visibility (0/40 below 0.05, median 0.36)"]
 fn superquadrics_from_partial_views_without_visibility() {
     let r = run_trials(40, 0.3, 1500, false);
     assert_eq!(r.len(), 40);

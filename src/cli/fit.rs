@@ -157,7 +157,22 @@ fn read_points(path: &Path) -> Result<Points, Box<dyn std::error::Error + Send +
     Ok((pts, cloud.unit, sensor))
 }
 
+/// `--q` and `--global-level-weight`, checked before any input is read.
+pub fn check_cost_args(q: f64, global_level_weight: f64) -> CliResult {
+    if !(q >= 0.0 && q.is_finite()) {
+        return Err(format!("--q {q}: must be a finite number ≥ 0").into());
+    }
+    if !(global_level_weight > 0.0 && global_level_weight <= 1.0) {
+        return Err(format!(
+            "--global-level-weight {global_level_weight}: must be in (0, 1] (the fraction of Q a freed global costs)"
+        )
+        .into());
+    }
+    Ok(())
+}
+
 pub fn run_fit(a: FitArgs) -> CliResult {
+    check_cost_args(a.q, a.global_level_weight)?;
     let composite = genscan_fit::composite::CompositeHierarchy::is_composite(&a.hierarchy);
     if a.segmentation.is_some() && !composite {
         return Err(format!(

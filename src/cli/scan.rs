@@ -74,6 +74,10 @@ pub struct ScanArgs {
     /// Complexity penalty Q per curve at unit size (eq. 1).
     #[arg(long, default_value_t = 0.01)]
     pub q: f64,
+    /// Fraction of Q charged for a level that frees one held global scalar
+    /// (a superquadric's taper or bend) rather than adding a curve.
+    #[arg(long, default_value_t = 0.25)]
+    pub global_level_weight: f64,
     /// Search of the hierarchy: greedy (the paper's), beam:K or exhaustive.
     #[arg(long, default_value = "greedy")]
     pub search: Search,
@@ -121,9 +125,7 @@ pub fn default_decoder() -> DecoderArgs {
 
 pub fn run(a: ScanArgs) -> CliResult {
     let hierarchy = load_hierarchy(&a.hierarchy)?;
-    if !(a.q >= 0.0 && a.q.is_finite()) {
-        return Err(format!("--q {}: must be a finite number ≥ 0", a.q).into());
-    }
+    super::fit::check_cost_args(a.q, a.global_level_weight)?;
     let placement = if let Some(p) = &a.poses {
         Placement::File(p.clone())
     } else if let Some(axis) = &a.turntable {
@@ -176,6 +178,7 @@ pub fn run(a: ScanArgs) -> CliResult {
         max_fit_points: a.max_fit_points,
         fit: FitOptions {
             q: a.q,
+            global_level_weight: a.global_level_weight,
             search: a.search,
             robust: a.robust_loss,
             visibility: match a.visibility {

@@ -90,6 +90,22 @@ fn fit_refuses_bad_input() {
         model.to_str().unwrap(),
     ]);
     assert!(e.contains("1 points"), "{e}");
+    for (flag, value) in [
+        ("--q", "-1"),
+        ("--global-level-weight", "0"),
+        ("--global-level-weight", "2"),
+    ] {
+        let e = fails(&[
+            "fit",
+            ply.to_str().unwrap(),
+            "--hierarchy",
+            "superquadric",
+            "-o",
+            model.to_str().unwrap(),
+            &format!("{flag}={value}"),
+        ]);
+        assert!(e.contains(flag) && e.contains(value), "{flag} {value}: {e}");
+    }
     let e = fails(&[
         "fit",
         ply.to_str().unwrap(),
