@@ -37,4 +37,4 @@ pub use hierarchy::{Hierarchy, SlotSpec};
 pub use mesh::TriangleMesh;
 pub use model::{GenerativeModel, SlotValue};
 pub use spline::BSpline;
-pub use visibility::{Sensor, VisibilityOptions};
+pub use visibility::{Light, Sensor, VisibilityOptions};

@@ -1323,6 +1323,18 @@ fn behind_view_candidates(
 mod tests {
     use super::*;
 
+    /// `n` points of a Fibonacci sphere (area-uniform) scaled to `axes`.
+    fn fibonacci_ellipsoid(n: usize, axes: [f64; 3]) -> Vec<[f64; 3]> {
+        (0..n)
+            .map(|i| {
+                let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+                let a = i as f64 * std::f64::consts::PI * (3.0 - 5f64.sqrt());
+                let s = (1.0 - z * z).sqrt();
+                [axes[0] * s * a.cos(), axes[1] * s * a.sin(), axes[2] * z]
+            })
+            .collect()
+    }
+
     /// The data→model half's grid floor is what the true surface itself
     /// scores on dense noise-free data: on a sphere and a flat ellipsoid,
     /// whose rings shrink toward the poles (the mean spacing put it 1.6×
@@ -1340,16 +1352,7 @@ mod tests {
             let m = superquadric_with(&shape, [0.0; 3], [1.0, 0.0, 0.0, 0.0]);
             // Area-uniform on the sphere, mapped onto the ellipsoid (close
             // enough to area-uniform for a spacing check).
-            let n = 20_000;
-            let pts: Vec<[f64; 3]> = (0..n)
-                .map(|i| {
-                    let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
-                    let a = i as f64 * std::f64::consts::PI * (3.0 - 5f64.sqrt());
-                    let s = (1.0 - z * z).sqrt();
-                    [axes[0] * s * a.cos(), axes[1] * s * a.sin(), axes[2] * z]
-                })
-                .collect();
-            let cloud = Cloud::new(pts).unwrap();
+            let cloud = Cloud::new(fibonacci_ellipsoid(20_000, axes)).unwrap();
             let mut p = Problem::new(&cloud, m, 64, 64);
             let (_, _, phi_d, n_d) = p.phi_halves();
             let scored = phi_d / n_d as f64;
@@ -1389,14 +1392,8 @@ mod tests {
         let h = crate::hierarchy::builtin::by_name("superquadric").unwrap();
         let (r, sensor) = (1.0, [0.3, -0.4, 4.0]);
         // Front-facing points of a Fibonacci sphere (area-uniform).
-        let n = 2000;
-        let cap: Vec<[f64; 3]> = (0..n)
-            .map(|i| {
-                let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
-                let a = i as f64 * std::f64::consts::PI * (3.0 - 5f64.sqrt());
-                let s = (1.0 - z * z).sqrt();
-                [r * s * a.cos(), r * s * a.sin(), r * z]
-            })
+        let cap: Vec<[f64; 3]> = fibonacci_ellipsoid(2000, [r; 3])
+            .into_iter()
             .filter(|p| {
                 let d = [sensor[0] - p[0], sensor[1] - p[1], sensor[2] - p[2]];
                 p[0] * d[0] + p[1] * d[1] + p[2] * d[2] > 0.0

@@ -6,6 +6,10 @@
 //! the data, a sample counts only if some sensor sees it: inside the field of
 //! view, not at a grazing angle, and not hidden behind other model surface
 //! (a small z-buffer of the model's own sample-grid triangles per sensor).
+//! An active scanner measures a point only where its light also reaches
+//! (the structured-light projector, the shadow scanner's lamp): a sensor
+//! with a [`Sensor::light`] sees a sample only if that light sees it too,
+//! by the same tests.
 //! Visibility is decided at each correspondence renewal and held fixed inside
 //! the inner solve, like the correspondences themselves, so the frozen
 //! objective stays smooth and its gradient exact.
@@ -26,6 +30,43 @@ pub struct Sensor {
     pub direction: Option<[f64; 3]>,
     /// Half-angle of the field of view about `direction`, in degrees.
     pub half_fov_deg: Option<f64>,
+    /// The light its data needed, when known: a point is measured only
+    /// where the camera sees it *and* this light reaches it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub light: Option<Light>,
+}
+
+/// A light source an active scanner depends on (a projector, a lamp), in
+/// the data's coordinates: a point light with an optional cone.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Light {
+    /// Centre of projection (the lamp's position).
+    pub origin: [f64; 3],
+    /// Optical axis (need not be unit length), when known.
+    pub direction: Option<[f64; 3]>,
+    /// Half-angle of the lit cone about `direction`, in degrees.
+    pub half_fov_deg: Option<f64>,
+}
+
+impl Light {
+    /// A point light at `origin`, lighting every direction (a lamp).
+    pub fn at(origin: [f64; 3]) -> Light {
+        Light {
+            origin,
+            direction: None,
+            half_fov_deg: None,
+        }
+    }
+
+    /// The light as a viewpoint (what it lights, it sees).
+    fn as_sensor(&self) -> Sensor {
+        Sensor {
+            origin: self.origin,
+            direction: self.direction,
+            half_fov_deg: self.half_fov_deg,
+            light: None,
+        }
+    }
 }
 
 impl Sensor {
@@ -35,14 +76,31 @@ impl Sensor {
             origin,
             direction: None,
             half_fov_deg: None,
+            light: None,
+        }
+    }
+
+    /// The same sensor whose data also needed `light`.
+    pub fn with_light(self, light: Light) -> Sensor {
+        Sensor {
+            light: Some(light),
+            ..self
         }
     }
 
     /// Checks the fields; `i` names the sensor in the error.
     pub fn validate(&self, i: usize) -> Result<(), FitError> {
+        self.validate_as(&format!("sensor {i}"))?;
+        match &self.light {
+            Some(l) => l.as_sensor().validate_as(&format!("sensor {i}'s light")),
+            None => Ok(()),
+        }
+    }
+
+    fn validate_as(&self, what: &str) -> Result<(), FitError> {
         let bad = |reason: String| FitError::InvalidOption {
             name: "sensors",
-            reason: format!("sensor {i}: {reason}"),
+            reason: format!("{what}: {reason}"),
         };
         if self.origin.iter().any(|x| !x.is_finite()) {
             return Err(bad(format!("origin {:?} is not finite", self.origin)));
@@ -76,6 +134,14 @@ impl Sensor {
                 d.map(|x| x / l)
             }),
             half_fov_deg: self.half_fov_deg,
+            light: self.light.as_ref().map(|l| {
+                let n = l.as_sensor().normalized(c, s);
+                Light {
+                    origin: n.origin,
+                    direction: n.direction,
+                    half_fov_deg: n.half_fov_deg,
+                }
+            }),
         }
     }
 }
@@ -200,52 +266,76 @@ fn visibility(
 ) -> Vec<bool> {
     let mut seen = vec![false; x.len()];
     for s in sensors {
-        let view = SensorView::new(s, occ);
-        let zbuf = if o.resolution > 0 {
-            Some(view.zbuffer(occ, tris, o.resolution))
-        } else {
-            None
-        };
-        let cos_fov = s.half_fov_deg.map(|f| f.to_radians().cos());
-        for (i, p) in x.iter().enumerate() {
-            if seen[i] {
-                continue;
-            }
-            let d = sub(*p, view.origin);
-            let r = norm(d);
-            if !(r > 0.0) {
-                continue;
-            }
-            if let (Some(cf), Some(a)) = (cos_fov, s.direction) {
-                if dot(d, a) < cf * r {
-                    continue;
-                }
-            }
-            let c = dot(normals[i], d).abs() / r;
-            if c < o.min_cos {
-                continue;
-            }
-            let Some((px, z)) = view.project(*p) else {
-                continue;
-            };
-            let ok = match &zbuf {
-                None => true,
-                Some(zb) => {
-                    let zmin = match zb.pixel(px) {
-                        Some((ix, iy)) => zb.depth[iy * zb.res + ix],
-                        None => f64::INFINITY,
-                    };
-                    // The surface's own depth change across a pixel at this
-                    // slope must not hide it from itself.
-                    let tan = (1.0 - c * c).max(0.0).sqrt() / c.max(1e-3);
-                    let slack = o.depth_tolerance + 1.5 * zb.pixel_size * z * tan;
-                    z <= zmin + slack
-                }
-            };
-            if ok {
-                seen[i] = true;
+        // The camera, then its light on what the camera sees.
+        let mut hit = seen_from(s, x, normals, occ, tris, o, &seen);
+        if let Some(l) = &s.light {
+            let skip: Vec<bool> = hit.iter().map(|h| !h).collect();
+            let lit = seen_from(&l.as_sensor(), x, normals, occ, tris, o, &skip);
+            for (h, l) in hit.iter_mut().zip(lit) {
+                *h &= l;
             }
         }
+        for (v, h) in seen.iter_mut().zip(hit) {
+            *v |= h;
+        }
+    }
+    seen
+}
+
+/// Per point: whether viewpoint `s` (its own fields; not its light) sees
+/// it, leaving out (false) the points marked in `skip`.
+fn seen_from(
+    s: &Sensor,
+    x: &[[f64; 3]],
+    normals: &[[f64; 3]],
+    occ: &[[f64; 3]],
+    tris: &[[usize; 3]],
+    o: &VisibilityOptions,
+    skip: &[bool],
+) -> Vec<bool> {
+    let mut seen = vec![false; x.len()];
+    let view = SensorView::new(s, occ);
+    let zbuf = if o.resolution > 0 {
+        Some(view.zbuffer(occ, tris, o.resolution))
+    } else {
+        None
+    };
+    let cos_fov = s.half_fov_deg.map(|f| f.to_radians().cos());
+    for (i, p) in x.iter().enumerate() {
+        if skip[i] {
+            continue;
+        }
+        let d = sub(*p, view.origin);
+        let r = norm(d);
+        if !(r > 0.0) {
+            continue;
+        }
+        if let (Some(cf), Some(a)) = (cos_fov, s.direction) {
+            if dot(d, a) < cf * r {
+                continue;
+            }
+        }
+        let c = dot(normals[i], d).abs() / r;
+        if c < o.min_cos {
+            continue;
+        }
+        let Some((px, z)) = view.project(*p) else {
+            continue;
+        };
+        seen[i] = match &zbuf {
+            None => true,
+            Some(zb) => {
+                let zmin = match zb.pixel(px) {
+                    Some((ix, iy)) => zb.depth[iy * zb.res + ix],
+                    None => f64::INFINITY,
+                };
+                // The surface's own depth change across a pixel at this
+                // slope must not hide it from itself.
+                let tan = (1.0 - c * c).max(0.0).sqrt() / c.max(1e-3);
+                let slack = o.depth_tolerance + 1.5 * zb.pixel_size * z * tan;
+                z <= zmin + slack
+            }
+        };
     }
     seen
 }
@@ -453,12 +543,61 @@ mod tests {
         }
     }
 
+    /// With a light, a sample counts only where the camera sees it and the
+    /// light reaches it: a camera above a sphere and a lamp to its side
+    /// leave only the quarter facing both.
+    #[test]
+    fn unlit_samples_are_not_seen() {
+        let (nu, nv) = (48, 36);
+        let mut x = Vec::new();
+        for iv in 0..nv {
+            let th = std::f64::consts::PI * (iv as f64 + 0.5) / nv as f64;
+            for iu in 0..nu {
+                let ph = std::f64::consts::TAU * iu as f64 / nu as f64;
+                x.push([th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()]);
+            }
+        }
+        let g = GridSurface {
+            x: &x,
+            normals: &x,
+            nu,
+            nv,
+            closed_u: true,
+            closed_v: false,
+        };
+        let o = VisibilityOptions::default();
+        let s = [Sensor::at([0.0, 0.0, 10.0]).with_light(Light::at([10.0, 0.0, 0.0]))];
+        s[0].validate(0).unwrap();
+        let vis = visible_samples(&g, &s, &o);
+        for (p, v) in x.iter().zip(&vis) {
+            if p[2] > 0.2 && p[0] > 0.2 {
+                assert!(*v, "{p:?} is seen and lit");
+            }
+            // (The camera sees through the grid's hole at the far pole.)
+            if (p[2] < -0.2 && p[2] > -0.98) || p[0] < -0.2 {
+                assert!(!*v, "{p:?} is hidden or dark");
+            }
+        }
+        // The light alone does not make a sample seen.
+        let camera_only = visible_samples(&g, &[Sensor::at([0.0, 0.0, 10.0])], &o);
+        assert!(
+            camera_only.iter().filter(|v| **v).count() > vis.iter().filter(|v| **v).count() + 100
+        );
+        let bad = Sensor::at([0.0; 3]).with_light(Light {
+            half_fov_deg: Some(20.0),
+            ..Light::at([1.0, 0.0, 0.0])
+        });
+        let e = bad.validate(2).unwrap_err().to_string();
+        assert!(e.contains("sensor 2's light"), "{e}");
+    }
+
     #[test]
     fn field_of_view_and_validation() {
         let s = Sensor {
             origin: [0.0; 3],
             direction: Some([0.0, 0.0, 1.0]),
             half_fov_deg: Some(10.0),
+            light: None,
         };
         s.validate(0).unwrap();
         let x = vec![[0.0, 0.0, 5.0], [5.0, 0.0, 5.0], [0.1, 0.0, 5.0]];

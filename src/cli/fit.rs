@@ -96,6 +96,11 @@ pub struct FitArgs {
     /// coordinates (repeatable; PLY clouds carry none).
     #[arg(long, value_parser = parse_sensor)]
     pub sensor: Vec<[f64; 3]>,
+    /// Position x,y,z of the light (projector, lamp) the data of the k-th
+    /// --sensor needed: model surface counts as seen only where it is lit
+    /// too (repeatable, in --sensor order).
+    #[arg(long, value_parser = parse_sensor)]
+    pub light: Vec<[f64; 3]>,
     /// Recognition cost.
     #[arg(long, value_enum, default_value = "floor")]
     pub cost: CostArg,
@@ -137,6 +142,7 @@ fn read_points(path: &Path) -> Result<Points, Box<dyn std::error::Error + Send +
                     // Half the diagonal field of view, with a little margin.
                     (w.hypot(h).atan().to_degrees() * 1.05).min(179.0)
                 }),
+                light: None,
             });
             r.to_cloud()
         }
@@ -188,7 +194,23 @@ pub fn run_fit(a: FitArgs) -> CliResult {
     };
     let mut points = Vec::new();
     let mut unit = None;
-    let mut sensors: Vec<Sensor> = a.sensor.iter().map(|&o| Sensor::at(o)).collect();
+    if a.light.len() > a.sensor.len() {
+        return Err(format!(
+            "{} --light but {} --sensor: each light belongs to the --sensor in the same place",
+            a.light.len(),
+            a.sensor.len()
+        )
+        .into());
+    }
+    let mut sensors: Vec<Sensor> = a
+        .sensor
+        .iter()
+        .enumerate()
+        .map(|(k, &o)| match a.light.get(k) {
+            Some(&l) => Sensor::at(o).with_light(genscan_fit::Light::at(l)),
+            None => Sensor::at(o),
+        })
+        .collect();
     for p in &a.inputs {
         let (pts, u, s) = read_points(p)?;
         if pts.is_empty() {

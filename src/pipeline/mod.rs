@@ -15,7 +15,7 @@ use genscan_acquire::{Capture, CaptureKind};
 use genscan_calibration::{Calibration, Pose};
 use genscan_fit::file::ModelFile;
 use genscan_fit::recognise::{FitOptions, FitResult, Fitter};
-use genscan_fit::{GenerativeModel, Hierarchy, Sensor};
+use genscan_fit::{GenerativeModel, Hierarchy, Light, Sensor};
 use genscan_reconstruct::icp::MultiViewIcp;
 use genscan_reconstruct::io::{write_ply, write_range_exr, PlyFormat};
 use genscan_reconstruct::merge::{load_view, Merger};
@@ -97,6 +97,17 @@ struct CaptureOutcome {
     section: CaptureSection,
     range: RangeImage,
     calib: Calibration,
+    /// The light its points needed.
+    lit_by: LitBy,
+}
+
+/// The light a capture's decoding depends on.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum LitBy {
+    /// Gray-code stripes: the calibration's projector.
+    Projector,
+    /// A shadow sweep: the calibration's lamp.
+    Lamp,
 }
 
 /// Stage log: a line per stage with its wall time.
@@ -324,6 +335,7 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
         },
         range,
         calib,
+        lit_by: LitBy::Projector,
     })
 }
 
@@ -410,6 +422,7 @@ fn shadow_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxErr
         },
         range: scan.range,
         calib,
+        lit_by: LitBy::Lamp,
     })
 }
 
@@ -490,29 +503,51 @@ fn moves_support(
     })
 }
 
-/// The cameras that took the views, in the merged cloud's frame, so the
-/// fitter's error leaves out model surface no camera could have seen (the
-/// underside of an object on a desk). Only cameras: a point must be seen by
-/// the camera *and* lit by the projector or lamp, and the fitter counts a
-/// sample seen by any one sensor, so adding the light would count samples
-/// in the camera's blind spots.
+/// The cameras that took the views and the lights their points needed
+/// (the projector, the lamp), in the merged cloud's frame, so the fitter's
+/// error leaves out model surface no view could have measured: the
+/// underside of an object on a desk, and the side the light never reached.
 fn sensors_of(outcomes: &[CaptureOutcome], poses: &[Pose]) -> Vec<Sensor> {
+    // Half-angle of the cone through the image corners.
+    let half_fov = |c: &genscan_calibration::Camera| {
+        let half = (0.5 * c.width as f64 / c.fx)
+            .hypot(0.5 * c.height as f64 / c.fy)
+            .atan()
+            .to_degrees();
+        (half.is_finite() && half > 0.0).then_some(half.min(89.0))
+    };
+    let arr = |p: Point3<f64>| [p.x, p.y, p.z];
+    let vec = |v: Vector3<f64>| [v.x, v.y, v.z];
     outcomes
         .iter()
         .zip(poses)
         .map(|(o, pose)| {
             let c = &o.calib.camera;
-            let origin = pose.apply(&Point3::origin());
-            let axis = pose.apply_vector(&Vector3::z());
-            // Half-angle of the cone through the image corners.
-            let half = (0.5 * c.width as f64 / c.fx)
-                .hypot(0.5 * c.height as f64 / c.fy)
-                .atan()
-                .to_degrees();
-            Sensor {
-                origin: [origin.x, origin.y, origin.z],
-                direction: Some([axis.x, axis.y, axis.z]),
-                half_fov_deg: (half.is_finite() && half > 0.0).then_some(half.min(89.0)),
+            let sensor = Sensor {
+                origin: arr(pose.apply(&Point3::origin())),
+                direction: Some(vec(pose.apply_vector(&Vector3::z()))),
+                half_fov_deg: half_fov(c),
+                light: None,
+            };
+            // Which light: the one this view's decoding used.
+            let light = match (o.lit_by, &o.calib.projector, &o.calib.lamp) {
+                (LitBy::Projector, Some(p), _) => {
+                    // The projector pose maps camera to projector frame.
+                    let to_cam = p.pose.inverse();
+                    Some(Light {
+                        origin: arr(pose.apply(&to_cam.apply(&Point3::origin()))),
+                        direction: Some(
+                            vec(pose.apply_vector(&to_cam.apply_vector(&Vector3::z()))),
+                        ),
+                        half_fov_deg: half_fov(&p.intrinsics),
+                    })
+                }
+                (LitBy::Lamp, _, Some(l)) => Some(Light::at(arr(pose.apply(&l.position)))),
+                _ => None,
+            };
+            match light {
+                Some(l) => sensor.with_light(l),
+                None => sensor,
             }
         })
         .collect()
@@ -887,7 +922,7 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
         total.elapsed().as_secs_f64(),
         &unit,
         pts.len(),
-        sensors.len(),
+        &sensors,
     )?;
     let html = report::to_html(&rep);
     crate::cli::util::write_atomic(&dir.join("report.html"), html.as_bytes())?;
@@ -916,7 +951,7 @@ fn build_report(
     seconds: f64,
     unit: &str,
     fit_points: usize,
-    sensors: usize,
+    sensors: &[Sensor],
 ) -> Result<ScanReport, BoxError> {
     let view3 = |w, h| View::camera_frame(35.0, 25.0, w, h);
     // Frame the object and its surroundings, not the whole desk.
@@ -1170,7 +1205,18 @@ fn build_report(
                 "Q = {}, search {:?}, optimiser {:?}, samples {:?} → {:?}, τ = {}, K = {}, final residual {:?}, robust loss {:?}; visibility {}",
                 o.q, o.search, o.optimizer, o.samples, o.final_samples, o.tau, o.smoothness_k, o.final_residual, o.robust,
                 match &o.visibility {
-                    Some(_) => format!("on: model surface none of the {} camera(s) could see is left out of the model→data half of Φ", sensors),
+                    Some(_) => {
+                        let lit = sensors.iter().filter(|s| s.light.is_some()).count();
+                        format!(
+                            "on: model surface none of the {} view(s) could have measured (seen by the camera{}) is left out of the model→data half of Φ",
+                            sensors.len(),
+                            match lit {
+                                0 => String::new(),
+                                n if n == sensors.len() => " and lit by the view's projector or lamp".into(),
+                                n => format!("; for {n} of them also lit by their projector or lamp"),
+                            }
+                        )
+                    }
                     None => "off (the paper's Φ)".into(),
                 }
             ),

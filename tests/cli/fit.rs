@@ -302,6 +302,8 @@ fn fit_takes_search_robust_visibility_and_cost_options() {
         ("--search", "beam:0", "beam:K"),
         ("--robust", "huber:-1", "huber"),
         ("--sensor", "1,2", "x,y,z"),
+        ("--light", "1,2", "x,y,z"),
+        ("--light", "0,0,500", "each light belongs to the --sensor"),
         ("--visibility", "maybe", "maybe"),
     ] {
         let e = fails(&[

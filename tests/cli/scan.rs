@@ -189,6 +189,14 @@ fn check_outputs(out: &Path) -> ModelFile {
     let pictures = check_report(&out.join("report.html"));
     // Inputs, maps, range, cloud, tree thumbnails, model, curves, distances.
     assert!(pictures >= 12, "only {pictures} pictures in the report");
+    // Every view's light (projector or lamp) joins its camera in the
+    // visibility-aware error.
+    let html = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        html.contains("lit by the view&#x27;s projector or lamp")
+            || html.contains("lit by the view's projector or lamp"),
+        "the report does not say the lights were used"
+    );
     // Nothing else was left behind beside the output folder.
     let parent = out.parent().unwrap();
     for e in std::fs::read_dir(parent).unwrap() {
