@@ -416,6 +416,46 @@ impl Fitter {
         }
     }
 
+    /// Refuses exhaustive search over hierarchies with more nodes than
+    /// [`FitOptions::max_search_nodes`], before any fitting.
+    fn check_search(&self, h: &Hierarchy) -> Result<(), FitError> {
+        let o = &self.options;
+        // Nodes exhaustive search could visit: a slot is held or a curve (2
+        // states), a deferred one held, a free global or a curve (3).
+        let (two, three) = h
+            .slots
+            .iter()
+            .filter(|s| s.refinable)
+            .fold((0u32, 0u32), |a, s| {
+                if matches!(s.global, GlobalForm::Deferred(_)) {
+                    (a.0, a.1 + 1)
+                } else {
+                    (a.0 + 1, a.1)
+                }
+            });
+        if o.search == Search::Exhaustive {
+            let nodes = 2usize
+                .checked_pow(two)
+                .and_then(|a| 3usize.checked_pow(three).and_then(|b| a.checked_mul(b)));
+            if nodes.is_none_or(|n| n > o.max_search_nodes) {
+                let count = match three {
+                    0 => format!("2^{two}"),
+                    _ => format!("2^{two}·3^{three}"),
+                };
+                return Err(FitError::InvalidOption {
+                name: "search",
+                reason: format!(
+                    "exhaustive search over the {} refinable slots of `{}` could visit {count} nodes, more than max_search_nodes = {}; use beam:K",
+                    two + three,
+                    h.name,
+                    o.max_search_nodes
+                ),
+            });
+            }
+        }
+        Ok(())
+    }
+
     /// Recognises and fits a model of `hierarchy` to `points` (fig. 3).
     pub fn fit(&self, points: &[[f64; 3]], hierarchy: &Hierarchy) -> Result<FitResult, FitError> {
         self.fit_with_sensors(points, &[], hierarchy)
@@ -450,6 +490,7 @@ impl Fitter {
             s.validate(i)?;
         }
         hierarchy.compile()?;
+        self.check_search(hierarchy)?;
         if points.len() < 10 {
             return Err(FitError::BadPoints(format!(
                 "{} points; at least 10 are needed to fit a model",
@@ -697,18 +738,6 @@ impl Fitter {
         models: &mut Vec<GenerativeModel>,
     ) -> Result<(usize, SolveStats), FitError> {
         let o = &self.options;
-        let refinable = h.slots.iter().filter(|s| s.refinable).count();
-        if o.search == Search::Exhaustive
-            && (refinable >= 63 || (1usize << refinable) > o.max_search_nodes)
-        {
-            return Err(FitError::InvalidOption {
-                name: "search",
-                reason: format!(
-                    "exhaustive search over {refinable} refinable slots of `{}` could visit 2^{refinable} nodes, more than max_search_nodes = {}; use beam:K",
-                    h.name, o.max_search_nodes
-                ),
-            });
-        }
         let width = match o.search {
             Search::Greedy => 1,
             Search::Beam { width } => width,

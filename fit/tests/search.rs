@@ -143,4 +143,20 @@ fn search_options_parse_and_exhaustive_is_bounded() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("max_search_nodes") && e.contains("beam"), "{e}");
+    // A deferred slot has three states (held, free global, curve): the
+    // superquadric's three make 27 nodes, over a bound of 16 though 2³ is not.
+    let o = FitOptions {
+        search: Search::Exhaustive,
+        max_search_nodes: 16,
+        ..FitOptions::default()
+    };
+    let h = genscan_fit::hierarchy::builtin::by_name("superquadric").unwrap();
+    let e = Fitter::new(o)
+        .fit(&trap_data(), &h)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("2^0·3^3") && e.contains("max_search_nodes"),
+        "{e}"
+    );
 }
