@@ -14,6 +14,7 @@
 //! the inner solve, like the correspondences themselves, so the frozen
 //! objective stays smooth and its gradient exact.
 
+use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::error::FitError;
@@ -264,17 +265,29 @@ fn visibility(
     sensors: &[Sensor],
     o: &VisibilityOptions,
 ) -> Vec<bool> {
-    let mut seen = vec![false; x.len()];
-    for s in sensors {
-        // The camera, then its light on what the camera sees.
-        let mut hit = seen_from(s, x, normals, occ, tris, o, &seen);
-        if let Some(l) = &s.light {
-            let skip: Vec<bool> = hit.iter().map(|h| !h).collect();
-            let lit = seen_from(&l.as_sensor(), x, normals, occ, tris, o, &skip);
-            for (h, l) in hit.iter_mut().zip(lit) {
-                *h &= l;
+    // Every camera and light at once (each is independent; OR and AND do
+    // not depend on the order, so the result does not on the threads).
+    let per_sensor: Vec<Vec<bool>> = sensors
+        .par_iter()
+        .map(|s| {
+            let (mut hit, lit) = rayon::join(
+                || seen_from(s, x, normals, occ, tris, o),
+                || {
+                    s.light
+                        .as_ref()
+                        .map(|l| seen_from(&l.as_sensor(), x, normals, occ, tris, o))
+                },
+            );
+            if let Some(lit) = lit {
+                for (h, l) in hit.iter_mut().zip(lit) {
+                    *h &= l;
+                }
             }
-        }
+            hit
+        })
+        .collect();
+    let mut seen = vec![false; x.len()];
+    for hit in per_sensor {
         for (v, h) in seen.iter_mut().zip(hit) {
             *v |= h;
         }
@@ -282,8 +295,7 @@ fn visibility(
     seen
 }
 
-/// Per point: whether viewpoint `s` (its own fields; not its light) sees
-/// it, leaving out (false) the points marked in `skip`.
+/// Per point: whether viewpoint `s` (its own fields; not its light) sees it.
 fn seen_from(
     s: &Sensor,
     x: &[[f64; 3]],
@@ -291,9 +303,7 @@ fn seen_from(
     occ: &[[f64; 3]],
     tris: &[[usize; 3]],
     o: &VisibilityOptions,
-    skip: &[bool],
 ) -> Vec<bool> {
-    let mut seen = vec![false; x.len()];
     let view = SensorView::new(s, occ);
     let zbuf = if o.resolution > 0 {
         Some(view.zbuffer(occ, tris, o.resolution))
@@ -301,43 +311,43 @@ fn seen_from(
         None
     };
     let cos_fov = s.half_fov_deg.map(|f| f.to_radians().cos());
-    for (i, p) in x.iter().enumerate() {
-        if skip[i] {
-            continue;
-        }
-        let d = sub(*p, view.origin);
-        let r = norm(d);
-        if !(r > 0.0) {
-            continue;
-        }
-        if let (Some(cf), Some(a)) = (cos_fov, s.direction) {
-            if dot(d, a) < cf * r {
-                continue;
+    x.par_iter()
+        .zip(normals)
+        .with_min_len(1024)
+        .map(|(p, nrm)| {
+            let d = sub(*p, view.origin);
+            let r = norm(d);
+            if !(r > 0.0) {
+                return false;
             }
-        }
-        let c = dot(normals[i], d).abs() / r;
-        if c < o.min_cos {
-            continue;
-        }
-        let Some((px, z)) = view.project(*p) else {
-            continue;
-        };
-        seen[i] = match &zbuf {
-            None => true,
-            Some(zb) => {
-                let zmin = match zb.pixel(px) {
-                    Some((ix, iy)) => zb.depth[iy * zb.res + ix],
-                    None => f64::INFINITY,
-                };
-                // The surface's own depth change across a pixel at this
-                // slope must not hide it from itself.
-                let tan = (1.0 - c * c).max(0.0).sqrt() / c.max(1e-3);
-                let slack = o.depth_tolerance + 1.5 * zb.pixel_size * z * tan;
-                z <= zmin + slack
+            if let (Some(cf), Some(a)) = (cos_fov, s.direction) {
+                if dot(d, a) < cf * r {
+                    return false;
+                }
             }
-        };
-    }
-    seen
+            let c = dot(*nrm, d).abs() / r;
+            if c < o.min_cos {
+                return false;
+            }
+            let Some((px, z)) = view.project(*p) else {
+                return false;
+            };
+            match &zbuf {
+                None => true,
+                Some(zb) => {
+                    let zmin = match zb.pixel(px) {
+                        Some((ix, iy)) => zb.depth[iy * zb.res + ix],
+                        None => f64::INFINITY,
+                    };
+                    // The surface's own depth change across a pixel at this
+                    // slope must not hide it from itself.
+                    let tan = (1.0 - c * c).max(0.0).sqrt() / c.max(1e-3);
+                    let slack = o.depth_tolerance + 1.5 * zb.pixel_size * z * tan;
+                    z <= zmin + slack
+                }
+            }
+        })
+        .collect()
 }
 
 /// A perspective frame around one sensor: origin, optical axis, image axes.
@@ -419,7 +429,11 @@ impl SensorView {
     /// Rasterises the triangles, keeping the nearest depth per pixel
     /// (1/z interpolated linearly in the image, as perspective requires).
     fn zbuffer(&self, x: &[[f64; 3]], tris: &[[usize; 3]], res: usize) -> ZBuffer {
-        let proj: Vec<Option<([f64; 2], f64)>> = x.iter().map(|p| self.project(*p)).collect();
+        let proj: Vec<Option<([f64; 2], f64)>> = x
+            .par_iter()
+            .with_min_len(1024)
+            .map(|p| self.project(*p))
+            .collect();
         let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
         for (q, _) in proj.iter().flatten() {
             for k in 0..2 {
