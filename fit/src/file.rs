@@ -194,8 +194,15 @@ impl ModelFile {
                 } else {
                     String::new()
                 };
+                // N only where it is not the level (freed globals count
+                // as a fraction of a curve; files before it read 0).
+                let complexity = if n.complexity > 0.0 && n.complexity != n.level as f64 {
+                    format!(" N={:.2}", n.complexity)
+                } else {
+                    String::new()
+                };
                 *out += &format!(
-                    "{}{} {} D={:.5}{floor} C={:.5} params={} iterations={} {:.2}s\n",
+                    "{}{} {} D={:.5}{floor}{complexity} C={:.5} params={} iterations={} {:.2}s\n",
                     "  ".repeat(depth + 1),
                     if n.chosen { "*" } else { "-" },
                     if n.curves.is_empty() {

@@ -1202,8 +1202,8 @@ fn build_report(
         (
             "fitter".into(),
             format!(
-                "Q = {}, search {:?}, optimiser {:?}, samples {:?} → {:?}, τ = {}, K = {}, final residual {:?}, robust loss {:?}; visibility {}",
-                o.q, o.search, o.optimizer, o.samples, o.final_samples, o.tau, o.smoothness_k, o.final_residual, o.robust,
+                "Q = {} (a freed global {} of a curve), search {:?}, optimiser {:?}, samples {:?} → {:?}, τ = {}, K = {}, final residual {:?}, robust loss {:?}; visibility {}",
+                o.q, o.global_level_weight, o.search, o.optimizer, o.samples, o.final_samples, o.tau, o.smoothness_k, o.final_residual, o.robust,
                 match &o.visibility {
                     Some(_) => {
                         let lit = sensors.iter().filter(|s| s.light.is_some()).count();

@@ -270,7 +270,8 @@ pub fn to_html(r: &ScanReport) -> String {
     s += &format!(
         "<p class=\"note\">As in fig. 8 of Ramamoorthi &amp; Arvo (1999): each node is a model with one more parameter turned \
          into a curve; D is the error of fit (eq. 5) and C its cost (eq. 1, Q = {}): D + N·Q, or with the floor-corrected cost \
-         (the default) D less the floor F that the true surface would score on these data, + N·Q; all at unit size (major axis \
+         (the default) D less the floor F that the true surface would score on these data, + N·Q, N the level (a level that \
+         only frees a held global, such as a superquadric's taper, counts as a fraction of a curve); all at unit size (major axis \
          spanning [−1, 1]). The search moves to the cheapest child while it beats its parent; the chosen path is outlined \
          in orange.</p>\n",
         r.q

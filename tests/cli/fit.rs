@@ -182,8 +182,15 @@ fn fit_recovers_a_deformed_superquadric() {
     let dir = tempfile::tempdir().unwrap();
     let truth = genscan_fit::truth::superquadric();
     let pts = genscan_fit::metrics::sample_random(&truth, 3000, 2);
-    let (_, f) = fit_cloud(dir.path(), "sq", &pts, "superquadric", &[]);
+    let (out, f) = fit_cloud(dir.path(), "sq", &pts, "superquadric", &[]);
     assert_eq!(f.hierarchy, "superquadric");
+    // Freeing the taper or a bend is charged a quarter of a curve's Q, and
+    // the tree says so.
+    assert!(
+        out.contains("taper (global)") && out.contains("N=0.25"),
+        "{out}"
+    );
+    assert!(f.tree.iter().any(|n| n.complexity == 0.25), "{:?}", f.tree);
     // Chamfer distance over the truth's mean semi-axis (40 mm × 2/3).
     let ratio = genscan_fit::metrics::chamfer(&truth, &f.model, 48) / (40.0 * 2.0 / 3.0);
     eprintln!("superquadric through the CLI: Chamfer / mean semi-axis {ratio:.4}");
