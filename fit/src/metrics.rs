@@ -143,15 +143,7 @@ pub fn error_percent(truth: &GenerativeModel, fit: &GenerativeModel) -> f64 {
 
 /// Points sampled at random parameters of a model (deterministic seed).
 pub fn sample_random(m: &GenerativeModel, n: usize, seed: u64) -> Vec<[f64; 3]> {
-    // A small SplitMix64 keeps this crate free of a runtime rand dependency.
-    let mut s = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
-    let mut next = move || {
-        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = s;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
-    };
+    let mut next = splitmix(seed);
     (0..n)
         .map(|_| {
             let u = next();
@@ -159,4 +151,87 @@ pub fn sample_random(m: &GenerativeModel, n: usize, seed: u64) -> Vec<[f64; 3]> 
             m.eval(u, v)
         })
         .collect()
+}
+
+/// `n` points spread uniformly over the *area* of `m` (seeded), as a scanner
+/// sees a surface, where [`sample_random`] is uniform in (u, v) and crowds
+/// points where the parametrisation shrinks (a spoon's tip, a pole).
+/// Rejection sampling on the area element |∂x/∂u × ∂x/∂v|, its bound taken
+/// from a 200 × 200 grid with a 25 % margin.
+pub fn sample_area_uniform(m: &GenerativeModel, n: usize, seed: u64) -> Vec<[f64; 3]> {
+    let h = 1e-4;
+    let area = |u: f64, v: f64| {
+        // Central differences, one-sided at the ends of [0, 1].
+        let (u0, u1) = ((u - h).max(0.0), (u + h).min(1.0));
+        let (v0, v1) = ((v - h).max(0.0), (v + h).min(1.0));
+        let (a, b) = (m.eval(u1, v), m.eval(u0, v));
+        let (c, d) = (m.eval(u, v1), m.eval(u, v0));
+        let xu = [0, 1, 2].map(|k| (a[k] - b[k]) / (u1 - u0));
+        let xv = [0, 1, 2].map(|k| (c[k] - d[k]) / (v1 - v0));
+        let cr = [
+            xu[1] * xv[2] - xu[2] * xv[1],
+            xu[2] * xv[0] - xu[0] * xv[2],
+            xu[0] * xv[1] - xu[1] * xv[0],
+        ];
+        (cr[0] * cr[0] + cr[1] * cr[1] + cr[2] * cr[2]).sqrt()
+    };
+    let grid = 200;
+    let bound = 1.25
+        * (0..grid * grid)
+            .map(|i| {
+                let (iu, iv) = (i % grid, i / grid);
+                area(
+                    (iu as f64 + 0.5) / grid as f64,
+                    (iv as f64 + 0.5) / grid as f64,
+                )
+            })
+            .fold(0.0, f64::max);
+    let mut next = splitmix(seed);
+    let mut out = Vec::with_capacity(n);
+    while out.len() < n && bound > 0.0 {
+        let (u, v, r) = (next(), next(), next());
+        if r * bound <= area(u, v) {
+            out.push(m.eval(u, v));
+        }
+    }
+    out
+}
+
+/// Uniform numbers in [0, 1) from a seeded SplitMix64 (keeps this crate
+/// free of a runtime rand dependency).
+fn splitmix(seed: u64) -> impl FnMut() -> f64 {
+    let mut s = seed.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    move || {
+        s = s.wrapping_add(0x9E37_79B9_7F4A_7C15);
+        let mut z = s;
+        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+        ((z ^ (z >> 31)) >> 11) as f64 / (1u64 << 53) as f64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// On a sphere the cap z > r/2 holds a quarter of the area (Archimedes),
+    /// a third of the (u, v) square.
+    #[test]
+    fn area_uniform_points_fill_a_sphere_evenly() {
+        let shape = crate::truth::SuperquadricShape {
+            eps: [1.0, 1.0],
+            axes: [1.0, 1.0, 1.0],
+            taper: 0.0,
+            bend: [0.0, 0.0],
+        };
+        let m = crate::truth::superquadric_with(&shape, [0.0; 3], [1.0, 0.0, 0.0, 0.0]);
+        let cap =
+            |pts: &[[f64; 3]]| pts.iter().filter(|p| p[2] > 0.5).count() as f64 / pts.len() as f64;
+        let even = sample_area_uniform(&m, 20_000, 3);
+        assert_eq!(even.len(), 20_000);
+        assert!((cap(&even) - 0.25).abs() < 0.01, "{}", cap(&even));
+        assert!((cap(&sample_random(&m, 20_000, 3)) - 1.0 / 3.0).abs() < 0.01);
+        // Deterministic per seed.
+        assert_eq!(even, sample_area_uniform(&m, 20_000, 3));
+    }
 }

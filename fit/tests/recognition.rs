@@ -3,7 +3,7 @@
 //! truth surface and the fitted one, as % of the truth's major axis.
 
 use genscan_fit::hierarchy::builtin;
-use genscan_fit::metrics::{error_percent, major_axis_length, sample_random};
+use genscan_fit::metrics::{error_percent, major_axis_length, sample_area_uniform, sample_random};
 use genscan_fit::recognise::{FitResult, Fitter};
 use genscan_fit::{truth, FitError, GenerativeModel, Hierarchy};
 use rand::{RngExt, SeedableRng};
@@ -222,4 +222,46 @@ fn bad_inputs_are_refused_with_clear_errors() {
         ..Default::default()
     };
     assert!(Fitter::new(o).fit(&pts, &h).is_err());
+}
+
+/// The bars on points spread evenly over the surface, as a scanner returns
+/// them (the tests above sample evenly in (u, v), which crowds points at
+/// the spoon's tip and the banana's ends). Measured on 15 000 points:
+/// banana 0.114 % at its true node; spoon see below.
+#[test]
+fn banana_from_area_uniform_points_recognises_all_three_curves() {
+    let t = truth::banana();
+    let r = fit(&sample_area_uniform(&t, 15_000, 1), &builtin::banana());
+    let e = error_percent(&t, &r.model);
+    eprintln!(
+        "banana from area-uniform points: {:?}, error {e:.3} %",
+        chosen(&r)
+    );
+    assert_eq!(
+        chosen(&r),
+        ["cross_section", "rotation", "scale"],
+        "{:?}",
+        r.tree
+    );
+    assert!(e <= 0.5, "banana error {e:.3} %");
+}
+
+/// The spoon on area-uniform points stops at width + depth, 1.515 %, at
+/// Q = 0.01 and also at Q = 0.005: the bend lowers D from 0.0153 to 0.0108
+/// only. The model→data half is the larger one (0.021 → 0.013 against a
+/// floor of 0.0046): the model's samples, even in (u, v), crowd the tip
+/// where the missing bend is; its excess is above D, so e is clamped to D
+/// and the bend buys 0.0044.
+#[test]
+#[ignore = "known failure: spoon from area-uniform points stops at width + depth (1.515 %), see the comment"]
+fn spoon_from_area_uniform_points_refines_width_depth_and_bend() {
+    let t = truth::spoon();
+    let r = fit(&sample_area_uniform(&t, 15_000, 1), &builtin::spoon());
+    let e = error_percent(&t, &r.model);
+    eprintln!(
+        "spoon from area-uniform points: {:?}, error {e:.3} %",
+        chosen(&r)
+    );
+    assert_eq!(chosen(&r), ["bend", "depth", "width"], "{:?}", r.tree);
+    assert!(e <= 0.5, "spoon error {e:.3} %");
 }
