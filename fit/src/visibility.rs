@@ -506,10 +506,9 @@ impl SensorView {
 mod tests {
     use super::*;
 
-    /// A unit sphere grid: the far hemisphere is hidden from a far sensor.
-    #[test]
-    fn far_side_of_a_sphere_is_hidden() {
-        let (nu, nv) = (40, 30);
+    /// An nu × nv grid on the unit sphere (u fastest; rows half a step
+    /// off the poles): positions, which are also the normals.
+    fn unit_sphere_grid(nu: usize, nv: usize) -> Vec<[f64; 3]> {
         let mut x = Vec::new();
         for iv in 0..nv {
             let th = std::f64::consts::PI * (iv as f64 + 0.5) / nv as f64;
@@ -518,6 +517,14 @@ mod tests {
                 x.push([th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()]);
             }
         }
+        x
+    }
+
+    /// A unit sphere grid: the far hemisphere is hidden from a far sensor.
+    #[test]
+    fn far_side_of_a_sphere_is_hidden() {
+        let (nu, nv) = (40, 30);
+        let x = unit_sphere_grid(nu, nv);
         let normals = x.clone();
         let g = GridSurface {
             x: &x,
@@ -563,14 +570,7 @@ mod tests {
     #[test]
     fn unlit_samples_are_not_seen() {
         let (nu, nv) = (48, 36);
-        let mut x = Vec::new();
-        for iv in 0..nv {
-            let th = std::f64::consts::PI * (iv as f64 + 0.5) / nv as f64;
-            for iu in 0..nu {
-                let ph = std::f64::consts::TAU * iu as f64 / nu as f64;
-                x.push([th.sin() * ph.cos(), th.sin() * ph.sin(), th.cos()]);
-            }
-        }
+        let x = unit_sphere_grid(nu, nv);
         let g = GridSurface {
             x: &x,
             normals: &x,
