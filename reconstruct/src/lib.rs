@@ -24,5 +24,5 @@ pub mod synthetic;
 pub use cloud::PointCloud;
 pub use error::ReconstructError;
 pub use mesh::TriangleMesh;
-pub use range::RangeImage;
+pub use range::{RangeImage, RangeLight};
 pub use structured::{ProcamTriangulator, TriangulationStats};

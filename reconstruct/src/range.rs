@@ -20,8 +20,72 @@ pub struct RangeImage {
     pub luminance: Option<Vec<f32>>,
     /// The camera that saw the points, when known.
     pub camera: Option<Camera>,
+    /// The light the points needed (projector, lamp), in the camera frame,
+    /// when known: a fitter then counts model surface as measurable only
+    /// where it is seen *and* lit.
+    pub light: Option<RangeLight>,
     /// Length unit of the coordinates.
     pub unit: String,
+}
+
+/// The light a range image's points needed, in its camera frame: a point
+/// (a lamp), or a projector's centre, optical axis and half field of view.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct RangeLight {
+    pub position: [f64; 3],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub direction: Option<[f64; 3]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub half_fov_deg: Option<f64>,
+}
+
+impl RangeLight {
+    /// A lamp at `position` (camera frame), lighting every direction.
+    pub fn lamp(position: Point3<f64>) -> RangeLight {
+        RangeLight {
+            position: [position.x, position.y, position.z],
+            direction: None,
+            half_fov_deg: None,
+        }
+    }
+
+    /// A projector: its centre and optical axis in the camera frame, and
+    /// the half-angle of the cone through its image corners.
+    pub fn projector(p: &genscan_calibration::Projector) -> RangeLight {
+        let to_cam = p.pose.inverse();
+        let c = to_cam.apply(&Point3::origin());
+        let a = to_cam.apply_vector(&nalgebra::Vector3::z());
+        let k = &p.intrinsics;
+        let half = (0.5 * k.width as f64 / k.fx)
+            .hypot(0.5 * k.height as f64 / k.fy)
+            .atan()
+            .to_degrees();
+        RangeLight {
+            position: [c.x, c.y, c.z],
+            direction: Some([a.x, a.y, a.z]),
+            half_fov_deg: (half.is_finite() && half > 0.0).then_some(half.min(89.0)),
+        }
+    }
+
+    /// Checks the fields are finite, the axis non-zero and the half field
+    /// of view in (0°, 180°] and given only with an axis.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.position.iter().any(|x| !x.is_finite()) {
+            return Err(format!("light position {:?} is not finite", self.position));
+        }
+        if let Some(d) = self.direction {
+            if d.iter().any(|x| !x.is_finite()) || d.iter().all(|x| *x == 0.0) {
+                return Err(format!("light direction {d:?} must be finite and non-zero"));
+            }
+        }
+        match (self.half_fov_deg, self.direction) {
+            (Some(f), _) if !(f > 0.0 && f <= 180.0) => {
+                Err(format!("light half field of view {f}° must be in (0, 180]"))
+            }
+            (Some(_), None) => Err("a light's field of view needs a direction".into()),
+            _ => Ok(()),
+        }
+    }
 }
 
 impl RangeImage {
@@ -35,6 +99,7 @@ impl RangeImage {
             confidence: vec![0.0; n],
             luminance: None,
             camera: None,
+            light: None,
             unit: "mm".into(),
         }
     }
@@ -59,7 +124,10 @@ impl RangeImage {
                 ));
             }
         }
-        Ok(())
+        match &self.light {
+            Some(l) => l.validate(),
+            None => Ok(()),
+        }
     }
 
     pub fn len(&self) -> usize {

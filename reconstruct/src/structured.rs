@@ -269,6 +269,7 @@ impl ProcamTriangulator {
             range.luminance = Some(codes.luminance.clone());
         }
         range.camera = Some(cam);
+        range.light = Some(crate::RangeLight::projector(&proj));
         range.unit = calib.unit.clone();
         Ok((range, stats))
     }

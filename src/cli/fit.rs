@@ -142,7 +142,12 @@ fn read_points(path: &Path) -> Result<Points, Box<dyn std::error::Error + Send +
                     // Half the diagonal field of view, with a little margin.
                     (w.hypot(h).atan().to_degrees() * 1.05).min(179.0)
                 }),
-                light: None,
+                // The projector or lamp its points needed, when recorded.
+                light: r.light.map(|l| genscan_fit::Light {
+                    origin: l.position,
+                    direction: l.direction,
+                    half_fov_deg: l.half_fov_deg,
+                }),
             });
             r.to_cloud()
         }

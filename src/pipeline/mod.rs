@@ -97,17 +97,6 @@ struct CaptureOutcome {
     section: CaptureSection,
     range: RangeImage,
     calib: Calibration,
-    /// The light its points needed.
-    lit_by: LitBy,
-}
-
-/// The light a capture's decoding depends on.
-#[derive(Clone, Copy, Debug, PartialEq)]
-enum LitBy {
-    /// Gray-code stripes: the calibration's projector.
-    Projector,
-    /// A shadow sweep: the calibration's lamp.
-    Lamp,
 }
 
 /// Stage log: a line per stage with its wall time.
@@ -335,7 +324,6 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
         },
         range,
         calib,
-        lit_by: LitBy::Projector,
     })
 }
 
@@ -422,7 +410,6 @@ fn shadow_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxErr
         },
         range: scan.range,
         calib,
-        lit_by: LitBy::Lamp,
     })
 }
 
@@ -529,22 +516,17 @@ fn sensors_of(outcomes: &[CaptureOutcome], poses: &[Pose]) -> Vec<Sensor> {
                 half_fov_deg: half_fov(c),
                 light: None,
             };
-            // Which light: the one this view's decoding used.
-            let light = match (o.lit_by, &o.calib.projector, &o.calib.lamp) {
-                (LitBy::Projector, Some(p), _) => {
-                    // The projector pose maps camera to projector frame.
-                    let to_cam = p.pose.inverse();
-                    Some(Light {
-                        origin: arr(pose.apply(&to_cam.apply(&Point3::origin()))),
-                        direction: Some(
-                            vec(pose.apply_vector(&to_cam.apply_vector(&Vector3::z()))),
-                        ),
-                        half_fov_deg: half_fov(&p.intrinsics),
-                    })
+            // The light the range image's points needed (camera frame).
+            let light = o.range.light.map(|l| {
+                let p = pose.apply(&Point3::from(l.position));
+                Light {
+                    origin: arr(p),
+                    direction: l
+                        .direction
+                        .map(|d| vec(pose.apply_vector(&Vector3::from(d)))),
+                    half_fov_deg: l.half_fov_deg,
                 }
-                (LitBy::Lamp, _, Some(l)) => Some(Light::at(arr(pose.apply(&l.position)))),
-                _ => None,
-            };
+            });
             match light {
                 Some(l) => sensor.with_light(l),
                 None => sensor,

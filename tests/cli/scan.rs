@@ -186,6 +186,8 @@ fn check_outputs(out: &Path) -> ModelFile {
     );
     let range = genscan_reconstruct::io::read_range_exr(out.join("range-00.exr")).unwrap();
     assert!(range.valid_count() > 1000);
+    // It records the projector or lamp its points needed (for `genscan fit`).
+    assert!(range.light.is_some(), "range-00.exr has no light");
     let pictures = check_report(&out.join("report.html"));
     // Inputs, maps, range, cloud, tree thumbnails, model, curves, distances.
     assert!(pictures >= 12, "only {pictures} pictures in the report");

@@ -2,7 +2,9 @@
 //! channels `X`, `Y`, `Z` (camera frame, NaN where there is no data),
 //! `confidence` and optionally `luminance`; header attributes `genscan_format`,
 //! `genscan_version`, `unit` and, when the camera is known, `camera` (the intrinsics
-//! as genscan calibration JSON) so a range image knows the camera that saw it.
+//! as genscan calibration JSON) so a range image knows the camera that saw it,
+//! and `light` (JSON `{"position": [x, y, z], "direction": …, "half_fov_deg": …}`
+//! in the camera frame) when the light its points needed is known.
 //! Any OpenEXR tool reads it (ZIP compression, standard attribute types).
 
 use std::io::{Cursor, Write};
@@ -71,6 +73,14 @@ pub fn write_range_exr(path: impl AsRef<Path>, image: &RangeImage) -> Result<(),
         other.insert(
             Text::from("camera"),
             AttributeValue::Text(text(path, "camera", &json)?),
+        );
+    }
+    if let Some(light) = &image.light {
+        let json = serde_json::to_string(light)
+            .map_err(|e| format_err(path, format!("cannot encode light: {e}")))?;
+        other.insert(
+            Text::from("light"),
+            AttributeValue::Text(text(path, "light", &json)?),
         );
     }
     let layer = Layer::new(
@@ -196,6 +206,16 @@ pub fn read_range_exr(path: impl AsRef<Path>) -> Result<RangeImage, ReconstructE
         }
         None => None,
     };
+    let light = match attr_text("light") {
+        Some(json) => {
+            let l: crate::RangeLight = serde_json::from_str(&json)
+                .map_err(|e| format_err(path, format!("header attribute light: {e}")))?;
+            l.validate()
+                .map_err(|e| format_err(path, format!("header attribute light: {e}")))?;
+            Some(l)
+        }
+        None => None,
+    };
     let (width, height) = (
         u32::try_from(w).map_err(|_| format_err(path, "image too wide"))?,
         u32::try_from(h).map_err(|_| format_err(path, "image too tall"))?,
@@ -207,6 +227,7 @@ pub fn read_range_exr(path: impl AsRef<Path>) -> Result<RangeImage, ReconstructE
         confidence,
         luminance,
         camera,
+        light,
         unit,
     })
 }

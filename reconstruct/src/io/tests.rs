@@ -129,6 +129,7 @@ fn same_range(a: &RangeImage, b: &RangeImage) {
     assert_eq!(a.confidence, b.confidence);
     assert_eq!(a.luminance, b.luminance);
     assert_eq!(a.camera, b.camera);
+    assert_eq!(a.light, b.light);
     assert_eq!(a.unit, b.unit);
 }
 
@@ -141,6 +142,40 @@ fn exr_round_trips_with_and_without_camera_and_luminance() {
         write_range_exr(&p, &r).unwrap();
         same_range(&r, &read_range_exr(&p).unwrap());
     }
+    // With the light its points needed: a lamp, and a projector's cone.
+    for light in [
+        crate::RangeLight {
+            position: [-300.0, 120.5, 40.0],
+            direction: None,
+            half_fov_deg: None,
+        },
+        crate::RangeLight {
+            position: [95.25, -3.0, 10.0],
+            direction: Some([-0.1, 0.0, 1.0]),
+            half_fov_deg: Some(21.5),
+        },
+    ] {
+        let mut r = range_image(true, true);
+        r.light = Some(light);
+        let p = dir.path().join("lit.exr");
+        write_range_exr(&p, &r).unwrap();
+        same_range(&r, &read_range_exr(&p).unwrap());
+    }
+}
+
+#[test]
+fn exr_refuses_a_bad_light() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut r = range_image(true, false);
+    r.light = Some(crate::RangeLight {
+        position: [0.0, f64::NAN, 1.0],
+        direction: None,
+        half_fov_deg: None,
+    });
+    let p = dir.path().join("dark.exr");
+    let e = write_range_exr(&p, &r).unwrap_err();
+    assert!(e.to_string().contains("light position"), "{e}");
+    assert!(!p.exists(), "no half-written output");
 }
 
 #[test]

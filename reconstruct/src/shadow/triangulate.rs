@@ -153,6 +153,17 @@ impl ShadowTriangulator {
         let w = times.width as usize;
         let mut range = RangeImage::empty(times.width, times.height);
         range.camera = Some(*camera);
+        // The lamp the planes were constrained by (or estimated), if any.
+        range.light = planes
+            .lamp
+            .or_else(|| {
+                planes
+                    .lamp_estimate
+                    .as_ref()
+                    .filter(|e| e.determined)
+                    .map(|e| e.position)
+            })
+            .map(crate::RangeLight::lamp);
         range.unit = unit.to_string();
         let mut lum = vec![0.0f32; range.len()];
         let o = Point3::origin();
