@@ -229,6 +229,15 @@ impl Camera {
         (h.to_degrees(), v.to_degrees())
     }
 
+    /// Half-angle in degrees, about the optical axis, of the cone through
+    /// the image's farthest corner (pinhole, ignoring distortion): what a
+    /// visibility test needs to know the camera sees.
+    pub fn half_diagonal_fov_deg(&self) -> f64 {
+        let x = self.cx.max(self.width as f64 - self.cx) / self.fx;
+        let y = self.cy.max(self.height as f64 - self.cy) / self.fy;
+        x.hypot(y).atan().to_degrees()
+    }
+
     /// Whether a pixel lies inside the image (centres of edge pixels at 0 and
     /// size − 1; the image spans −0.5 .. size − 0.5).
     pub fn contains(&self, px: Point2<f64>) -> bool {
@@ -242,6 +251,18 @@ impl Camera {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The cone reaches the farthest corner: (320, 240) px from a centred
+    /// principal point at f = 500 px is atan(0.8); moving the principal
+    /// point left widens it toward the right edge.
+    #[test]
+    fn half_diagonal_fov_reaches_the_farthest_corner() {
+        let c = Camera::new(640, 480, 500.0, 500.0, 320.0, 240.0);
+        assert!((c.half_diagonal_fov_deg() - 0.8f64.atan().to_degrees()).abs() < 1e-12);
+        let off = Camera::new(640, 480, 500.0, 500.0, 100.0, 240.0);
+        let want = (540.0f64 / 500.0).hypot(0.48).atan().to_degrees();
+        assert!((off.half_diagonal_fov_deg() - want).abs() < 1e-12);
+    }
 
     fn strong() -> Camera {
         Camera::new(1280, 1024, 1000.0, 1002.0, 641.3, 509.8).with_distortion(Distortion {

@@ -55,11 +55,7 @@ impl RangeLight {
         let to_cam = p.pose.inverse();
         let c = to_cam.apply(&Point3::origin());
         let a = to_cam.apply_vector(&nalgebra::Vector3::z());
-        let k = &p.intrinsics;
-        let half = (0.5 * k.width as f64 / k.fx)
-            .hypot(0.5 * k.height as f64 / k.fy)
-            .atan()
-            .to_degrees();
+        let half = p.intrinsics.half_diagonal_fov_deg();
         RangeLight {
             position: [c.x, c.y, c.z],
             direction: Some([a.x, a.y, a.z]),

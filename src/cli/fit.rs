@@ -136,12 +136,11 @@ fn read_points(path: &Path) -> Result<Points, Box<dyn std::error::Error + Send +
             sensor = Some(Sensor {
                 origin: [0.0; 3],
                 direction: Some([0.0, 0.0, 1.0]),
-                half_fov_deg: r.camera.as_ref().map(|c| {
-                    let w = c.cx.max(c.width as f64 - c.cx) / c.fx;
-                    let h = c.cy.max(c.height as f64 - c.cy) / c.fy;
-                    // Half the diagonal field of view, with a little margin.
-                    (w.hypot(h).atan().to_degrees() * 1.05).min(179.0)
-                }),
+                // Half the diagonal field of view, with a little margin.
+                half_fov_deg: r
+                    .camera
+                    .as_ref()
+                    .map(|c| (c.half_diagonal_fov_deg() * 1.05).min(179.0)),
                 // The projector or lamp its points needed, when recorded.
                 light: r.light.map(|l| genscan_fit::Light {
                     origin: l.position,

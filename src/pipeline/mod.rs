@@ -497,10 +497,7 @@ fn moves_support(
 fn sensors_of(outcomes: &[CaptureOutcome], poses: &[Pose]) -> Vec<Sensor> {
     // Half-angle of the cone through the image corners.
     let half_fov = |c: &genscan_calibration::Camera| {
-        let half = (0.5 * c.width as f64 / c.fx)
-            .hypot(0.5 * c.height as f64 / c.fy)
-            .atan()
-            .to_degrees();
+        let half = c.half_diagonal_fov_deg();
         (half.is_finite() && half > 0.0).then_some(half.min(89.0))
     };
     let arr = |p: Point3<f64>| [p.x, p.y, p.z];
