@@ -231,7 +231,8 @@ impl Camera {
 
     /// Half-angle in degrees, about the optical axis, of the cone through
     /// the image's farthest corner (pinhole, ignoring distortion): what a
-    /// visibility test needs to know the camera sees.
+    /// visibility test needs to know the camera sees. In (0°, 90°) for a
+    /// valid camera.
     pub fn half_diagonal_fov_deg(&self) -> f64 {
         let x = self.cx.max(self.width as f64 - self.cx) / self.fx;
         let y = self.cy.max(self.height as f64 - self.cy) / self.fy;

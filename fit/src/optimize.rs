@@ -225,8 +225,8 @@ impl<'a> Problem<'a> {
     /// a datum placed uniformly in that sample's cell would have. Local
     /// spacings rather than one mean spacing: the grid is uneven (rings
     /// shrink toward a pole, sweeps stretch along bends) and the data lie
-    /// where they lie, so the mean-spacing h²/6 underestimates what even the
-    /// true surface would score (by about 1.6× on a sphere seen from one side).
+    /// where they lie, so one mean spacing's h²/6 underestimates what even
+    /// the true surface would score (1.38× on a sphere, measured).
     pub fn sample_spacing_floor(&mut self) -> f64 {
         self.renew();
         let r = self.renewals.last().expect("renewed");

@@ -82,7 +82,7 @@ pub struct FitOptions {
     /// or bend) instead of adding a curve. The paper's Δ(N) = N·Q counts
     /// levels because each of its levels adds one curve of at least four
     /// control values; such a level adds a single scalar, and at the full Q
-    /// a single view's evidence for it (e drops by 0.005–0.007 at unit size
+    /// a single view's evidence for it (e drops by 0.004–0.007 at unit size
     /// on tapered and bent superquadrics seen 30 %) never pays. 1 charges
     /// it as a curve.
     pub global_level_weight: f64,
@@ -199,8 +199,9 @@ pub struct RecognitionNode {
     /// samples). 0 when not estimated.
     #[serde(default)]
     pub floor: f64,
-    /// C = D + N·Q (eq. 1, N the complexity); with the floor-corrected cost, C = e + N·Q with
-    /// e ≤ D the model's error above the floor (per half of Φ, the larger).
+    /// C = D + N·Q (eq. 1, N the complexity); with the floor-corrected
+    /// cost, C = e + N·Q with e ≤ D the model's error above the floor (per
+    /// half of Φ, the larger).
     pub cost: f64,
     /// Free parameters.
     pub parameters: usize,
@@ -420,40 +421,36 @@ impl Fitter {
     /// [`FitOptions::max_search_nodes`], before any fitting.
     fn check_search(&self, h: &Hierarchy) -> Result<(), FitError> {
         let o = &self.options;
-        // Nodes exhaustive search could visit: a slot is held or a curve (2
-        // states), a deferred one held, a free global or a curve (3).
-        let (two, three) = h
-            .slots
-            .iter()
-            .filter(|s| s.refinable)
-            .fold((0u32, 0u32), |a, s| {
-                if matches!(s.global, GlobalForm::Deferred(_)) {
-                    (a.0, a.1 + 1)
-                } else {
-                    (a.0 + 1, a.1)
-                }
-            });
-        if o.search == Search::Exhaustive {
-            let nodes = 2usize
-                .checked_pow(two)
-                .and_then(|a| 3usize.checked_pow(three).and_then(|b| a.checked_mul(b)));
-            if nodes.is_none_or(|n| n > o.max_search_nodes) {
-                let count = match three {
-                    0 => format!("2^{two}"),
-                    _ => format!("2^{two}·3^{three}"),
-                };
-                return Err(FitError::InvalidOption {
-                name: "search",
-                reason: format!(
-                    "exhaustive search over the {} refinable slots of `{}` could visit {count} nodes, more than max_search_nodes = {}; use beam:K",
-                    two + three,
-                    h.name,
-                    o.max_search_nodes
-                ),
-            });
-            }
+        if o.search != Search::Exhaustive {
+            return Ok(());
         }
-        Ok(())
+        // Nodes it could visit: a slot is held or a curve (2 states), a
+        // deferred one held, a free global or a curve (3).
+        let refinable = h.slots.iter().filter(|s| s.refinable);
+        let three = refinable
+            .clone()
+            .filter(|s| matches!(s.global, GlobalForm::Deferred(_)))
+            .count() as u32;
+        let two = refinable.count() as u32 - three;
+        let nodes = 2usize
+            .checked_pow(two)
+            .and_then(|a| 3usize.checked_pow(three).and_then(|b| a.checked_mul(b)));
+        if nodes.is_some_and(|n| n <= o.max_search_nodes) {
+            return Ok(());
+        }
+        let count = match three {
+            0 => format!("2^{two}"),
+            _ => format!("2^{two}·3^{three}"),
+        };
+        Err(FitError::InvalidOption {
+            name: "search",
+            reason: format!(
+                "exhaustive search over the {} refinable slots of `{}` could visit {count} nodes, more than max_search_nodes = {}; use beam:K",
+                two + three,
+                h.name,
+                o.max_search_nodes
+            ),
+        })
     }
 
     /// Recognises and fits a model of `hierarchy` to `points` (fig. 3).
@@ -753,6 +750,16 @@ impl Fitter {
         seen.insert(curve_set(&models[0]));
         let mut stats = SolveStats::default();
         let mut best = 0usize;
+        // The cheapest step any node can take (for beam pruning).
+        let cheapest_step = if h
+            .slots
+            .iter()
+            .any(|s| matches!(s.global, GlobalForm::Deferred(_)))
+        {
+            o.global_level_weight
+        } else {
+            1.0
+        };
         let mut frontier = vec![0usize];
         loop {
             // Children of the frontier (cheapest parent first). A set of
@@ -769,15 +776,6 @@ impl Fitter {
             let mut job_sets: Vec<Vec<String>> = Vec::new();
             let mut level_sets: std::collections::HashSet<Vec<String>> =
                 std::collections::HashSet::new();
-            let cheapest_step = if h
-                .slots
-                .iter()
-                .any(|s| matches!(s.global, GlobalForm::Deferred(_)))
-            {
-                o.global_level_weight.min(1.0)
-            } else {
-                1.0
-            };
             for &pi in &frontier {
                 if o.search != Search::Greedy
                     && (tree[pi].complexity + cheapest_step) * o.q >= best_cost
@@ -1366,8 +1364,8 @@ mod tests {
 
     /// The data→model half's grid floor is what the true surface itself
     /// scores on dense noise-free data: on a sphere and a flat ellipsoid,
-    /// whose rings shrink toward the poles (the mean spacing put it 1.6×
-    /// low on the sphere).
+    /// whose rings shrink toward the poles. Measured: within 0.1 % and 2 %;
+    /// the former mean-spacing floor was 1.38× and 1.24× low.
     #[test]
     fn sample_spacing_floor_is_what_the_true_surface_scores() {
         use crate::truth::{superquadric_with, SuperquadricShape};
@@ -1387,7 +1385,7 @@ mod tests {
             let scored = phi_d / n_d as f64;
             let floor = p.sample_spacing_floor();
             assert!(
-                (floor / scored - 1.0).abs() < 0.1,
+                (floor / scored - 1.0).abs() < 0.05,
                 "axes {axes:?}: floor {floor:.3e}, true surface {scored:.3e}"
             );
         }

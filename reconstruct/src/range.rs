@@ -55,11 +55,10 @@ impl RangeLight {
         let to_cam = p.pose.inverse();
         let c = to_cam.apply(&Point3::origin());
         let a = to_cam.apply_vector(&nalgebra::Vector3::z());
-        let half = p.intrinsics.half_diagonal_fov_deg();
         RangeLight {
             position: [c.x, c.y, c.z],
             direction: Some([a.x, a.y, a.z]),
-            half_fov_deg: (half.is_finite() && half > 0.0).then_some(half.min(89.0)),
+            half_fov_deg: Some(p.intrinsics.half_diagonal_fov_deg()),
         }
     }
 

@@ -495,11 +495,6 @@ fn moves_support(
 /// error leaves out model surface no view could have measured: the
 /// underside of an object on a desk, and the side the light never reached.
 fn sensors_of(outcomes: &[CaptureOutcome], poses: &[Pose]) -> Vec<Sensor> {
-    // Half-angle of the cone through the image corners.
-    let half_fov = |c: &genscan_calibration::Camera| {
-        let half = c.half_diagonal_fov_deg();
-        (half.is_finite() && half > 0.0).then_some(half.min(89.0))
-    };
     let arr = |p: Point3<f64>| [p.x, p.y, p.z];
     let vec = |v: Vector3<f64>| [v.x, v.y, v.z];
     outcomes
@@ -510,7 +505,7 @@ fn sensors_of(outcomes: &[CaptureOutcome], poses: &[Pose]) -> Vec<Sensor> {
             let sensor = Sensor {
                 origin: arr(pose.apply(&Point3::origin())),
                 direction: Some(vec(pose.apply_vector(&Vector3::z()))),
-                half_fov_deg: half_fov(c),
+                half_fov_deg: Some(c.half_diagonal_fov_deg()),
                 light: None,
             };
             // The light the range image's points needed (camera frame).
