@@ -1,4 +1,4 @@
-//! Which model samples a sensor could have seen (issue 9, "partial views").
+//! Which model samples a sensor could have seen.
 //!
 //! Φ's model→data half (eq. 8) charges every model sample for the distance
 //! to its nearest data point. Fitted to one range image, that pulls the

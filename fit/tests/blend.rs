@@ -1,5 +1,5 @@
 //! Fig. 6: a noisy sphere/torus blend with a variable cross-section is
-//! recovered with the noise removed (issue 9).
+//! recovered with the noise removed.
 
 use genscan_fit::hierarchy::builtin;
 use genscan_fit::metrics::{error_percent, major_axis_length, sample_random};

@@ -1,4 +1,4 @@
-//! Hierarchies written as files (issue 9): the spoon file reproduces the
+//! Hierarchies written as files: the spoon file reproduces the
 //! Rust spoon, and each new hierarchy recovers its own synthetic truth.
 //! Errors are symmetric RMS distances between truth and fit as % of the
 //! truth's major axis (metrics::error_percent), as in recognition.rs.
@@ -74,7 +74,11 @@ fn recovers(t: &GenerativeModel, name: &str, node: &[&str]) -> (Vec<[f64; 3]>, f
     );
     assert_eq!(chosen(&r.model), node, "{:?}", r.tree);
     assert!(e <= 0.5, "{name} error {e:.3} %");
-    assert!(r.stats.parameters < 100);
+    assert!(
+        r.stats.parameters <= 45,
+        "{} parameters",
+        r.stats.parameters
+    );
     (pts, e)
 }
 
@@ -111,9 +115,9 @@ fn cup_points() -> (Vec<[f64; 3]>, Vec<usize>) {
 }
 
 fn cup_points_of(t: &CompositeModel) -> (Vec<[f64; 3]>, Vec<usize>) {
-    let mut pts = sample_random(&t.parts[0].1, 11_000, 2);
+    let mut pts = sample_random(&t.parts[0].1, 5_500, 2);
     let mut labels = vec![0; pts.len()];
-    let h = sample_random(&t.parts[1].1, 4000, 3);
+    let h = sample_random(&t.parts[1].1, 2_000, 3);
     labels.extend(std::iter::repeat_n(1, h.len()));
     pts.extend(h);
     (pts, labels)
@@ -137,11 +141,8 @@ fn check_cup_against(t: &CompositeModel, fit: &CompositeFit, how: &str) {
     );
     assert!(e[0] <= 0.5 && e[1] <= 0.5, "{how}: {e:?}");
     assert_eq!(chosen(&fit.model.parts[1].1), ["bend"]);
-    assert!(fit
-        .model
-        .parts
-        .iter()
-        .all(|(_, m)| m.parameter_count() < 100));
+    let n = fit.model.parameter_count();
+    assert!(n <= 45, "{n} parameters for body and handle");
 }
 
 #[test]

@@ -1,4 +1,4 @@
-//! Partial views (issue 9): truth models seen from one sensor only, fitted
+//! Partial views: truth models seen from one sensor only, fitted
 //! with and without the visibility-aware error. Errors are against the
 //! whole true surface, as % of its major axis.
 
@@ -83,12 +83,10 @@ fn case(name: &str, t: GenerativeModel, h: Hierarchy, dir: [f64; 3]) -> (f64, f6
     (ew, eo)
 }
 
-// The issue's aim is ≤ 1 % from one view; not reached (see the report):
-// measured with visibility 2.66 % (banana) and 1.79 % (spoon), without it
-// 5.40 % and 2.68 % (earlier: 2.54 / 2.50 % with, 5.21 / 2.67 % without). Recognition leaves a curve out in both (the banana's
-// cross-section, the spoon's depth); with the full node forced (q = 0) the
-// errors are 1.83 % vs 5.78 % and 1.33 % vs 2.29 %. These tests hold the
-// measured gain.
+// From one view the visibility-aware error must beat the symmetric one by
+// a clear margin; ≤ 1 % from a single view is not reached yet
+// (recognition leaves a curve out: the banana's cross-section, the spoon's
+// depth).
 
 #[test]
 fn banana_single_view_is_much_better_with_visibility() {

@@ -62,7 +62,12 @@ fn banana_recognises_all_three_curves_within_0_2_percent() {
         r.stats.parameters, r.stats.seconds
     );
     assert!(e <= 0.2, "banana error {e:.3} %");
-    assert!(r.stats.parameters < 100);
+    // Compact: three curves of a few control points each.
+    assert!(
+        r.stats.parameters <= 60,
+        "{} parameters",
+        r.stats.parameters
+    );
 }
 
 #[test]
@@ -73,7 +78,11 @@ fn spoon_refines_width_depth_and_bend_within_0_5_percent() {
     let e = error_percent(&t, &r.model);
     eprintln!("spoon: error {e:.3} %, {} parameters", r.stats.parameters);
     assert!(e <= 0.5, "spoon error {e:.3} %");
-    assert!(r.stats.parameters < 100);
+    assert!(
+        r.stats.parameters <= 40,
+        "{} parameters",
+        r.stats.parameters
+    );
     // The paper's end constraints hold exactly.
     for name in ["width", "depth"] {
         let k = r.model.hierarchy.slot_index(name).unwrap();
@@ -93,7 +102,12 @@ fn sparse_case(t: GenerativeModel, h: Hierarchy) -> FitResult {
         r.model.curve_names()
     );
     assert!(e <= 1.0, "{}: {e:.3} %", h.name);
-    assert!(r.stats.parameters < 100);
+    // Fewer points must not buy more control points than the full cloud.
+    assert!(
+        r.stats.parameters <= 60,
+        "{} parameters",
+        r.stats.parameters
+    );
     r
 }
 
@@ -182,8 +196,12 @@ fn bowl_with_banana_hierarchy_adds_no_rotation() {
 fn spoon_with_banana_hierarchy_gives_a_best_effort_model() {
     let t = truth::spoon();
     let r = fit(&sample_random(&t, 3_000, 4), &builtin::banana());
-    assert!(r.stats.d.is_finite() && r.stats.parameters < 100);
     assert_eq!(r.model.hierarchy.name, "banana");
+    // A generalised cylinder cannot make a spoon's thin bowl, but its best
+    // effort still follows the data.
+    let e = error_percent(&t, &r.model);
+    eprintln!("spoon with the banana hierarchy: error {e:.3} %");
+    assert!(e <= 3.0, "best effort {e:.3} % off");
 }
 
 #[test]

@@ -1,4 +1,4 @@
-//! Robust loss (issue 9): 5 % of the points are uniform outliers in the
+//! Robust loss: 5 % of the points are uniform outliers in the
 //! object's bounding box; Huber and trimmed losses keep the fit close to the
 //! true surface where plain least squares is pulled away.
 

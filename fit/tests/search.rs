@@ -1,4 +1,4 @@
-//! Search beyond greedy (issue 9): a crafted hierarchy where greedy's first
+//! Search beyond greedy: a crafted hierarchy where greedy's first
 //! choice is a trap, so beam search reaches a lower final cost; exhaustive
 //! search at least matches beam; every search is deterministic.
 

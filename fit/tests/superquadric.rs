@@ -1,4 +1,4 @@
-//! Globally deformed superquadrics from single partial views (issue 9):
+//! Globally deformed superquadrics from single partial views:
 //! random seeded shapes, poses and views that keep 30 % of the surface.
 //! Measure: symmetric Chamfer distance (area-weighted mean, both ways)
 //! between the truth and the recovered surface, divided by the truth's

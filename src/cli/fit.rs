@@ -85,9 +85,10 @@ pub struct FitArgs {
     #[arg(long, default_value = "greedy")]
     pub search: Search,
     /// Robust loss on the data→model error: none, huber:δ or trim:f
-    /// (δ at unit size, where the data's major axis spans 2).
+    /// (δ at unit size, where the data's major axis spans 2). Named as in
+    /// `genscan scan`; `--robust` is the Gray-code decoder's robust bits.
     #[arg(long, default_value = "none")]
-    pub robust: RobustLoss,
+    pub robust_loss: RobustLoss,
     /// Leave model surface no sensor could have seen out of the error
     /// (sensors: the cameras of EXR range images and every --sensor).
     #[arg(long, value_enum, default_value = "on")]
@@ -237,7 +238,7 @@ pub fn run_fit(a: FitArgs) -> CliResult {
         },
         search: a.search,
         floor_corrected_cost: matches!(a.cost, CostArg::Floor),
-        robust: a.robust,
+        robust: a.robust_loss,
         visibility: match a.visibility {
             OnOff::On => Some(Default::default()),
             OnOff::Off => None,

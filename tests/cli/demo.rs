@@ -29,8 +29,9 @@ fn demo_runs_and_writes_both_reports() {
     );
     // The bowl runs only when asked for (`--case bowl`).
     assert!(!out.join("bowl-shadow-sweep").exists());
-    // A second run replaces the earlier demo.
-    ok(&["demo", "--out", o, "--case", "spoon"]);
+    // A second run replaces the earlier demo (rendering only, to keep the
+    // test short: the replacement rule is the same).
+    ok(&["demo", "--out", o, "--case", "spoon", "--render-only"]);
     assert!(!out.join("banana-shadow-sweep").exists());
     // A folder holding something else is refused.
     let other = d.path().join("mine");

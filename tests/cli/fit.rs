@@ -280,7 +280,7 @@ fn fit_takes_search_robust_visibility_and_cost_options() {
     let options = [
         "--search",
         "beam:2",
-        "--robust",
+        "--robust-loss",
         "trim:0.05",
         // The cloud covers the banana all round: sensors on four sides.
         "--sensor",
@@ -307,7 +307,7 @@ fn fit_takes_search_robust_visibility_and_cost_options() {
     assert!(err < 5.0, "error {err} %");
     for (flag, bad, says) in [
         ("--search", "beam:0", "beam:K"),
-        ("--robust", "huber:-1", "huber"),
+        ("--robust-loss", "huber:-1", "huber"),
         ("--sensor", "1,2", "x,y,z"),
         ("--light", "1,2", "x,y,z"),
         ("--light", "0,0,500", "each light belongs to the --sensor"),

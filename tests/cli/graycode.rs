@@ -560,7 +560,7 @@ fn procam_chessboard_views_decode_and_triangulate_to_planes() {
         let cap = data.join(format!("capture_{v}"));
         let out = dir.path().join(format!("r{v}.exr"));
         // The rig was calibrated with projector coordinates at twice the
-        // patterns' resolution (see the report of issue 4).
+        // patterns' resolution.
         ok(&[
             "triangulate",
             s(&cap),

@@ -235,26 +235,6 @@ fn scan_case(name: &str, hierarchy: &str) -> (ModelFile, f64, String) {
     (model, err, stdout)
 }
 
-#[test]
-fn shadow_scan_writes_every_output_and_a_banana_model() {
-    let (model, err, out) = scan_case("banana-shadow-sweep", "banana");
-    assert_eq!(model.hierarchy, "banana");
-    assert!(
-        model.tree.len() >= 4,
-        "root and its three children at least"
-    );
-    // Four sweeps, the banana rolled over and turned end for end between
-    // them: the desk is removed in each view's own frame.
-    for stage in ["capture 1", "capture 2", "capture 3"] {
-        assert!(out.lines().any(|l| l.starts_with(stage)), "{stage}:\n{out}");
-    }
-    assert!(out.contains("removed in each view's own frame"), "{out}");
-    assert!(
-        err.is_finite() && err < 1.0,
-        "error {err:.3} %; stdout:\n{out}"
-    );
-}
-
 /// The demo's spoon: four turntable views under Gray-code light, merged
 /// (object points 0.13 mm RMS from the truth), fitted at the demo's Q.
 /// Every output file is checked by `scan_case`.
@@ -280,14 +260,21 @@ fn structured_light_spoon_is_recovered_within_one_percent() {
 /// The demo's banana: four shadow sweeps under a desk lamp (rolled over
 /// about its length, and turned end for end; a lamp and a camera above
 /// the desk see only a band of a lying banana per sweep), merged with the
-/// known poses: 89 % of the true surface measured, object points 0.13 mm
-/// RMS from the truth; 0.46 % at the true node. Two sweeps, only rolled
-/// over, left both sides unmeasured (61 % covered) and the fit traded the
-/// bend for an off-centre cross-section (scale + cross_section, 1.26 %).
+/// known poses, the desk removed in each view's own frame. Two sweeps, only
+/// rolled over, leave both sides unmeasured and the fit trades the bend for
+/// an off-centre cross-section. Every output file is checked by `scan_case`.
 #[test]
 fn shadow_sweep_banana_is_recovered_within_one_percent() {
     let (model, err, out) = scan_case("banana-shadow-sweep", "banana");
     assert_eq!(model.hierarchy, "banana");
+    assert!(
+        model.tree.len() >= 4,
+        "root and its three children at least"
+    );
+    for stage in ["capture 1", "capture 2", "capture 3"] {
+        assert!(out.lines().any(|l| l.starts_with(stage)), "{stage}:\n{out}");
+    }
+    assert!(out.contains("removed in each view's own frame"), "{out}");
     assert!(
         model.node == ["rotation", "scale", "cross_section"] && err <= 1.0,
         "chosen node {:?} (truth: rotation + scale + cross_section), error {err:.3} % of the major axis (≤ 1 % wanted); stdout:\n{out}",

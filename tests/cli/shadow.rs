@@ -11,10 +11,7 @@ use genscan_reconstruct::shadow::{ShadowRegion, ShadowScan, ShadowScanner};
 
 use crate::util::{fails, ok, shared_data};
 
-/// Renders a shadow preset at 320×240 into `dir`. The `DIAG_*` variables
-/// (point lamp, bit depth, supersampling, blur) vary the render for the
-/// ignored `shadow_error_budget` diagnostic only; the tests run without
-/// them.
+/// Renders a shadow preset at 320×240 into `dir`.
 fn render(preset: &str, noise_free: bool, dir: &Path) {
     let mut scene = presets::scene_for(Kind::Shadow, preset)
         .unwrap()
@@ -22,18 +19,6 @@ fn render(preset: &str, noise_free: bool, dir: &Path) {
     if noise_free {
         scene.camera.read_noise = 0.0;
         scene.camera.shot_noise = 0.0;
-    }
-    if std::env::var("DIAG_POINT_LAMP").is_ok() {
-        scene.lamp.as_mut().unwrap().radius = 0.0;
-    }
-    if let Ok(b) = std::env::var("DIAG_BITS") {
-        scene.camera.bit_depth = b.parse().unwrap();
-    }
-    if let Ok(b) = std::env::var("DIAG_SS") {
-        scene.camera.supersampling = b.parse().unwrap();
-    }
-    if let Ok(b) = std::env::var("DIAG_BLUR") {
-        scene.camera.blur = b.parse().unwrap();
     }
     genscan_datasets::render_kind(Kind::Shadow, &scene, dir).unwrap();
 }
@@ -136,15 +121,6 @@ fn scan_preset(
     let mut s = ShadowScanner::default();
     s.decoder.contrast_threshold = thr as f32;
     s.triangulator.contrast_threshold = thr as f32;
-    if std::env::var("DIAG_WHEN_NEEDED").is_ok() {
-        s.planes.lamp_use = genscan_reconstruct::shadow::LampUse::WhenNeeded;
-    }
-    if std::env::var("DIAG_TEMPORAL").is_ok() {
-        s.decoder.spatial_times = false;
-    }
-    if std::env::var("DIAG_EXTREME_LEVELS").is_ok() {
-        s.decoder.robust_levels = None;
-    }
     let scan = s.scan_files(&files, &regions, &calib).unwrap();
     let truth = Truth::read(&dir).unwrap();
     (scan, truth, calib, dir, tmp)
@@ -202,7 +178,7 @@ fn assert_lamp_within(scan: &ShadowScan, dir: &Path, bound: f64) {
 }
 
 fn lamp_error(scan: &ShadowScan, dir: &Path) -> (f64, bool) {
-    let lamp = TrueSweep::read(dir).lamp;
+    let lamp = true_lamp(dir);
     let est = scan.planes.lamp_estimate.expect("a lamp estimate");
     let err = (est.position - lamp).norm() / lamp.coords.norm();
     eprintln!(
@@ -323,11 +299,9 @@ fn two_plane_sweep_is_accurate_and_recovers_the_lamp() {
 #[test]
 fn two_plane_sweep_is_accurate_with_noise() {
     let (_, scan, dir, _tmp) = check_scan("two-plane-shadow", false, 0.05);
-    // With the robust shadow/lit levels the noise no longer biases the
-    // times (−0.040 → −0.002 frames), and the lamp comes out within 1 %
-    // at default noise too (0.907 %; with the extremes it was 1.58 %). The
-    // lamp is sensitive to small changes of the levels (f64 → f32 level
-    // sums moved it from 0.885 %), so the margin is thinner than it looks.
+    // The robust shadow/lit levels keep noise from biasing the times, so
+    // the lamp comes out within 1 % at default noise too. The lamp is
+    // sensitive to small changes of the levels: the margin is thin.
     assert_lamp_within(&scan, &dir, 0.01);
 }
 
@@ -655,293 +629,14 @@ fn real_two_plane_sample_reconstructs_the_bust() {
     assert!(ply.is_file() && prev.is_file());
 }
 
-/// The true stick geometry of a render (camera frame), from truth.json.
-struct TrueSweep {
-    lamp: nalgebra::Point3<f64>,
-    axis: nalgebra::Vector3<f64>,
-    axis_end: nalgebra::Vector3<f64>,
-    c0: nalgebra::Point3<f64>,
-    c1: nalgebra::Point3<f64>,
-    radius: f64,
-    frames: f64,
-}
-
-impl TrueSweep {
-    fn read(dir: &Path) -> Self {
-        let tj: serde_json::Value =
-            serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap())
-                .unwrap();
-        let v3 = |v: &serde_json::Value| {
-            nalgebra::Vector3::new(
-                v[0].as_f64().unwrap(),
-                v[1].as_f64().unwrap(),
-                v[2].as_f64().unwrap(),
-            )
-        };
-        let s = &tj["stick"];
-        let n = tj["scene"]["stick"]["frames"].as_f64().unwrap();
-        Self {
-            lamp: v3(&tj["lamp_in_camera"]["position"]).into(),
-            axis: v3(&s["axis_in_camera"]).normalize(),
-            axis_end: v3(&s["axis_at_last_frame_in_camera"]).normalize(),
-            c0: v3(&s["centre_at_first_frame_in_camera"]).into(),
-            c1: v3(&s["centre_at_last_frame_in_camera"]).into(),
-            radius: s["radius"].as_f64().unwrap(),
-            frames: n,
-        }
-    }
-
-    /// The two tangent planes through the lamp at time t.
-    fn planes(&self, t: f64) -> [genscan_calibration::Plane; 2] {
-        let f = t / (self.frames - 1.0);
-        let c = self.c0 + (self.c1 - self.c0) * f;
-        // The axis turns from its first to its last direction by an angle
-        // growing as f² (datasets' StickSpec::end_direction).
-        let k = self.axis.cross(&self.axis_end);
-        let axis = if k.norm() < 1e-12 {
-            self.axis
-        } else {
-            let ang = k.norm().atan2(self.axis.dot(&self.axis_end));
-            nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(k), ang * f * f)
-                * self.axis
-        };
-        let w = c - self.lamp;
-        let wp = w - axis * w.dot(&axis);
-        let d = wp.norm();
-        let e1 = wp / d;
-        let e2 = axis.cross(&e1);
-        let a = self.radius / d;
-        let b = (1.0 - a * a).sqrt();
-        [b, -b].map(|b| {
-            let n = e1 * a + e2 * b;
-            genscan_calibration::Plane::from_point_normal(&self.lamp, &n).unwrap()
-        })
-    }
-
-    /// The point on `ray` of whichever tangent plane at t passes nearer `x`.
-    fn hit(
-        &self,
-        t: f64,
-        ray: &nalgebra::Vector3<f64>,
-        x: &nalgebra::Point3<f64>,
-    ) -> nalgebra::Point3<f64> {
-        let o = nalgebra::Point3::origin();
-        self.planes(t)
-            .iter()
-            .filter_map(|p| p.intersect_ray(&o, ray).ok().map(|s| o + ray * s))
-            .min_by(|a, b| (a - x).norm().total_cmp(&(b - x).norm()))
-            .unwrap()
-    }
-}
-
-fn rms_of(v: &[f64]) -> f64 {
-    (v.iter().map(|e| e * e).sum::<f64>() / v.len().max(1) as f64).sqrt()
-}
-
-/// Error budget of a synthetic sweep: timing (decoded vs true shadow
-/// times), planes (our plane at the true time), and the combination,
-/// split into desk and objects; and the pixels with gross errors.
-/// `cargo test --release --test cli shadow_error_budget -- --ignored --nocapture`
-#[test]
-#[ignore]
-fn shadow_error_budget() {
-    for (preset, nf) in [
-        ("desk-lamp-shadow", true),
-        ("two-plane-shadow", true),
-        ("desk-lamp-shadow", false),
-        ("two-plane-shadow", false),
-    ] {
-        if std::env::var("DIAG_NOISY_ONLY").is_ok() && nf {
-            continue;
-        }
-        let (scan, truth, calib, dir, _tmp) = scan_preset(preset, nf);
-        let ts = TrueSweep::read(&dir);
-        let objects = object_ids(&dir);
-        let cam = calib.camera;
-        let tm = &scan.decoding.times;
-        let w = tm.width as usize;
-        let o = nalgebra::Point3::origin();
-        let (mut dt, mut e_time, mut e_plane, mut e_all) = (vec![], vec![], vec![], vec![]);
-        let (mut dt_o, mut e_time_o, mut e_plane_o, mut e_all_o) = (vec![], vec![], vec![], vec![]);
-        let mut gross = vec![];
-        for v in 0..tm.height {
-            for u in 0..tm.width {
-                let i = v as usize * w + u as usize;
-                let (Some(x), Some([te, _tl])) = (truth.point(u, v), truth.shadow_times(u, v))
-                else {
-                    continue;
-                };
-                let obj = objects.contains(&truth.object(u, v));
-                let ray = cam
-                    .unproject(nalgebra::Point2::new(u as f64, v as f64))
-                    .unwrap();
-                let d = tm.t_enter[i] as f64;
-                if let Some(p) = scan.range.get(u, v) {
-                    let e = (p - x).norm();
-                    if e > 5.0 {
-                        gross.push((
-                            u,
-                            v,
-                            obj,
-                            te,
-                            _tl,
-                            d,
-                            tm.t_leave[i],
-                            tm.imin[i],
-                            tm.imax[i],
-                            e,
-                        ));
-                    } else if obj {
-                        e_all_o.push(e)
-                    } else {
-                        e_all.push(e)
-                    }
-                }
-                if !d.is_finite() || !(1.0..ts.frames - 2.0).contains(&te) {
-                    continue;
-                }
-                if (d - te).abs() > 2.0 {
-                    continue;
-                }
-                let et = (ts.hit(d, &ray, &x) - x).norm();
-                let ep = genscan_reconstruct::shadow::plane_at(&scan.planes.enter, te)
-                    .and_then(|p| p.intersect_ray(&o, &ray).ok())
-                    .map(|s| ((o + ray * s) - x).norm());
-                if obj {
-                    dt_o.push(d - te);
-                    e_time_o.push(et);
-                    e_plane_o.extend(ep);
-                } else {
-                    dt.push(d - te);
-                    e_time.push(et);
-                    e_plane.extend(ep);
-                }
-            }
-        }
-        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
-        eprintln!("== {preset} noise-free {nf}");
-        eprintln!(
-            "desk:    dt mean {:+.4} rms {:.4} fr | e_time {:.4} mm | e_plane {:.4} mm | all {:.4} mm (n {})",
-            mean(&dt), rms_of(&dt), rms_of(&e_time), rms_of(&e_plane), rms_of(&e_all), e_all.len()
-        );
-        let mut a: Vec<f64> = dt_o.iter().map(|v| v.abs()).collect();
-        a.sort_by(f64::total_cmp);
-        let pc = |q: f64| a.get((q * a.len() as f64) as usize).copied().unwrap_or(0.0);
-        eprintln!(
-            "objects |dt| p50 {:.4} p90 {:.4} p99 {:.4}",
-            pc(0.5),
-            pc(0.9),
-            pc(0.99)
-        );
-        let mut a: Vec<f64> = e_all_o.clone();
-        a.sort_by(f64::total_cmp);
-        let pc = |q: f64| a.get((q * a.len() as f64) as usize).copied().unwrap_or(0.0);
-        eprintln!(
-            "objects err p50 {:.4} p90 {:.4} p99 {:.4}",
-            pc(0.5),
-            pc(0.9),
-            pc(0.99)
-        );
-        eprintln!(
-            "objects: dt mean {:+.4} rms {:.4} fr | e_time {:.4} mm | e_plane {:.4} mm | all {:.4} mm (n {})",
-            mean(&dt_o), rms_of(&dt_o), rms_of(&e_time_o), rms_of(&e_plane_o), rms_of(&e_all_o), e_all_o.len()
-        );
-        // Plane error at the frames themselves, at the reference regions'
-        // and at the objects' depth: distance of the truth points with
-        // integer-near times to our frame plane.
-        let mut fr = vec![];
-        for (k, p) in scan.planes.enter.iter().enumerate() {
-            let Some(p) = p else { continue };
-            let tp = ts.planes(k as f64);
-            // angle and lamp offset vs the nearer true plane
-            let best = tp
-                .iter()
-                .map(|q| {
-                    let s = if q.normal.dot(&p.normal) < 0.0 {
-                        -1.0
-                    } else {
-                        1.0
-                    };
-                    (
-                        (q.normal * s - p.normal).norm(),
-                        p.signed_distance(&ts.lamp),
-                    )
-                })
-                .min_by(|a, b| a.0.total_cmp(&b.0))
-                .unwrap();
-            fr.push(best);
-            if best.0.to_degrees() > 0.08 {
-                let lines: Vec<String> = scan
-                    .decoding
-                    .regions
-                    .iter()
-                    .map(|r| {
-                        r.enter[k].map_or("-".into(), |l| {
-                            format!("{}/{} ends {:.0?}", l.inliers, l.crossings, l.ends)
-                        })
-                    })
-                    .collect();
-                eprintln!(
-                    "  frame {k}: normal err {:.4}° {lines:?}",
-                    best.0.to_degrees()
-                );
-            }
-        }
-        let ang: Vec<f64> = fr.iter().map(|f| f.0.to_degrees()).collect();
-        let off: Vec<f64> = fr.iter().map(|f| f.1).collect();
-        eprintln!(
-            "enter planes: normal error rms {:.4}° , lamp distance rms {:.3} mm",
-            rms_of(&ang),
-            rms_of(&off)
-        );
-        eprintln!("gross: {}", gross.len());
-        if let Some(e) = scan.planes.lamp_estimate {
-            eprintln!(
-                "lamp estimate off {:.2} mm (rms {:.3}, spread {:.4}, {}/{})",
-                (e.position - ts.lamp).norm(),
-                e.rms,
-                e.spread,
-                e.planes,
-                e.offered
-            );
-            // The enter planes of the true geometry, one per frame.
-            let tp: Vec<genscan_calibration::Plane> = (0..ts.frames as usize)
-                .map(|k| ts.planes(k as f64)[0])
-                .collect();
-            let te = genscan_reconstruct::shadow::estimate_lamp(&tp, 5.0).unwrap();
-            eprintln!(
-                "  from true planes: off {:.4} mm, spread {:.4}",
-                (te.position - ts.lamp).norm(),
-                te.spread
-            );
-            let free: Vec<f64> = scan
-                .planes
-                .enter
-                .iter()
-                .flatten()
-                .map(|p| p.signed_distance(&ts.lamp))
-                .collect();
-            eprintln!("  used planes vs true lamp: rms {:.3} mm", rms_of(&free));
-        }
-        for tol in [5.0, 2.0, 1.0, 0.5] {
-            let t = genscan_reconstruct::shadow::ShadowTriangulator {
-                contrast_threshold: 0.08,
-                max_enter_leave_distance: tol,
-                ..Default::default()
-            };
-            let (range, _) = t.triangulate(&cam, tm, &scan.planes, "mm").unwrap();
-            let mut sc = scan.clone();
-            sc.range = range;
-            let a = accuracy(&sc, &truth, &objects);
-            eprintln!(
-                "  tol {tol}: rms_in {:.4} % far {:.4} % coverage {:.2} %",
-                100.0 * a.rms_inliers / a.distance,
-                100.0 * a.far_fraction,
-                100.0 * a.coverage
-            );
-        }
-        for g in gross.iter().take(12) {
-            eprintln!("  {g:?}");
-        }
-    }
+/// The true lamp position of a render (camera frame), from truth.json.
+fn true_lamp(dir: &Path) -> nalgebra::Point3<f64> {
+    let tj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    let p = &tj["lamp_in_camera"]["position"];
+    nalgebra::Point3::new(
+        p[0].as_f64().unwrap(),
+        p[1].as_f64().unwrap(),
+        p[2].as_f64().unwrap(),
+    )
 }
