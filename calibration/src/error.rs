@@ -45,7 +45,7 @@ pub enum CalibError {
     },
     /// The file name does not tell which calibration format it holds.
     #[error(
-        "{path}: unknown calibration file type (expected .calib.json, .json, .yml, .yaml or .xml)"
+        "{path}: unknown calibration file type (expected .calib.json, .json, .yml, .yaml, .xml or a Bouguet .m)"
     )]
     UnknownFileType { path: PathBuf },
     /// A model read from a file breaks an invariant (see `Calibration::validate`).

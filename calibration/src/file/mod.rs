@@ -1,5 +1,6 @@
-//! Calibration files: the genscan format (`*.calib.json`) and OpenCV
-//! FileStorage YAML/XML, chosen by the file's extension.
+//! Calibration files: the genscan format (`*.calib.json`), OpenCV
+//! FileStorage YAML/XML with any tool's key names (see [`KEY_STYLES`]), and
+//! the Bouguet toolbox's `Calib_Results.m`, chosen by the file's extension.
 //!
 //! Every reader validates what it read (finite numbers, positive focal
 //! lengths, sizes > 0, rotations orthonormal with det +1 within 1e-6) and
@@ -10,11 +11,14 @@ use std::path::{Path, PathBuf};
 
 use crate::{CalibError, Calibration};
 
+mod bouguet;
 mod json;
+mod keys;
 mod opencv;
 mod storage;
 
 pub use json::{FORMAT_NAME, FORMAT_VERSION};
+pub use keys::{KeyStyle, KEY_STYLES};
 
 /// Which calibration file format a path holds.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -25,6 +29,9 @@ pub enum FileKind {
     OpenCvYaml,
     /// OpenCV FileStorage XML (`.xml`).
     OpenCvXml,
+    /// The Camera Calibration Toolbox for Matlab's `Calib_Results.m` or
+    /// `Calib_Results_stereo.m` (`.m`).
+    Bouguet,
 }
 
 impl FileKind {
@@ -38,6 +45,7 @@ impl FileKind {
             Some("json") => Ok(Self::Genscan),
             Some("yml") | Some("yaml") => Ok(Self::OpenCvYaml),
             Some("xml") => Ok(Self::OpenCvXml),
+            Some("m") => Ok(Self::Bouguet),
             _ => Err(CalibError::UnknownFileType {
                 path: path.to_path_buf(),
             }),
@@ -57,7 +65,8 @@ pub struct ImportOptions {
 }
 
 /// Reads and validates a calibration file; the format follows the extension
-/// (`.json`/`.calib.json` genscan, `.yml`/`.yaml`/`.xml` OpenCV FileStorage).
+/// (`.json`/`.calib.json` genscan, `.yml`/`.yaml`/`.xml` OpenCV FileStorage,
+/// `.m` Bouguet toolbox).
 pub fn read_calibration(path: &Path) -> Result<Calibration, CalibError> {
     read_calibration_with(path, &ImportOptions::default())
 }
@@ -98,6 +107,7 @@ pub fn parse_calibration(
             let doc = storage::parse_xml(text).map_err(|e| parse_err(path, kind, e))?;
             opencv::from_storage(&doc, path, options)?
         }
+        FileKind::Bouguet => bouguet::parse(text, path, options)?,
     };
     calib.validate().map_err(|e| CalibError::InFile {
         path: path.to_path_buf(),
@@ -108,11 +118,22 @@ pub fn parse_calibration(
 
 /// Serialises a calibration in the given format (validating it first).
 pub fn calibration_to_string(calib: &Calibration, kind: FileKind) -> Result<String, CalibError> {
+    calibration_to_string_styled(calib, kind, None)
+}
+
+/// [`calibration_to_string`] with OpenCV keys in a tool's style (`None`:
+/// genscan's own; ignored for the other formats).
+pub fn calibration_to_string_styled(
+    calib: &Calibration,
+    kind: FileKind,
+    style: Option<&KeyStyle>,
+) -> Result<String, CalibError> {
     calib.validate()?;
     Ok(match kind {
         FileKind::Genscan => json::to_string(calib),
-        FileKind::OpenCvYaml => storage::write_yaml(&opencv::to_storage(calib)),
-        FileKind::OpenCvXml => storage::write_xml(&opencv::to_storage(calib)),
+        FileKind::OpenCvYaml => storage::write_yaml(&opencv::to_storage(calib, style)),
+        FileKind::OpenCvXml => storage::write_xml(&opencv::to_storage(calib, style)),
+        FileKind::Bouguet => bouguet::to_string(calib),
     })
 }
 
@@ -120,11 +141,21 @@ pub fn calibration_to_string(calib: &Calibration, kind: FileKind) -> Result<Stri
 /// file in the same folder, then rename). The calibration is validated first
 /// so an invalid rig is never written.
 pub fn write_calibration(path: &Path, calib: &Calibration) -> Result<(), CalibError> {
+    write_calibration_styled(path, calib, None)
+}
+
+/// [`write_calibration`] with OpenCV keys in a tool's style.
+pub fn write_calibration_styled(
+    path: &Path,
+    calib: &Calibration,
+    style: Option<&KeyStyle>,
+) -> Result<(), CalibError> {
     let kind = FileKind::from_path(path)?;
-    let text = calibration_to_string(calib, kind).map_err(|e| CalibError::InFile {
-        path: path.to_path_buf(),
-        source: Box::new(e),
-    })?;
+    let text =
+        calibration_to_string_styled(calib, kind, style).map_err(|e| CalibError::InFile {
+            path: path.to_path_buf(),
+            source: Box::new(e),
+        })?;
     write_atomic(path, text.as_bytes())
 }
 
@@ -144,6 +175,7 @@ fn kind_name(kind: FileKind) -> &'static str {
         FileKind::Genscan => "genscan calibration JSON",
         FileKind::OpenCvYaml => "OpenCV FileStorage YAML",
         FileKind::OpenCvXml => "OpenCV FileStorage XML",
+        FileKind::Bouguet => "Bouguet toolbox Calib_Results.m",
     }
 }
 
@@ -157,3 +189,6 @@ fn parse_err(path: &Path, kind: FileKind, message: String) -> CalibError {
 
 #[cfg(test)]
 mod tests;
+
+#[cfg(test)]
+mod tool_tests;

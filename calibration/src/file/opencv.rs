@@ -1,40 +1,33 @@
 //! Mapping between OpenCV FileStorage documents and [`Calibration`].
 //!
-//! Read: single-camera files (`camera_matrix`, `distortion_coefficients`,
-//! `image_width`, `image_height`, and the tutorial's `Camera_Matrix`,
-//! `Distortion_Coefficients`, `image_Width`, `image_Height`) and
-//! projector–camera files (`cam_int`, `cam_dist`, `proj_int`, `proj_dist`,
-//! `rotation` — or the misspelt `roration` found in real files — and
-//! `translation`). Keys are matched ignoring case and underscores. In procam
-//! files R and T map camera to projector coordinates, X_p = R·X_c + T (as
-//! `cv::stereoCalibrate` returns them), which is exactly our
-//! `Projector::pose` (`T_proj_cam`).
+//! Read: any tool's key names from the table in `keys.rs` (OpenCV's
+//! samples and tutorial, stereo_calib's M1 D1 M2 D2 R T, scan3d-capture,
+//! procam files, kamino410's procam-calibration — including its misspelt
+//! `roration`), matched ignoring case and underscores. In every one of them
+//! R and T map camera to projector coordinates, X_p = R·X_c + T (as
+//! `cv::stereoCalibrate` returns them with the camera first), which is
+//! exactly our `Projector::pose` (`T_proj_cam`).
 //!
-//! Write: the single-camera keys, or the procam keys when there is a
-//! projector, plus genscan extras OpenCV ignores (`unit`, `projector_width`,
-//! `projector_height`, `lamp_position`, `plane_names` + `planes`). Per-view
-//! poses are not exported.
+//! Write: one tool's key names (genscan's own by default), plus genscan
+//! extras OpenCV ignores (`unit`, sizes the tool has no key for,
+//! `lamp_position`, `plane_names` + `planes`). Per-view poses are not
+//! exported.
 
 use std::path::Path;
 
 use nalgebra::{Matrix3, Point3, Rotation3, Vector3};
 
+use super::keys::{aliases, norm, Field, KeyStyle};
 use super::storage::{parse_f64, Mat, Node};
 use super::ImportOptions;
 use crate::{
     CalibError, Calibration, Camera, Distortion, Lamp, Plane, Pose, Projector, ReferencePlane,
 };
 
-/// Normalises a key for lookup: lower case, no underscores.
-fn norm(k: &str) -> String {
-    k.chars()
-        .filter(|c| *c != '_')
-        .flat_map(char::to_lowercase)
-        .collect()
-}
-
 struct Doc<'a> {
     entries: &'a [(String, Node)],
+    /// The entries' keys, normalised once.
+    normed: Vec<String>,
     path: &'a Path,
 }
 
@@ -43,11 +36,19 @@ impl<'a> Doc<'a> {
     /// spelling in the file.
     fn find(&self, names: &[&str]) -> Option<(&'a str, &'a Node)> {
         for want in names {
-            if let Some((k, v)) = self.entries.iter().find(|(k, _)| norm(k) == *want) {
+            if let Some(i) = self.normed.iter().position(|k| k == want) {
+                let (k, v) = &self.entries[i];
                 return Some((k.as_str(), v));
             }
         }
         None
+    }
+
+    /// The first entry holding `field` under any tool's name.
+    fn field(&self, field: Field) -> Option<(&'a str, &'a Node)> {
+        let names = aliases(field);
+        let names: Vec<&str> = names.iter().map(String::as_str).collect();
+        self.find(&names)
     }
 
     fn bad(&self, field: &str, message: impl Into<String>) -> CalibError {
@@ -72,6 +73,9 @@ impl<'a> Doc<'a> {
             Node::Seq(items) => items.iter().map(|n| self.number(key, n)).collect(),
             Node::Scalar { .. } => Ok(vec![self.number(key, node)?]),
             Node::Map(_) => Err(self.bad(key, "expected a matrix or numbers, found a map")),
+            Node::Binary(_) => {
+                Err(self.bad(key, "expected a matrix or numbers, found base64 data"))
+            }
         }
     }
 
@@ -100,20 +104,15 @@ impl<'a> Doc<'a> {
         Ok(v as u32)
     }
 
-    /// Width and height from `<prefix>_width`/`<prefix>_height`, a `[w, h]`
-    /// size, or a numpy-style `[h, w]` shape.
-    fn size(
-        &self,
-        widths: &[&str],
-        heights: &[&str],
-        sizes: &[&str],
-        shapes: &[&str],
-    ) -> Result<Option<(u32, u32)>, CalibError> {
-        if let (Some((kw, w)), Some((kh, h))) = (self.find(widths), self.find(heights)) {
+    /// Width and height from separate width/height keys, a `[w, h]` size,
+    /// or a numpy-style `[h, w]` shape.
+    fn size(&self, fields: [Field; 4]) -> Result<Option<(u32, u32)>, CalibError> {
+        let [width, height, size, shape] = fields;
+        if let (Some((kw, w)), Some((kh, h))) = (self.field(width), self.field(height)) {
             return Ok(Some((self.size_value(kw, w)?, self.size_value(kh, h)?)));
         }
-        for (names, swap) in [(sizes, false), (shapes, true)] {
-            if let Some((k, n)) = self.find(names) {
+        for (field, swap) in [(size, false), (shape, true)] {
+            if let Some((k, n)) = self.field(field) {
                 let v = self.numbers(k, n)?;
                 if v.len() != 2 {
                     return Err(self.bad(k, format!("expected 2 numbers, found {}", v.len())));
@@ -196,29 +195,27 @@ pub(super) fn from_storage(
             message: "the top level must be a map".into(),
         });
     };
-    let doc = Doc { entries, path };
+    let doc = Doc {
+        entries,
+        normed: entries.iter().map(|(k, _)| norm(k)).collect(),
+        path,
+    };
 
-    let (kk, kn) = doc
-        .find(&["cameramatrix", "camint", "intrinsic", "k"])
-        .ok_or_else(|| doc.missing("camera_matrix (or cam_int)"))?;
+    let (kk, kn) = doc.field(Field::CameraMatrix).ok_or_else(|| {
+        doc.missing("camera_matrix (or cam_int, cam_K, M1, K; see `genscan calib convert --help`)")
+    })?;
     let k = doc.intrinsics(kk, kn)?;
-    let dist = match doc.find(&[
-        "distortioncoefficients",
-        "camdist",
-        "distcoeffs",
-        "distortion",
-        "d",
-    ]) {
+    let dist = match doc.field(Field::CameraDistortion) {
         Some((dk, dn)) => doc.distortion(dk, dn)?,
-        None => return Err(doc.missing("distortion_coefficients (or cam_dist)")),
+        None => return Err(doc.missing("distortion_coefficients (or cam_dist, cam_kc, D1, D)")),
     };
     let size = doc
-        .size(
-            &["imagewidth", "camwidth", "width"],
-            &["imageheight", "camheight", "height"],
-            &["imagesize", "camsize"],
-            &["imgshape", "imageshape"],
-        )?
+        .size([
+            Field::CameraWidth,
+            Field::CameraHeight,
+            Field::CameraSize,
+            Field::CameraShape,
+        ])?
         .or(options.image_size)
         .ok_or_else(|| {
             doc.missing("image_width/image_height (the file has no camera image size: pass --image-size WxH)")
@@ -233,32 +230,32 @@ pub(super) fn from_storage(
             _ => return Err(doc.bad(uk, "expected a unit name such as \"mm\"")),
         }
     }
-    if let Some((rk, rn)) = doc.find(&["rms", "avgreprojectionerror"]) {
+    if let Some((rk, rn)) = doc.field(Field::Rms) {
         calib.rms = Some(doc.number(rk, rn)?);
     }
 
-    let proj_k = doc.find(&["projint", "projectormatrix", "projmatrix"]);
-    let rot = doc.find(&["rotation", "roration", "r"]);
-    let trans = doc.find(&["translation", "t"]);
+    let proj_k = doc.field(Field::ProjectorMatrix);
+    let rot = doc.field(Field::Rotation);
+    let trans = doc.field(Field::Translation);
     if let Some((pk, pn)) = proj_k {
         let pk = doc.intrinsics(pk, pn)?;
-        let pd = match doc.find(&["projdist", "projectordistortion", "projdistortion"]) {
+        let pd = match doc.field(Field::ProjectorDistortion) {
             Some((dk, dn)) => doc.distortion(dk, dn)?,
-            None => return Err(doc.missing("proj_dist")),
+            None => return Err(doc.missing("proj_dist (or proj_kc, pro_kc, D2)")),
         };
         let psize = doc
-            .size(
-                &["projectorwidth", "projwidth"],
-                &["projectorheight", "projheight"],
-                &["projectorsize", "projsize"],
-                &["projshape", "projectorshape"],
-            )?
+            .size([
+                Field::ProjectorWidth,
+                Field::ProjectorHeight,
+                Field::ProjectorSize,
+                Field::ProjectorShape,
+            ])?
             .or(options.projector_size)
             .ok_or_else(|| {
                 doc.missing("projector_width/projector_height (the file has no projector size: pass --projector-size WxH)")
             })?;
-        let (rk, rn) = rot.ok_or_else(|| doc.missing("rotation (or roration)"))?;
-        let (tk, tn) = trans.ok_or_else(|| doc.missing("translation"))?;
+        let (rk, rn) = rot.ok_or_else(|| doc.missing("rotation (or R, roration)"))?;
+        let (tk, tn) = trans.ok_or_else(|| doc.missing("translation (or T)"))?;
         let r = doc.numbers(rk, rn)?;
         let rotation = match r.len() {
             9 => Matrix3::from_row_slice(&r),
@@ -368,38 +365,87 @@ fn d_node(c: &Camera) -> Node {
     mat(1, 5, c.distortion.as_array().to_vec())
 }
 
-pub(super) fn to_storage(calib: &Calibration) -> Vec<(String, Node)> {
+/// The document for a calibration, keys in `style` (`None`: genscan's own,
+/// OpenCV's sample names for a camera alone).
+pub(super) fn to_storage(calib: &Calibration, style: Option<&KeyStyle>) -> Vec<(String, Node)> {
+    let style = style.unwrap_or_else(|| {
+        let name = if calib.projector.is_some() {
+            "genscan"
+        } else {
+            "opencv"
+        };
+        KeyStyle::by_name(name).expect("a built-in style")
+    });
     let mut out: Vec<(String, Node)> = Vec::new();
     let mut put = |k: &str, n: Node| out.push((k.to_string(), n));
     let c = &calib.camera;
-    put("image_width", Node::scalar(c.width.to_string()));
-    put("image_height", Node::scalar(c.height.to_string()));
-    match &calib.projector {
-        None => {
-            put("camera_matrix", k_node(c));
-            put("distortion_coefficients", d_node(c));
+    // Sizes under the style's own keys, else genscan's.
+    let sizes = |w: Field,
+                 h: Field,
+                 size: Field,
+                 shape: Field,
+                 dw: &str,
+                 dh: &str,
+                 (pw, ph): (u32, u32)| {
+        let px = |v: u32| Node::scalar(v.to_string());
+        match (
+            style.key(w),
+            style.key(h),
+            style.key(size),
+            style.key(shape),
+        ) {
+            (Some(kw), Some(kh), _, _) => vec![(kw.to_string(), px(pw)), (kh.to_string(), px(ph))],
+            (_, _, Some(k), _) => vec![(k.to_string(), Node::Seq(vec![px(pw), px(ph)]))],
+            (_, _, _, Some(k)) => vec![(k.to_string(), Node::Seq(vec![px(ph), px(pw)]))],
+            _ => vec![(dw.to_string(), px(pw)), (dh.to_string(), px(ph))],
         }
-        Some(p) => {
-            put("cam_int", k_node(c));
-            put("cam_dist", d_node(c));
-            let pi = &p.intrinsics;
-            put("projector_width", Node::scalar(pi.width.to_string()));
-            put("projector_height", Node::scalar(pi.height.to_string()));
-            put("proj_int", k_node(pi));
-            put("proj_dist", d_node(pi));
-            let r = &p.pose.rotation;
-            put(
-                "rotation",
-                mat(3, 3, (0..9).map(|i| r[(i / 3, i % 3)]).collect()),
-            );
-            put(
-                "translation",
-                mat(3, 1, p.pose.translation.iter().copied().collect()),
-            );
+    };
+    let key = |f: Field, default: &'static str| style.key(f).unwrap_or(default);
+    let cam_sizes = sizes(
+        Field::CameraWidth,
+        Field::CameraHeight,
+        Field::CameraSize,
+        Field::CameraShape,
+        "image_width",
+        "image_height",
+        (c.width, c.height),
+    );
+    for (k, n) in cam_sizes {
+        put(&k, n);
+    }
+    put(key(Field::CameraMatrix, "camera_matrix"), k_node(c));
+    put(
+        key(Field::CameraDistortion, "distortion_coefficients"),
+        d_node(c),
+    );
+    if let Some(p) = &calib.projector {
+        let pi = &p.intrinsics;
+        let proj_sizes = sizes(
+            Field::ProjectorWidth,
+            Field::ProjectorHeight,
+            Field::ProjectorSize,
+            Field::ProjectorShape,
+            "projector_width",
+            "projector_height",
+            (pi.width, pi.height),
+        );
+        for (k, n) in proj_sizes {
+            put(&k, n);
         }
+        put(key(Field::ProjectorMatrix, "proj_int"), k_node(pi));
+        put(key(Field::ProjectorDistortion, "proj_dist"), d_node(pi));
+        let r = &p.pose.rotation;
+        put(
+            key(Field::Rotation, "rotation"),
+            mat(3, 3, (0..9).map(|i| r[(i / 3, i % 3)]).collect()),
+        );
+        put(
+            key(Field::Translation, "translation"),
+            mat(3, 1, p.pose.translation.iter().copied().collect()),
+        );
     }
     if let Some(rms) = calib.rms {
-        put("rms", Node::real(rms));
+        put(key(Field::Rms, "rms"), Node::real(rms));
     }
     put("unit", Node::string(calib.unit.clone()));
     if let Some(l) = &calib.lamp {

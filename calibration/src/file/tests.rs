@@ -515,7 +515,7 @@ fn xml_bad_inputs() {
     let t = x
         .replace("<proj_dist", "<proj_distx")
         .replace("</proj_dist>", "</proj_distx>");
-    assert!(err(&t, "m.xml").contains("missing field `proj_dist`"));
+    assert!(err(&t, "m.xml").contains("missing field `proj_dist"));
     let t = x.replacen(&fx, "nan", 1);
     assert!(err(&t, "nan.xml").contains("fx = NaN"));
     let t = x.replacen(&fx, &format!("-{fx}"), 1);
