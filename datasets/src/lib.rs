@@ -39,6 +39,7 @@ pub mod render;
 pub mod scene;
 pub mod sensor;
 pub mod shape;
+pub mod superquadric_protocol;
 pub mod texture;
 pub mod truth;
 pub mod world;

@@ -70,6 +70,12 @@ pub struct SlotSpec {
     pub refinable: bool,
     /// Control points a new curve starts with (a constant needs 4).
     pub initial_control_points: usize,
+    /// The valid domain [lo, hi] of the slot's global value in the unit
+    /// frame (the data's major extent spans 2, so bounds on lengths are
+    /// relative to the data's extent): the optimisers project onto it and
+    /// a fit resting on it says so. None: unbounded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bounds: Option<[f64; 2]>,
 }
 
 /// Where on an open curve a constraint applies.
@@ -353,6 +359,14 @@ impl Hierarchy {
             if s.initial_control_points < 4 {
                 return Err(self.invalid(format!("slot `{}` needs ≥ 4 control points", s.name)));
             }
+            if let Some([lo, hi]) = s.bounds {
+                if !(lo <= hi) || (s.dim != 1) {
+                    return Err(self.invalid(format!(
+                        "slot `{}`: bounds need lo ≤ hi on a scalar slot, found [{lo}, {hi}]",
+                        s.name
+                    )));
+                }
+            }
             comp_offset.push(n_comp);
             n_comp += s.dim;
         }
@@ -609,6 +623,7 @@ pub mod builtin {
             global,
             refinable: true,
             initial_control_points: 4,
+            bounds: None,
         }
     }
 
@@ -684,6 +699,7 @@ pub mod builtin {
                     global: GlobalForm::UnitCircle,
                     refinable: true,
                     initial_control_points: 8,
+                    bounds: None,
                 },
             ],
             surface: [

@@ -28,6 +28,7 @@ pub mod optimize;
 pub mod recognise;
 pub mod spline;
 pub mod superquadric_init;
+pub mod superquadric_recovery;
 pub mod truth;
 pub mod visibility;
 

@@ -391,6 +391,8 @@ impl Layout {
         p
     }
 
+    /// Globals are projected onto their slot's valid domain
+    /// ([`crate::hierarchy::SlotSpec::bounds`]).
     pub fn set(&self, m: &mut GenerativeModel, p: &[f64]) {
         for (k, val) in m.slots.iter_mut().enumerate() {
             if let Some(o) = self.slot_param[k] {
@@ -399,7 +401,12 @@ impl Layout {
                         let n = c.control.len();
                         c.control.copy_from_slice(&p[o..o + n])
                     }
-                    SlotValue::Global(x) => *x = p[o],
+                    SlotValue::Global(x) => {
+                        *x = match m.hierarchy.slots[k].bounds {
+                            Some([lo, hi]) => p[o].clamp(lo, hi),
+                            None => p[o],
+                        }
+                    }
                 }
             }
         }

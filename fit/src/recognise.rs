@@ -17,6 +17,8 @@ use crate::optimize::{Optimizer, Problem, SolveLimits, SolveStats};
 use crate::spline::BSpline;
 use crate::visibility::{Sensor, VisibilityOptions};
 
+mod partial;
+
 /// How recognition walks the hierarchy (steps 3–4 of fig. 3).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
@@ -141,6 +143,16 @@ pub struct FitOptions {
     /// bend estimates start those slots when recognition releases them.
     /// 0 switches it off.
     pub inside_outside_starts: usize,
+    /// Roots with the superquadric surface: the probabilistic recovery
+    /// ([`crate::superquadric_recovery`]) joins the root candidates, and
+    /// when the data cover less than [`FitOptions::partial_coverage`] of
+    /// its surface (one side of the object: the symmetric Φ would shrink
+    /// the model onto it) its result is the fit. None switches it off.
+    pub recovery: Option<crate::superquadric_recovery::RecoveryOptions>,
+    /// Fraction of the recovered surface the data must cover (a datum
+    /// within a few data spacings and σ of it) for the fit to be treated
+    /// as of a whole object.
+    pub partial_coverage: f64,
 }
 
 /// Data points probed to estimate D's floor.
@@ -176,6 +188,8 @@ impl Default for FitOptions {
             robust: RobustLoss::None,
             floor_corrected_cost: true,
             inside_outside_starts: 2,
+            recovery: Some(Default::default()),
+            partial_coverage: 0.9,
         }
     }
 }
@@ -239,6 +253,15 @@ pub struct FitStats {
     pub seconds: f64,
     /// The input's units per unit of the normalised frame (major axis / 2).
     pub unit_scale: f64,
+    /// Globals of the result resting on a bound of their valid domain
+    /// (e.g. a superquadric's exponent at 2 or a semi-axis at its floor):
+    /// the data asked for a shape outside it.
+    #[serde(default)]
+    pub at_bounds: Vec<String>,
+    /// The data covered only part of the model's surface (one view): the
+    /// fit is the probabilistic data→model recovery.
+    #[serde(default)]
+    pub partial_view: bool,
 }
 
 /// Everything a fit produces.
@@ -294,6 +317,17 @@ struct Normalization {
 /// The normalisation, the normalised points, the principal axes (major
 /// first) and the extents along them.
 type Normalized = (Normalization, Vec<[f64; 3]>, [[f64; 3]; 3], [f64; 3]);
+
+impl Normalization {
+    /// Moves a model from the unit frame back to the input's:
+    /// x = c + (t' + M(q')x0)/s.
+    fn to_input(&self, m: &mut GenerativeModel) -> Result<(), FitError> {
+        let s = self.scale;
+        m.translation = [0, 1, 2].map(|k| self.center[k] + m.translation[k] / s);
+        m.quaternion = m.quaternion.map(|x| x / s.sqrt());
+        m.validate()
+    }
+}
 
 fn normalize(points: &[[f64; 3]]) -> Result<Normalized, FitError> {
     let n = points.len() as f64;
@@ -538,6 +572,13 @@ impl Fitter {
         }
         // Deferred-slot hints of each candidate (None for most).
         let mut hints: Vec<Option<SlotHints>> = vec![None; candidates.len()];
+        if let Some(rec) = self.recover(hierarchy, &cloud)? {
+            if rec.partial {
+                return self.partial_result(&ctx, rec, norm, points.len(), start);
+            }
+            candidates.push(rec.model);
+            hints.push(None);
+        }
         if o.inside_outside_starts > 0 && crate::superquadric_init::applies_to(hierarchy) {
             let fits = crate::superquadric_init::inside_outside_fits(
                 &cloud.points,
@@ -692,15 +733,7 @@ impl Fitter {
 
         let unit = 1.0 / norm.scale;
         let mut model = p.model;
-        // Back to the input frame: x = c + (t' + M(q')x0)/s.
-        let s = norm.scale;
-        model.translation = [
-            norm.center[0] + model.translation[0] / s,
-            norm.center[1] + model.translation[1] / s,
-            norm.center[2] + model.translation[2] / s,
-        ];
-        model.quaternion = model.quaternion.map(|x| x / s.sqrt());
-        model.validate()?;
+        norm.to_input(&mut model)?;
         let (iters, evals) = stages
             .iter()
             .fold((0, 0), |a, s| (a.0 + s.iterations, a.1 + s.evaluations));
@@ -714,6 +747,8 @@ impl Fitter {
             evaluations: evals,
             seconds: start.elapsed().as_secs_f64(),
             unit_scale: unit,
+            at_bounds: vec![],
+            partial_view: false,
         };
         Ok(FitResult {
             model,

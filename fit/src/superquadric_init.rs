@@ -23,8 +23,8 @@ use crate::visibility::Sensor;
 
 /// Parameters: ε1, ε2, a1, a2, a3, taper, bend_x, bend_y, translation (3),
 /// rotation vector (3) relative to the start's rotation.
-const NP: usize = 14;
-type Params = [f64; NP];
+pub(crate) const NP: usize = 14;
+pub(crate) type Params = [f64; NP];
 
 /// How the initialiser runs (sizes at the fitter's unit size).
 #[derive(Clone, Debug, PartialEq)]
@@ -88,7 +88,7 @@ pub fn applies_to(h: &Hierarchy) -> bool {
     slot_ix(h).is_some()
 }
 
-fn matmul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
+pub(crate) fn matmul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
     let mut c = [[0.0; 3]; 3];
     for i in 0..3 {
         for j in 0..3 {
@@ -99,7 +99,7 @@ fn matmul(a: &[[f64; 3]; 3], b: &[[f64; 3]; 3]) -> [[f64; 3]; 3] {
 }
 
 /// Rotation matrix of a rotation vector (Rodrigues).
-fn rodrigues(w: [f64; 3]) -> [[f64; 3]; 3] {
+pub(crate) fn rodrigues(w: [f64; 3]) -> [[f64; 3]; 3] {
     let th = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]).sqrt();
     let k = if th > 1e-12 {
         w.map(|x| x / th)
@@ -134,7 +134,7 @@ struct Start {
 }
 
 /// Signed radial distance of `y` (positive outside), in the cloud's units.
-fn radial(p: &Params, r: &[[f64; 3]; 3], scale: f64, y: [f64; 3]) -> f64 {
+pub(crate) fn radial(p: &Params, r: &[[f64; 3]; 3], scale: f64, y: [f64; 3]) -> f64 {
     let [e1, e2, a1, a2, a3, taper, bx, by, tx, ty, tz, ..] = *p;
     let d = [y[0] - tx, y[1] - ty, y[2] - tz];
     // Canonical (deformed) coordinates: Rᵀd / scale.

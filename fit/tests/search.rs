@@ -18,6 +18,7 @@ fn slot_spec(name: &str) -> SlotSpec {
         global: GlobalForm::Free(GlobalInit::Value(0.0)),
         refinable: true,
         initial_control_points: 4,
+        bounds: None,
     }
 }
 

@@ -62,6 +62,7 @@ pub fn blend() -> Hierarchy {
                 global: GlobalForm::Fixed(1.0),
                 refinable: true,
                 initial_control_points: 8,
+                bounds: None,
             },
             SlotSpec {
                 name: "cross_section".into(),
@@ -72,6 +73,7 @@ pub fn blend() -> Hierarchy {
                 global: GlobalForm::UnitCircle,
                 refinable: true,
                 initial_control_points: 8,
+                bounds: None,
             },
         ],
         surface: surface(),

@@ -30,12 +30,31 @@ use std::f64::consts::PI;
 use super::ops::*;
 use super::{Expr, GlobalForm, GlobalInit, Hierarchy, SlotSpec};
 
-fn scalar(name: &str, doc: &str, global: GlobalForm, refinable: bool) -> SlotSpec {
+fn scalar(
+    name: &str,
+    doc: &str,
+    global: GlobalForm,
+    refinable: bool,
+    bounds: [f64; 2],
+) -> SlotSpec {
     SlotSpec {
         refinable,
+        bounds: Some(bounds),
         ..super::builtin::scalar_slot(name, doc, global)
     }
 }
+
+/// The valid domain of the exponents: EMS's range (below 0.004 the powers
+/// 2/ε overflow; above 2 the surface is no longer convex).
+pub const EPS_BOUNDS: [f64; 2] = [0.004, 2.0];
+/// The valid domain of the semi-axes in the unit frame (the data's major
+/// extent spans 2): from 2.5 % of the extent (below: a plate) to twice it
+/// (a cap's object can be larger than the cap, not without bound).
+pub const AXIS_BOUNDS: [f64; 2] = [0.05, 4.0];
+/// Taper: x and y scale by 1 + t·z/a3, which must stay positive.
+const TAPER_BOUNDS: [f64; 2] = [-0.95, 0.95];
+/// Bend curvature per canonical unit: at most a half turn over the axis.
+const BEND_BOUNDS: [f64; 2] = [-1.5, 1.5];
 
 /// The superquadric surface with taper and bend as expressions of the
 /// slot components (for the hierarchy and for tests).
@@ -113,17 +132,17 @@ pub fn superquadric() -> Hierarchy {
         name: "superquadric".into(),
         description: "globally deformed superquadric: exponents ε1, ε2 and semi-axes a1..a3 at the root; Barr's taper and bend along z as globals, then as curves along the axis".into(),
         slots: vec![
-            scalar("eps1", "latitude exponent ε1 (1: ellipsoid, → 0: box-like, 2: diamond)", GlobalForm::Free(GlobalInit::Value(1.0)), false),
-            scalar("eps2", "longitude exponent ε2 (cross-section squareness)", GlobalForm::Free(GlobalInit::Value(1.0)), false),
-            scalar("a1", "semi-axis along x", spread(vec![0]), false),
+            scalar("eps1", "latitude exponent ε1 (1: ellipsoid, → 0: box-like, 2: diamond)", GlobalForm::Free(GlobalInit::Value(1.0)), false, EPS_BOUNDS),
+            scalar("eps2", "longitude exponent ε2 (cross-section squareness)", GlobalForm::Free(GlobalInit::Value(1.0)), false, EPS_BOUNDS),
+            scalar("a1", "semi-axis along x", spread(vec![0]), false, AXIS_BOUNDS),
             // Seen from one side the minor spread is the view's depth, far
             // less than the object's: start from the mean of x and y.
-            scalar("a2", "semi-axis along y", spread(vec![0, 1]), false),
+            scalar("a2", "semi-axis along y", spread(vec![0, 1]), false, AXIS_BOUNDS),
             // z carries the data's major axis, scaled to span [−1, 1].
-            scalar("a3", "semi-axis along z", GlobalForm::Free(GlobalInit::Value(1.0)), false),
-            scalar("taper", "linear taper along z: x and y scale by 1 + t·z/a3", GlobalForm::Deferred(0.0), true),
-            scalar("bend_x", "bend curvature toward x (per canonical unit)", GlobalForm::Deferred(0.0), true),
-            scalar("bend_y", "bend curvature toward y (per canonical unit)", GlobalForm::Deferred(0.0), true),
+            scalar("a3", "semi-axis along z", GlobalForm::Free(GlobalInit::Value(1.0)), false, AXIS_BOUNDS),
+            scalar("taper", "linear taper along z: x and y scale by 1 + t·z/a3", GlobalForm::Deferred(0.0), true, TAPER_BOUNDS),
+            scalar("bend_x", "bend curvature toward x (per canonical unit)", GlobalForm::Deferred(0.0), true, BEND_BOUNDS),
+            scalar("bend_y", "bend curvature toward y (per canonical unit)", GlobalForm::Deferred(0.0), true, BEND_BOUNDS),
         ],
         surface: surface(),
         closed_u: true,

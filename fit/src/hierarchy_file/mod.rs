@@ -443,6 +443,9 @@ struct ParamDecl {
     refine: Option<bool>,
     #[serde(default)]
     control_points: Option<Spanned<usize>>,
+    /// The valid domain of the root value, [lo, hi] (unit frame).
+    #[serde(default)]
+    bounds: Option<Spanned<[f64; 2]>>,
     /// Parents in the refinement tree.
     #[serde(default)]
     after: Vec<Spanned<String>>,
@@ -586,6 +589,20 @@ fn compile(doc: &FileDoc, loc: &Locator) -> Result<Hierarchy, FitError> {
                 "a new curve needs 4 to 64 control points",
             ));
         }
+        let bounds = match &p.bounds {
+            Some(b) => {
+                let [lo, hi] = *b.get_ref();
+                if !(lo <= hi) || planar {
+                    return Err(loc.error(
+                        b.span(),
+                        &format!("{key}.bounds"),
+                        "needs [lo, hi] with lo ≤ hi, on a scalar parameter",
+                    ));
+                }
+                Some([lo, hi])
+            }
+            None => None,
+        };
         slots.push(SlotSpec {
             name: pname.clone(),
             doc: p.doc.clone(),
@@ -595,6 +612,7 @@ fn compile(doc: &FileDoc, loc: &Locator) -> Result<Hierarchy, FitError> {
             global,
             refinable: p.refine.unwrap_or(true),
             initial_control_points: cps.0,
+            bounds,
         });
         for c in &p.constraints {
             constraints.push(constraint(pname, c, loc, &key)?);

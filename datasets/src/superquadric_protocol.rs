@@ -1,0 +1,319 @@
+//! The partial-view superquadric protocol of Liu et al., "Robust and
+//! Accurate Superquadric Recovery: a Probabilistic Approach" (CVPR 2022,
+//! EMS): random superquadrics, surfaces sampled near-uniformly by arclength
+//! as a spherical product of two superellipses, a cap kept as the points
+//! nearest to a random surface point, uniform noise and optional outliers;
+//! with the truth and the protocol's success measure.
+//!
+//! Shapes: ε1, ε2 = 2·rand + 0.004, semi-axes 2·rand + 0.5, a uniformly
+//! random rotation (Shoemake's quaternion) and a random translation in
+//! [−1, 1]³. The truth is a [`GenerativeModel`] of the superquadric
+//! hierarchy (undeformed), so every fitter's result compares with it by
+//! [`genscan_fit::metrics::chamfer`].
+
+use std::f64::consts::{FRAC_PI_2, PI};
+
+use genscan_fit::metrics::chamfer;
+use genscan_fit::truth::{superquadric_with, SuperquadricShape};
+use genscan_fit::GenerativeModel;
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::DatasetError;
+
+/// How a trial is generated (the defaults are EMS's demo settings at 50 %
+/// missing).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ProtocolOptions {
+    /// Fraction of the sampled surface left out, in [0, 1).
+    pub missing: f64,
+    /// Arclength step of the superellipse samplers (canonical units).
+    pub arclength: f64,
+    /// Uniform noise per coordinate, ±`noise`·a1.
+    pub noise: f64,
+    /// Outliers added, as a fraction of the kept points, uniform in the
+    /// true surface's bounding box enlarged 1.5× about its centre.
+    pub outliers: f64,
+}
+
+impl Default for ProtocolOptions {
+    fn default() -> Self {
+        ProtocolOptions {
+            missing: 0.5,
+            arclength: 0.2,
+            noise: 0.05,
+            outliers: 0.0,
+        }
+    }
+}
+
+impl ProtocolOptions {
+    /// Refuses options outside the protocol's domain.
+    pub fn validate(&self) -> Result<(), DatasetError> {
+        let bad = |field: &str, message: &str| {
+            Err(DatasetError::InvalidScene {
+                field: format!("superquadric protocol: {field}"),
+                message: message.into(),
+            })
+        };
+        if !(0.0..1.0).contains(&self.missing) {
+            return bad("missing", "must be in [0, 1)");
+        }
+        if !(self.arclength > 0.0 && self.arclength <= 1.0) {
+            return bad("arclength", "must be in (0, 1]");
+        }
+        if !(self.noise >= 0.0 && self.noise.is_finite()) {
+            return bad("noise", "must be a finite number ≥ 0");
+        }
+        if !(self.outliers >= 0.0 && self.outliers <= 10.0) {
+            return bad("outliers", "must be in [0, 10]");
+        }
+        Ok(())
+    }
+}
+
+/// One trial: the true superquadric and the cloud a fitter sees.
+#[derive(Clone, Debug)]
+pub struct SuperquadricTrial {
+    pub shape: SuperquadricShape,
+    /// The truth (superquadric hierarchy, undeformed, unit scale).
+    pub truth: GenerativeModel,
+    /// Noisy cap points, then outliers.
+    pub points: Vec<[f64; 3]>,
+    /// How many of `points` are outliers (the last ones).
+    pub outliers: usize,
+    /// Points the whole sampled surface had before the cap was cut.
+    pub surface_points: usize,
+}
+
+impl SuperquadricTrial {
+    /// The largest true semi-axis (the protocol's unit of error).
+    pub fn largest_axis(&self) -> f64 {
+        self.shape.axes.iter().cloned().fold(0.0, f64::max)
+    }
+
+    /// The protocol's error of a recovered model: the symmetric Chamfer
+    /// distance between it and the true surface over the largest true
+    /// semi-axis.
+    pub fn error(&self, recovered: &GenerativeModel) -> f64 {
+        chamfer(&self.truth, recovered, 48) / self.largest_axis()
+    }
+}
+
+/// The protocol's success threshold on [`SuperquadricTrial::error`].
+pub const SUCCESS_ERROR: f64 = 0.05;
+
+/// Generates the trial of `seed`.
+pub fn trial(seed: u64, opts: &ProtocolOptions) -> Result<SuperquadricTrial, DatasetError> {
+    opts.validate()?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let mut uni = || rng.random_range(0.0..1.0);
+    let eps = [2.0 * uni() + 0.004, 2.0 * uni() + 0.004];
+    let axes = [2.0 * uni() + 0.5, 2.0 * uni() + 0.5, 2.0 * uni() + 0.5];
+    let q = random_rotation([uni(), uni(), uni()]);
+    let t = [2.0 * uni() - 1.0, 2.0 * uni() - 1.0, 2.0 * uni() - 1.0];
+    let shape = SuperquadricShape {
+        eps,
+        axes,
+        taper: 0.0,
+        bend: [0.0, 0.0],
+    };
+    let truth = superquadric_with(&shape, t, q);
+    let canonical = spherical_product_samples(eps, axes, opts.arclength);
+    let surface: Vec<[f64; 3]> = canonical.iter().map(|&x| truth.to_world(x)).collect();
+    let n = surface.len();
+    let keep = ((n as f64) * (1.0 - opts.missing)).floor() as usize;
+    let centre = surface[rng.random_range(0..n)];
+    let mut order: Vec<(f64, usize)> = surface
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (dist2(*p, centre), i))
+        .collect();
+    order.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    let amp = opts.noise * axes[0];
+    let mut points: Vec<[f64; 3]> = order[..keep]
+        .iter()
+        .map(|&(_, i)| surface[i].map(|x| x + amp * (2.0 * rng.random_range(0.0..1.0) - 1.0)))
+        .collect();
+    let n_out = (opts.outliers * keep as f64).round() as usize;
+    let (lo, hi) = bounding_box(&surface);
+    for _ in 0..n_out {
+        points.push([0, 1, 2].map(|k| {
+            let (c, h) = (0.5 * (lo[k] + hi[k]), 0.75 * (hi[k] - lo[k]));
+            c + h * (2.0 * rng.random_range(0.0..1.0) - 1.0)
+        }));
+    }
+    Ok(SuperquadricTrial {
+        shape,
+        truth,
+        points,
+        outliers: n_out,
+        surface_points: n,
+    })
+}
+
+/// A uniformly random rotation from three uniforms (Shoemake 1992), as a
+/// unit quaternion (w, x, y, z).
+fn random_rotation(u: [f64; 3]) -> [f64; 4] {
+    let (a, b) = ((1.0 - u[0]).sqrt(), u[0].sqrt());
+    let (t1, t2) = (2.0 * PI * u[1], 2.0 * PI * u[2]);
+    [b * t2.cos(), a * t1.sin(), a * t1.cos(), b * t2.sin()]
+}
+
+/// Canonical surface samples of the superquadric: the spherical product of
+/// the profile superellipse (semi-axes 1 and a3, exponent ε1, η over
+/// [−π/2, π/2]) and the cross-section (a1, a2, exponent ε2, ω over a full
+/// turn), each sampled by equal arclength.
+pub fn spherical_product_samples(eps: [f64; 2], axes: [f64; 3], step: f64) -> Vec<[f64; 3]> {
+    let profile = superellipse_half(eps[0], [1.0, axes[2]], step);
+    let section = superellipse_full(eps[1], [axes[0], axes[1]], step);
+    let mut out = Vec::with_capacity(profile.len() * section.len());
+    for &[c, z] in &profile {
+        for &[x, y] in &section {
+            out.push([c * x, c * y, z]);
+        }
+    }
+    out
+}
+
+/// Angles over [0, π/2] spaced by arclength `step` along the superellipse
+/// (a·cos^ε θ, b·sin^ε θ) (Pilu & Fisher 1995). Near the ends the speed
+/// |C'(θ)| = ε·√(a²c^(2ε−2)s² + b²s^(2ε−2)c²) is singular for ε < 1;
+/// there the step follows the leading term (b·θ^ε at 0, a·(π/2 − θ)^ε at
+/// π/2) instead.
+fn quadrant_angles(eps: f64, [a, b]: [f64; 2], step: f64) -> Vec<f64> {
+    let mut out = vec![0.0];
+    let mut th: f64 = 0.0;
+    const NEAR: f64 = 1e-2;
+    while th < FRAC_PI_2 {
+        let dth = if th < NEAR {
+            ((step / b) + th.powf(eps)).powf(1.0 / eps) - th
+        } else if th > FRAC_PI_2 - NEAR {
+            let r = FRAC_PI_2 - th;
+            r - (r.powf(eps) - step / a).max(0.0).powf(1.0 / eps)
+        } else {
+            let (s, c) = th.sin_cos();
+            let speed = eps
+                * (a * a * c.powf(2.0 * eps - 2.0) * s * s
+                    + b * b * s.powf(2.0 * eps - 2.0) * c * c)
+                    .sqrt();
+            step / speed.max(1e-12)
+        };
+        th += dth.max(1e-6);
+        if th < FRAC_PI_2 {
+            out.push(th);
+        }
+    }
+    out
+}
+
+fn superellipse_point(eps: f64, [a, b]: [f64; 2], th: f64) -> [f64; 2] {
+    let sp = |x: f64| x.signum() * x.abs().powf(eps);
+    [a * sp(th.cos()), b * sp(th.sin())]
+}
+
+/// The right half (x ≥ 0) of the superellipse, bottom to top.
+fn superellipse_half(eps: f64, ab: [f64; 2], step: f64) -> Vec<[f64; 2]> {
+    let q = quadrant_angles(eps, ab, step);
+    let mut th: Vec<f64> = q.iter().rev().map(|t| -t).collect();
+    th.extend(q.iter().skip(1));
+    th.push(FRAC_PI_2);
+    th.insert(0, -FRAC_PI_2);
+    th.iter().map(|&t| superellipse_point(eps, ab, t)).collect()
+}
+
+/// The whole superellipse, once round.
+fn superellipse_full(eps: f64, ab: [f64; 2], step: f64) -> Vec<[f64; 2]> {
+    let q = quadrant_angles(eps, ab, step);
+    let mut th = Vec::with_capacity(4 * q.len());
+    for k in 0..4 {
+        let base = k as f64 * FRAC_PI_2;
+        // Odd quadrants run the mirrored way so spacing stays even.
+        if k % 2 == 0 {
+            th.extend(q.iter().map(|t| base + t));
+        } else {
+            th.extend(
+                q.iter()
+                    .rev()
+                    .map(|t| base + FRAC_PI_2 - t)
+                    .filter(|t| *t > base),
+            );
+        }
+    }
+    th.iter().map(|&t| superellipse_point(eps, ab, t)).collect()
+}
+
+fn dist2(a: [f64; 3], b: [f64; 3]) -> f64 {
+    (0..3).map(|k| (a[k] - b[k]).powi(2)).sum()
+}
+
+fn bounding_box(p: &[[f64; 3]]) -> ([f64; 3], [f64; 3]) {
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for x in p {
+        for k in 0..3 {
+            lo[k] = lo[k].min(x[k]);
+            hi[k] = hi[k].max(x[k]);
+        }
+    }
+    (lo, hi)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn inside_outside(eps: [f64; 2], a: [f64; 3], x: [f64; 3]) -> f64 {
+        let f = |v: f64, s: f64, e: f64| (v / s).abs().powf(2.0 / e);
+        (f(x[0], a[0], eps[1]) + f(x[1], a[1], eps[1])).powf(eps[1] / eps[0])
+            + f(x[2], a[2], eps[0])
+    }
+
+    /// Samples lie on the surface, neighbours along a superellipse are
+    /// about one step apart, and the count is what the protocol expects.
+    #[test]
+    fn arclength_samples_lie_on_the_surface_evenly_spaced() {
+        for (eps, axes) in [
+            ([1.0, 1.0], [1.0, 1.0, 1.0]),
+            ([0.1, 1.7], [2.3, 0.6, 1.4]),
+            ([1.9, 0.004], [0.5, 2.5, 0.9]),
+        ] {
+            let s = spherical_product_samples(eps, axes, 0.2);
+            for x in &s {
+                let f = inside_outside(eps, axes, *x);
+                assert!(
+                    (f.powf(eps[0] / 2.0) - 1.0).abs() < 1e-6,
+                    "{eps:?} {axes:?}: {x:?} F = {f}"
+                );
+            }
+            let ring = superellipse_full(eps[1], [axes[0], axes[1]], 0.2);
+            let gaps: Vec<f64> = ring
+                .windows(2)
+                .map(|w| ((w[0][0] - w[1][0]).powi(2) + (w[0][1] - w[1][1]).powi(2)).sqrt())
+                .collect();
+            let max = gaps.iter().cloned().fold(0.0, f64::max);
+            assert!(max < 0.2 * 1.5, "{eps:?} {axes:?}: largest gap {max}");
+            assert!(s.len() > 100 && s.len() < 10_000, "{}", s.len());
+        }
+    }
+
+    /// The cap keeps floor(N·(1 − missing)) points, all within the noise of
+    /// the true surface, and the same seed gives the same trial.
+    #[test]
+    fn trials_are_seeded_caps_of_the_true_surface() {
+        let o = ProtocolOptions {
+            missing: 0.7,
+            outliers: 0.1,
+            ..ProtocolOptions::default()
+        };
+        let a = trial(3, &o).unwrap();
+        let b = trial(3, &o).unwrap();
+        assert_eq!(a.points, b.points);
+        let keep = (a.surface_points as f64 * 0.3).floor() as usize;
+        assert_eq!(a.points.len(), keep + a.outliers);
+        assert_eq!(a.outliers, (0.1 * keep as f64).round() as usize);
+        assert!(a.error(&a.truth) < 1e-3);
+        let bad = ProtocolOptions { missing: 1.0, ..o };
+        assert!(trial(0, &bad).is_err());
+    }
+}
