@@ -5,6 +5,7 @@
 use nalgebra::{DMatrix, Matrix3, Point2, Point3, Rotation3, Vector2, Vector3};
 
 use crate::lm::{numeric_jacobian, LeastSquares, LevenbergMarquardt};
+pub use crate::outliers::{Dropped, OutlierRejection};
 use crate::zhang::{focal_with_center, homography, intrinsics_closed_form, pose_from_homography};
 use crate::{CalibError, Calibration, CalibrationView, Camera, Distortion, Pose};
 
@@ -69,6 +70,10 @@ pub struct CameraCalibrator {
     /// A view is flagged as an outlier when its RMS exceeds this many times
     /// the median view RMS.
     pub outlier_factor: f64,
+    /// Drop corners and views far outside the residuals' robust spread and
+    /// solve again (see [`OutlierRejection`]); `None` solves once with
+    /// every point.
+    pub rejection: Option<OutlierRejection>,
     pub solver: LevenbergMarquardt,
 }
 
@@ -79,6 +84,7 @@ impl Default for CameraCalibrator {
             fix_aspect: false,
             zero_tangential: false,
             outlier_factor: 3.0,
+            rejection: None,
             solver: LevenbergMarquardt::default(),
         }
     }
@@ -107,6 +113,11 @@ pub struct CameraCalibration {
     pub std: IntrinsicsStd,
     /// Indices of views whose RMS is far above the others'.
     pub outliers: Vec<usize>,
+    /// For each view of the result, its index among the views given (views
+    /// dropped by the outlier rejection are missing).
+    pub view_indices: Vec<usize>,
+    /// What the outlier rejection left out, and why.
+    pub dropped: Vec<Dropped>,
     pub iterations: usize,
     /// Per view, per point residual (projected − observed), pixels.
     pub residuals: Vec<Vec<Vector2<f64>>>,
@@ -354,8 +365,21 @@ pub fn initial_guess(
 }
 
 impl CameraCalibrator {
-    /// Calibrates from at least 3 views (each ≥ 4 points).
+    /// Calibrates from at least 3 views (each ≥ 4 points), with the outlier
+    /// rejection when one is configured.
     pub fn calibrate(
+        &self,
+        views: &[ViewObservation],
+        size: (u32, u32),
+    ) -> Result<CameraCalibration, CalibError> {
+        match &self.rejection {
+            Some(rej) => rej.calibrate(self, views, size),
+            None => self.solve(views, size),
+        }
+    }
+
+    /// One solve over every point of every view.
+    pub(crate) fn solve(
         &self,
         views: &[ViewObservation],
         size: (u32, u32),
@@ -441,6 +465,8 @@ impl CameraCalibrator {
             view_rms,
             std,
             outliers,
+            view_indices: (0..views.len()).collect(),
+            dropped: Vec::new(),
             iterations: rep.iterations,
             residuals,
         })

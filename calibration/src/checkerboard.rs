@@ -23,16 +23,19 @@ use genscan_acquire::frames::Frame;
 use image::GrayImage;
 use nalgebra::{Matrix2, Point2, Vector2};
 
+use crate::board_grid::{Grid, GridGrower};
 use crate::camera_calib::BoardSpec;
+use crate::saddle::{Plane, SaddleFinder};
 use crate::CalibError;
 
 /// Settings for [`CheckerboardDetector::detect`].
 #[derive(Debug, Clone, Copy)]
 pub struct CheckerboardDetector {
     /// Half size of the refinement window in pixels (window 2n+1); `None`
-    /// picks 0.45 × the smallest corner spacing, clamped to 2..=11 (on the
-    /// synthetic coverage views 0.45 gave 0.074 px RMS against 0.090 px for
-    /// 0.35; larger windows reach the neighbouring corners).
+    /// picks 0.3 × the smallest corner spacing, clamped to 2..=8. Larger
+    /// windows average more noise away but on real photos reach the
+    /// neighbouring squares' far edges and the board's margin, and the
+    /// iteration then settles pixels away from the corner.
     pub refine_half_window: Option<usize>,
     /// Refinement stops after this many iterations...
     pub max_iterations: usize,
@@ -81,19 +84,96 @@ impl CheckerboardDetector {
         board: &BoardSpec,
         name: &str,
     ) -> Result<BoardDetection, CalibError> {
-        let gray = frame_to_gray8(frame);
         let not_found = |detail: String| CalibError::BoardNotFound {
             image: name.to_string(),
             cols: board.cols,
             rows: board.rows,
             detail,
         };
+        let grid = match self.saddle_grid(frame, board) {
+            Ok(g) => g,
+            Err(ours) => self
+                .calib_targets_grid(frame, board)
+                .map_err(|theirs| not_found(ours.or(theirs).unwrap_or_default()))?,
+        };
+        let grid = canonical_order(grid, board, frame);
+        let spacing = min_spacing(&grid, board);
+        let half = self
+            .refine_half_window
+            .unwrap_or_else(|| ((0.3 * spacing).floor() as usize).clamp(2, 8));
+        let corners = grid
+            .iter()
+            .map(|p| refine_corner(frame, *p, half, self.max_iterations, self.epsilon))
+            .collect();
+        Ok(BoardDetection {
+            corners,
+            half_window: half,
+        })
+    }
+
+    /// The board's corners (in board order, not yet canonical) from saddle
+    /// points and grid growing; on failure what was seen instead, if
+    /// anything worth saying.
+    fn saddle_grid(
+        &self,
+        frame: &Frame,
+        board: &BoardSpec,
+    ) -> Result<Vec<Point2<f64>>, Option<String>> {
+        let full = Plane::from_frame(frame);
+        // Large images are searched at half size (squares of a board that
+        // fills a phone photo are 100+ px; the circles reach 18 px), then
+        // refined at full size.
+        let (work, scale) = if full.width.max(full.height) > 2000 {
+            (full.half(), 2.0)
+        } else {
+            (full, 1.0)
+        };
+        let cands = SaddleFinder::default().find(&work);
+        let smooth = work.blur(1.5);
+        let grids = GridGrower::default().grids(&cands, &smooth);
+        let fits = |g: &&Grid| {
+            (g.width, g.height) == (board.cols, board.rows)
+                || (g.width, g.height) == (board.rows, board.cols)
+        };
+        let boards: Vec<&Grid> = grids.iter().filter(fits).collect();
+        match boards.as_slice() {
+            [] => Err(grids.first().map(|g| size_hint(board, g.width, g.height))),
+            [g] => {
+                let at = |i: usize, j: usize| {
+                    let p = g.points[j * g.width + i];
+                    Point2::new(
+                        scale * p.x + 0.5 * (scale - 1.0),
+                        scale * p.y + 0.5 * (scale - 1.0),
+                    )
+                };
+                let transposed = g.width != board.cols;
+                Ok((0..board.rows)
+                    .flat_map(|r| {
+                        (0..board.cols).map(move |c| if transposed { at(r, c) } else { at(c, r) })
+                    })
+                    .collect())
+            }
+            more => Err(Some(format!(
+                "; {} boards of that size are in view: show one board per image",
+                more.len()
+            ))),
+        }
+    }
+
+    /// The board's corners from the `calib-targets` detector (ChESS
+    /// response + its own grid growing), gaps of a few corners filled.
+    fn calib_targets_grid(
+        &self,
+        frame: &Frame,
+        board: &BoardSpec,
+    ) -> Result<Vec<Point2<f64>>, Option<String>> {
+        let gray = frame_to_gray8(frame);
         let found = detect::detect_chessboard(
             &gray,
             &detect::default_chess_config(),
             &ChessboardParams::default(),
         )
-        .map_err(|_| not_found(String::new()))?;
+        .map_err(|_| None)?;
         let (mut umin, mut umax, mut vmin, mut vmax) = (i64::MAX, i64::MIN, i64::MAX, i64::MIN);
         for c in &found.corners {
             let (u, v) = (c.grid.u as i64, c.grid.v as i64);
@@ -103,18 +183,27 @@ impl CheckerboardDetector {
             vmax = vmax.max(v);
         }
         let (nu, nv) = ((umax - umin + 1) as usize, (vmax - vmin + 1) as usize);
+        let n = found.corners.len();
         // The grid grower sometimes misses a corner or two of a full-size
         // grid (small, tilted squares); a few gaps are filled below.
-        let fillable = found.corners.len() == nu * nv
-            || found.corners.len() as f64 >= (1.0 - self.max_missing_fraction) * (nu * nv) as f64;
-        let transposed = if (nu, nv) == (board.cols, board.rows) && fillable {
+        let fillable =
+            n == nu * nv || n as f64 >= (1.0 - self.max_missing_fraction) * (nu * nv) as f64;
+        let gaps = |n: usize| {
+            Some(format!(
+                "; a {nu}x{nv} grid was seen but only {n} of its {} corners could be located (blur, glare or occlusion?)",
+                nu * nv
+            ))
+        };
+        let transposed = if (nu, nv) == (board.cols, board.rows) {
             false
-        } else if (nu, nv) == (board.rows, board.cols) && fillable {
+        } else if (nu, nv) == (board.rows, board.cols) {
             true
         } else {
-            return Err(not_found(size_hint(board, nu, nv, found.corners.len())));
+            return Err(Some(size_hint(board, nu, nv)));
         };
-        // Grid to (c, r) of the given board.
+        if !fillable {
+            return Err(gaps(n));
+        }
         let mut grid: Vec<Option<Point2<f64>>> = vec![None; board.len()];
         for c in &found.corners {
             let (u, v) = (
@@ -125,21 +214,7 @@ impl CheckerboardDetector {
             grid[row * board.cols + col] =
                 Some(Point2::new(c.position.x as f64, c.position.y as f64));
         }
-        let grid = fill_missing(&grid, board)
-            .ok_or_else(|| not_found(size_hint(board, nu, nv, found.corners.len())))?;
-        let grid = canonical_order(grid, board, frame);
-        let spacing = min_spacing(&grid, board);
-        let half = self
-            .refine_half_window
-            .unwrap_or_else(|| ((0.45 * spacing).floor() as usize).clamp(2, 11));
-        let corners = grid
-            .iter()
-            .map(|p| refine_corner(frame, *p, half, self.max_iterations, self.epsilon))
-            .collect();
-        Ok(BoardDetection {
-            corners,
-            half_window: half,
-        })
+        fill_missing(&grid, board).ok_or_else(|| gaps(n))
     }
 }
 
@@ -187,10 +262,11 @@ fn fill_missing(g: &[Option<Point2<f64>>], b: &BoardSpec) -> Option<Vec<Point2<f
     Some(out)
 }
 
-/// The message when the grid found is not the board given.
-fn size_hint(board: &BoardSpec, nu: usize, nv: usize, n: usize) -> String {
+/// The message when the largest grid found (`nu × nv` corners) is not the
+/// board given.
+fn size_hint(board: &BoardSpec, nu: usize, nv: usize) -> String {
     let (c, r) = (board.cols, board.rows);
-    let mut s = format!("; the largest grid found has {nu}x{nv} corners ({n} labelled)");
+    let mut s = format!("; the largest grid found has {nu}x{nv} inner corners");
     let fits = |a: usize, b: usize| (nu, nv) == (a, b) || (nu, nv) == (b, a);
     if c >= 2 && r >= 2 && fits(c - 1, r - 1) {
         s += &format!(
@@ -200,8 +276,14 @@ fn size_hint(board: &BoardSpec, nu: usize, nv: usize, n: usize) -> String {
             c - 1,
             r - 1
         );
-    } else if nu * nv < c * r && nu <= c.max(r) && nv <= c.max(r) {
+    } else if nu * nv > c * r {
+        s += &format!(
+            " — is the board {nu}x{nv}? try --board {nu}x{nv} (or {nv}x{nu}, the same board turned)"
+        );
+    } else if nu <= c.max(r) && nv <= c.max(r) {
         s += " — part of the board may be outside the image, blurred or occluded";
+    } else {
+        s += &format!(" — is the board {nu}x{nv}? try --board {nu}x{nv}");
     }
     s
 }

@@ -56,6 +56,7 @@
 //! ```
 #![forbid(unsafe_code)]
 
+mod board_grid;
 mod camera;
 pub mod camera_calib;
 pub mod checkerboard;
@@ -64,11 +65,13 @@ pub mod fiducial;
 pub mod file;
 pub mod lamp;
 pub mod lm;
+mod outliers;
 mod plane;
 pub mod planes;
 mod pose;
 pub mod procam;
 mod rig;
+mod saddle;
 pub mod views;
 pub mod zhang;
 

@@ -14,14 +14,14 @@ use crate::CalibError;
 /// Boards found in a set of images.
 #[derive(Debug, Clone)]
 pub struct DetectedViews {
-    /// Image size (all images share it).
+    /// Image size (of every view kept: the size most images share).
     pub size: (u32, u32),
     /// Views where the board was found, in input order.
     pub views: Vec<ViewObservation>,
     /// The image each view came from.
     pub paths: Vec<PathBuf>,
     /// Images skipped, with the reason.
-    pub skipped: Vec<(PathBuf, String)>,
+    pub skipped: Vec<(PathBuf, SkipReason)>,
 }
 
 /// A short name for an image in reports: its file name, with the parent
@@ -37,9 +37,35 @@ pub fn view_name(p: &Path) -> String {
     }
 }
 
+/// Why an image gave no view.
+#[derive(Debug, Clone, PartialEq)]
+pub enum SkipReason {
+    /// The board was not found (the detector's message).
+    NotFound(String),
+    /// The image's size differs from the size most images share.
+    OtherSize {
+        size: (u32, u32),
+        majority: (u32, u32),
+    },
+}
+
+impl std::fmt::Display for SkipReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            SkipReason::NotFound(why) => f.write_str(why),
+            SkipReason::OtherSize { size, majority } => write!(
+                f,
+                "image is {}x{}, but the other images are {}x{} (one camera at one resolution is calibrated at a time)",
+                size.0, size.1, majority.0, majority.1
+            ),
+        }
+    }
+}
+
 /// Loads every image (in parallel, at most one per thread in memory), finds
 /// the board and returns the views in input order. Images where the board
-/// is not found are skipped and listed; images of another size are an error.
+/// is not found, and images whose size differs from the size most images
+/// share (ties: the first image's), are skipped and listed.
 pub fn detect_views(
     paths: &[PathBuf],
     board: &BoardSpec,
@@ -63,30 +89,25 @@ pub fn detect_views(
                 .map_err(|e| e.to_string());
             Ok((size, found))
         })
-        .collect();
-    let mut size = None;
+        .collect::<Vec<_>>();
+    let results = results.into_iter().collect::<Result<Vec<_>, _>>()?;
+    let size = majority_size(results.iter().map(|r| r.0));
     let mut out = DetectedViews {
-        size: (0, 0),
+        size,
         views: Vec::new(),
         paths: Vec::new(),
         skipped: Vec::new(),
     };
-    for (p, r) in paths.iter().zip(results) {
-        let (s, found) = r?;
-        match size {
-            None => size = Some((s, p.clone())),
-            Some((s0, ref p0)) if s0 != s => {
-                return Err(CalibError::Input(format!(
-                    "{}: image is {}x{}, but {} is {}x{}; all calibration images must come from one camera at one resolution",
-                    p.display(),
-                    s.0,
-                    s.1,
-                    p0.display(),
-                    s0.0,
-                    s0.1
-                )))
-            }
-            _ => {}
+    for (p, (s, found)) in paths.iter().zip(results) {
+        if s != size {
+            out.skipped.push((
+                p.clone(),
+                SkipReason::OtherSize {
+                    size: s,
+                    majority: size,
+                },
+            ));
+            continue;
         }
         match found {
             Ok(corners) => {
@@ -97,11 +118,28 @@ pub fn detect_views(
                 });
                 out.paths.push(p.clone());
             }
-            Err(why) => out.skipped.push((p.clone(), why)),
+            Err(why) => out.skipped.push((p.clone(), SkipReason::NotFound(why))),
         }
     }
-    out.size = size.map(|s| s.0).unwrap_or((0, 0));
     Ok(out)
+}
+
+/// The most common size; on a tie the one seen first.
+fn majority_size(sizes: impl Iterator<Item = (u32, u32)>) -> (u32, u32) {
+    let mut counts: Vec<((u32, u32), usize)> = Vec::new();
+    for s in sizes {
+        match counts.iter_mut().find(|c| c.0 == s) {
+            Some(c) => c.1 += 1,
+            None => counts.push((s, 1)),
+        }
+    }
+    // max_by_key keeps the last maximum; reversing keeps the first seen.
+    counts
+        .iter()
+        .rev()
+        .max_by_key(|c| c.1)
+        .map(|c| c.0)
+        .unwrap_or((0, 0))
 }
 
 #[cfg(test)]
@@ -146,7 +184,7 @@ mod tests {
 
     #[test]
     #[cfg_attr(not(shared_data), ignore = "needs ../shared/data")]
-    fn missing_board_is_skipped_and_sizes_must_match() {
+    fn missing_board_and_other_sizes_are_skipped() {
         let mut paths = lowres();
         let board = BoardSpec::new(8, 6, 30.0).unwrap();
         // A frame of the shadow sweep has no board.
@@ -156,20 +194,31 @@ mod tests {
         let v = detect_views(&paths, &board, &CheckerboardDetector::default()).unwrap();
         assert_eq!(v.views.len(), 3);
         assert_eq!(v.skipped.len(), 1);
+        let why = v.skipped[0].1.to_string();
         assert!(
-            v.skipped[0].1.contains("000100.jpg") && v.skipped[0].1.contains("8x6"),
+            why.contains("000100.jpg") && why.contains("8x6"),
             "{:?}",
             v.skipped
         );
-        paths.push(crate::shared_data(
-            "procam-chessboard/capture_0/graycode_40.png",
-        ));
-        let e = detect_views(&paths, &board, &CheckerboardDetector::default())
-            .unwrap_err()
-            .to_string();
+        // An image of another size is skipped and named, not a refusal.
+        let other = crate::shared_data("procam-chessboard/capture_0/graycode_40.png");
+        paths.insert(1, other.clone());
+        let v = detect_views(&paths, &board, &CheckerboardDetector::default()).unwrap();
+        assert_eq!(v.size, (512, 384));
+        assert_eq!(v.views.len(), 3);
+        assert_eq!(v.skipped[0].0, other);
+        let why = v.skipped[0].1.to_string();
         assert!(
-            e.contains("graycode_40.png") && e.contains("1280x1024") && e.contains("512x384"),
-            "{e}"
+            why.contains("1280x1024") && why.contains("512x384"),
+            "{why}"
         );
+    }
+
+    #[test]
+    fn majority_size_prefers_the_most_common_then_the_first() {
+        let s = |v: &[(u32, u32)]| majority_size(v.iter().copied());
+        assert_eq!(s(&[(1, 1), (2, 2), (2, 2)]), (2, 2));
+        assert_eq!(s(&[(1, 1), (2, 2)]), (1, 1));
+        assert_eq!(s(&[(3, 3), (1, 1), (1, 1), (3, 3)]), (3, 3));
     }
 }

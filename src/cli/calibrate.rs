@@ -6,9 +6,11 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
-use genscan_calibration::camera_calib::{BoardSpec, CameraCalibration, CameraCalibrator};
+use genscan_calibration::camera_calib::{
+    BoardSpec, CameraCalibration, CameraCalibrator, OutlierRejection,
+};
 use genscan_calibration::checkerboard::CheckerboardDetector;
-use genscan_calibration::views::detect_views;
+use genscan_calibration::views::{detect_views, SkipReason};
 use genscan_calibration::{write_calibration, Camera, Pose};
 use image::{Rgb, RgbImage};
 use nalgebra::Point2;
@@ -98,9 +100,13 @@ pub struct BoardArgs {
     #[arg(long)]
     pub zero_tangential: bool,
     /// Half size of the corner refinement window in pixels (default: from
-    /// the corner spacing, 2..11).
+    /// the corner spacing, 2..8).
     #[arg(long, value_name = "PX")]
     pub refine_window: Option<usize>,
+    /// Keep every corner and view: no outlier rejection (camera only; see
+    /// the summary's "dropped" lines for what it would leave out).
+    #[arg(long)]
+    pub keep_outliers: bool,
     /// Save a PNG per view with detected (green) and reprojected (red) corners.
     #[arg(long, value_name = "DIR")]
     pub preview_dir: Option<PathBuf>,
@@ -534,7 +540,11 @@ fn camera(a: CameraArgs) -> CliResult {
     }
     let det = detect_views(&a.images, &board, &a.board.detector())?;
     for (p, why) in &det.skipped {
-        eprintln!("skipped {}: {why}", p.display());
+        match why {
+            // The detector's message names the image.
+            SkipReason::NotFound(m) => eprintln!("skipped: {m}"),
+            SkipReason::OtherSize { .. } => eprintln!("skipped {}: {why}", p.display()),
+        }
     }
     if det.views.len() < 3 {
         return Err(format!(
@@ -546,26 +556,24 @@ fn camera(a: CameraArgs) -> CliResult {
         )
         .into());
     }
-    let r = a.board.calibrator().calibrate(&det.views, det.size)?;
+    let cal = CameraCalibrator {
+        rejection: (!a.board.keep_outliers).then(OutlierRejection::default),
+        ..a.board.calibrator()
+    };
+    let r = cal.calibrate(&det.views, det.size)?;
     crate::out!(
         "{}",
-        summary(
-            &r,
-            &a.board,
-            det.size,
-            a.images.len(),
-            &det.skipped.iter().map(|s| s.0.clone()).collect::<Vec<_>>()
-        )
+        summary(&r, &a.board, det.size, a.images.len(), &det.skipped)
     );
     if let Some(dir) = &a.board.preview_dir {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-        for (i, p) in det.paths.iter().enumerate() {
+        for (k, &i) in r.view_indices.iter().enumerate() {
             let out = dir.join(format!("view_{i:02}.png"));
             write_preview(
-                p,
+                &det.paths[i],
                 &out,
                 &det.views[i].image_points,
-                &reproject(&r.camera, &r.poses[i], &board),
+                &reproject(&r.camera, &r.poses[k], &board),
             )?;
         }
         crate::outln!("previews in {}", dir.display());
@@ -599,7 +607,7 @@ pub fn summary(
     b: &BoardArgs,
     size: (u32, u32),
     n_images: usize,
-    skipped: &[PathBuf],
+    skipped: &[(PathBuf, SkipReason)],
 ) -> String {
     let mut s = String::new();
     let c = &r.camera;
@@ -663,8 +671,22 @@ pub fn summary(
             r.names[i], r.view_rms[i]
         );
     }
-    for p in skipped {
-        let _ = writeln!(s, "skipped (board not found): {}", p.display());
+    for d in &r.dropped {
+        match d.corner {
+            Some(c) => {
+                let _ = writeln!(s, "dropped corner {c} of {}: {}", d.name, d.reason);
+            }
+            None => {
+                let _ = writeln!(s, "dropped view {}: {}", d.name, d.reason);
+            }
+        }
+    }
+    for (p, why) in skipped {
+        let what = match why {
+            SkipReason::NotFound(_) => "board not found",
+            SkipReason::OtherSize { .. } => "other image size",
+        };
+        let _ = writeln!(s, "skipped ({what}): {}", p.display());
     }
     s
 }

@@ -319,7 +319,7 @@ fn missing_boards_are_skipped_and_listed_too_few_views_fail() {
 }
 
 #[test]
-fn images_of_different_sizes_fail() {
+fn images_of_another_size_are_skipped_and_named() {
     let dir = render("checkerboard", "checkerboard-12-views");
     let imgs = images(&dir, "view_");
     let t = tempfile::tempdir().unwrap();
@@ -333,10 +333,25 @@ fn images_of_different_sizes_fail() {
     args.extend(imgs[..3].iter().map(String::as_str));
     args.push(&sm);
     args.extend_from_slice(&["--board", "9x6", "--square", "25", "-o", &o]);
-    let e = fails(&args);
+    let out = crate::util::run(&args);
     assert!(
-        e.contains("small.png") && e.contains("320x240") && e.contains("640x480"),
-        "{e}"
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(
+        stdout.contains("from 3 of 4 images")
+            && stdout.contains("skipped (other image size)")
+            && stdout.contains("small.png"),
+        "{stdout}"
+    );
+    assert!(
+        stderr.contains("small.png") && stderr.contains("320x240") && stderr.contains("640x480"),
+        "{stderr}"
     );
     let e = fails(&[
         "calibrate",

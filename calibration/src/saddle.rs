@@ -1,0 +1,409 @@
+//! Checkerboard corner candidates: saddle points of the smoothed image.
+//!
+//! At an X-junction of a checkerboard the smoothed intensity is a saddle:
+//! the Hessian determinant is negative. For an ideal corner of contrast C
+//! blurred by a Gaussian of σ, −det H = C²/(π²σ⁴) at its centre (at any
+//! rotation, det H being invariant), so `π·σ²·√(−det H)` reads the
+//! corner's contrast whatever the scale: responses of several σ compare
+//! directly and one threshold in contrast units serves every image.
+//!
+//! Each local maximum is then checked on circles around it: a corner's
+//! circle crosses exactly four sectors, alternately dark and bright, whose
+//! boundaries lie on two lines through the centre. The two line
+//! directions are what the grid growing follows.
+
+use genscan_acquire::frames::Frame;
+use nalgebra::{Point2, Vector2};
+
+/// A grey image of f32 in row-major order.
+#[derive(Debug, Clone)]
+pub struct Plane {
+    pub width: usize,
+    pub height: usize,
+    pub data: Vec<f32>,
+}
+
+impl Plane {
+    pub fn from_frame(f: &Frame) -> Self {
+        Self {
+            width: f.width as usize,
+            height: f.height as usize,
+            data: f.data.clone(),
+        }
+    }
+
+    #[inline]
+    fn at(&self, x: usize, y: usize) -> f32 {
+        self.data[y * self.width + x]
+    }
+
+    /// Bilinear sample; `None` outside the image.
+    pub fn sample(&self, x: f64, y: f64) -> Option<f64> {
+        let (w, h) = (self.width as f64, self.height as f64);
+        if !(x >= 0.0 && y >= 0.0 && x <= w - 1.0 && y <= h - 1.0) {
+            return None;
+        }
+        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
+        let (ax, ay) = (x - x0 as f64, y - y0 as f64);
+        let g = |x, y| self.at(x, y) as f64;
+        Some(
+            (1.0 - ay) * ((1.0 - ax) * g(x0, y0) + ax * g(x1, y0))
+                + ay * ((1.0 - ax) * g(x0, y1) + ax * g(x1, y1)),
+        )
+    }
+
+    /// Separable Gaussian blur (borders clamped).
+    pub fn blur(&self, sigma: f64) -> Plane {
+        let r = (3.0 * sigma).ceil() as i64;
+        let k: Vec<f32> = (-r..=r)
+            .map(|i| (-(i * i) as f64 / (2.0 * sigma * sigma)).exp() as f32)
+            .collect();
+        let s: f32 = k.iter().sum();
+        let k: Vec<f32> = k.iter().map(|v| v / s).collect();
+        let (w, h) = (self.width as i64, self.height as i64);
+        let mut tmp = vec![0.0f32; self.data.len()];
+        for y in 0..h {
+            let row = &self.data[(y * w) as usize..((y + 1) * w) as usize];
+            for x in 0..w {
+                let mut acc = 0.0;
+                for (t, kv) in k.iter().enumerate() {
+                    let xx = (x + t as i64 - r).clamp(0, w - 1);
+                    acc += kv * row[xx as usize];
+                }
+                tmp[(y * w + x) as usize] = acc;
+            }
+        }
+        let mut out = vec![0.0f32; self.data.len()];
+        for y in 0..h {
+            for (t, kv) in k.iter().enumerate() {
+                let yy = (y + t as i64 - r).clamp(0, h - 1);
+                let src = &tmp[(yy * w) as usize..((yy + 1) * w) as usize];
+                let dst = &mut out[(y * w) as usize..((y + 1) * w) as usize];
+                for (d, s) in dst.iter_mut().zip(src) {
+                    *d += kv * s;
+                }
+            }
+        }
+        Plane {
+            width: self.width,
+            height: self.height,
+            data: out,
+        }
+    }
+
+    /// Half-size image (2×2 means), for the coarse scale of large images.
+    pub fn half(&self) -> Plane {
+        let (w, h) = (self.width / 2, self.height / 2);
+        let mut data = Vec::with_capacity(w * h);
+        for y in 0..h {
+            for x in 0..w {
+                let s = self.at(2 * x, 2 * y)
+                    + self.at(2 * x + 1, 2 * y)
+                    + self.at(2 * x, 2 * y + 1)
+                    + self.at(2 * x + 1, 2 * y + 1);
+                data.push(0.25 * s);
+            }
+        }
+        Plane {
+            width: w,
+            height: h,
+            data,
+        }
+    }
+}
+
+/// The saddle response `π·σ²·√(−det H)` of an image already smoothed by σ
+/// (0 where the Hessian is not a saddle).
+pub fn saddle_response(smooth: &Plane, sigma: f64) -> Plane {
+    let (w, h) = (smooth.width, smooth.height);
+    let mut out = vec![0.0f32; w * h];
+    let scale = (std::f64::consts::PI * sigma * sigma) as f32;
+    for y in 1..h.saturating_sub(1) {
+        for x in 1..w.saturating_sub(1) {
+            let c = smooth.at(x, y);
+            let ixx = smooth.at(x + 1, y) - 2.0 * c + smooth.at(x - 1, y);
+            let iyy = smooth.at(x, y + 1) - 2.0 * c + smooth.at(x, y - 1);
+            let ixy = 0.25
+                * (smooth.at(x + 1, y + 1) - smooth.at(x - 1, y + 1) - smooth.at(x + 1, y - 1)
+                    + smooth.at(x - 1, y - 1));
+            let d = ixy * ixy - ixx * iyy;
+            if d > 0.0 {
+                out[y * w + x] = scale * d.sqrt();
+            }
+        }
+    }
+    Plane {
+        width: w,
+        height: h,
+        data: out,
+    }
+}
+
+/// A saddle point that passed the circle test (strongest first in
+/// [`SaddleFinder::find`]'s list).
+#[derive(Debug, Clone, Copy)]
+pub struct Candidate {
+    pub pos: Point2<f64>,
+    /// The two board-line directions through it (unit vectors, each
+    /// defined up to sign).
+    pub lines: [Vector2<f64>; 2],
+}
+
+/// Settings for candidate detection.
+#[derive(Debug, Clone, Copy)]
+pub struct SaddleFinder {
+    /// Smallest saddle response kept (contrast units, image range 0–1).
+    pub min_response: f64,
+    /// ...and at least this share of the strongest responses' level.
+    pub relative_response: f64,
+    /// At most this many candidates (strongest first).
+    pub max_candidates: usize,
+    /// Smallest dark–bright difference on the test circles.
+    pub min_ring_contrast: f64,
+}
+
+impl Default for SaddleFinder {
+    fn default() -> Self {
+        Self {
+            min_response: 0.02,
+            relative_response: 0.05,
+            max_candidates: 4000,
+            min_ring_contrast: 0.04,
+        }
+    }
+}
+
+/// Radii of the test circles (pixels).
+const RADII: [f64; 5] = [3.0, 5.0, 8.0, 12.0, 18.0];
+
+impl SaddleFinder {
+    /// Candidates of the image: local maxima of the saddle response at
+    /// σ = 1.5 px and σ = 3 px, each passing the circle test.
+    pub fn find(&self, img: &Plane) -> Vec<Candidate> {
+        let fine = img.blur(1.5);
+        let mut resp = saddle_response(&fine, 1.5);
+        let coarse = saddle_response(&img.blur(3.0), 3.0);
+        for (a, b) in resp.data.iter_mut().zip(&coarse.data) {
+            *a = a.max(*b);
+        }
+        let peaks = self.peaks(&resp);
+        peaks
+            .into_iter()
+            .filter_map(|(p, _)| {
+                let lines = ring_lines(&fine, p, self.min_ring_contrast)?;
+                Some(Candidate { pos: p, lines })
+            })
+            .collect()
+    }
+
+    /// Local maxima (3 px radius) above the thresholds, strongest first,
+    /// with a sub-pixel offset from a quadratic fit.
+    fn peaks(&self, resp: &Plane) -> Vec<(Point2<f64>, f64)> {
+        let (w, h) = (resp.width, resp.height);
+        let rad = 3usize;
+        let mut out = Vec::new();
+        for y in rad..h.saturating_sub(rad) {
+            for x in rad..w.saturating_sub(rad) {
+                let v = resp.at(x, y);
+                if (v as f64) < self.min_response {
+                    continue;
+                }
+                let mut is_max = true;
+                'n: for yy in y - rad..=y + rad {
+                    for xx in x - rad..=x + rad {
+                        let u = resp.at(xx, yy);
+                        // Ties: keep the first in scan order.
+                        if u > v || (u == v && (yy, xx) < (y, x)) {
+                            is_max = false;
+                            break 'n;
+                        }
+                    }
+                }
+                if is_max {
+                    let dx = quad_offset(resp.at(x - 1, y), v, resp.at(x + 1, y));
+                    let dy = quad_offset(resp.at(x, y - 1), v, resp.at(x, y + 1));
+                    out.push((Point2::new(x as f64 + dx, y as f64 + dy), v as f64));
+                }
+            }
+        }
+        out.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.y.total_cmp(&b.0.y)));
+        out.truncate(self.max_candidates);
+        // The level of the strongest corners: the 20th strongest peak (a
+        // board has ≥ 4 corners; a stray highlight should not set it).
+        let level = out
+            .get(19.min(out.len().saturating_sub(1)))
+            .map_or(0.0, |p| p.1);
+        let keep = (self.relative_response * level).max(self.min_response);
+        out.retain(|p| p.1 >= keep);
+        out
+    }
+}
+
+fn quad_offset(l: f32, c: f32, r: f32) -> f64 {
+    let d = (l - 2.0 * c + r) as f64;
+    if d < 0.0 {
+        (0.5 * (l - r) as f64 / d).clamp(-0.5, 0.5)
+    } else {
+        0.0
+    }
+}
+
+/// The two line directions of a corner at `p`, from the largest circle (of
+/// those starting at the smallest) that shows four alternating sectors
+/// with two straight boundaries; `None` when no circle does.
+pub fn ring_lines(img: &Plane, p: Point2<f64>, min_contrast: f64) -> Option<[Vector2<f64>; 2]> {
+    let mut best = None;
+    for (k, &r) in RADII.iter().enumerate() {
+        match ring_at(img, p, r, min_contrast) {
+            Some(l) => best = Some(l),
+            // Small circles may sit inside the blur of a defocused corner:
+            // a failure there does not end the search, one after a pass does.
+            None if best.is_some() || k >= 2 => break,
+            None => {}
+        }
+    }
+    best
+}
+
+/// One circle of radius `r`: boundaries of four alternating sectors, paired
+/// into two lines through the centre.
+pub fn ring_at(
+    img: &Plane,
+    p: Point2<f64>,
+    r: f64,
+    min_contrast: f64,
+) -> Option<[Vector2<f64>; 2]> {
+    let n = ((2.0 * std::f64::consts::PI * r).ceil() as usize).clamp(16, 96);
+    let mut v = Vec::with_capacity(n);
+    for k in 0..n {
+        let a = k as f64 * std::f64::consts::TAU / n as f64;
+        v.push(img.sample(p.x + r * a.cos(), p.y + r * a.sin())?);
+    }
+    let mut s = v.clone();
+    s.sort_by(f64::total_cmp);
+    let (lo, hi) = (s[n / 10], s[n - 1 - n / 10]);
+    if hi - lo < min_contrast {
+        return None;
+    }
+    let mid = 0.5 * (lo + hi);
+    // Boundary angles where the circle crosses the mid level.
+    let mut cross = Vec::new();
+    for k in 0..n {
+        let (a, b) = (v[k] - mid, v[(k + 1) % n] - mid);
+        if (a > 0.0) != (b > 0.0) {
+            let t = a / (a - b);
+            cross.push((k as f64 + t) * std::f64::consts::TAU / n as f64);
+            if cross.len() > 4 {
+                return None;
+            }
+        }
+    }
+    if cross.len() != 4 {
+        return None;
+    }
+    // Each sector spans a fair part of the circle (not a thin stripe).
+    for k in 0..4 {
+        let span = (cross[(k + 1) % 4] - cross[k]).rem_euclid(std::f64::consts::TAU);
+        if span < 0.25 {
+            return None;
+        }
+    }
+    let line = |a: f64, b: f64| -> Option<Vector2<f64>> {
+        // Opposite boundaries of one straight line are π apart.
+        let d = (b - a - std::f64::consts::PI).rem_euclid(std::f64::consts::TAU);
+        let off = if d > std::f64::consts::PI {
+            d - std::f64::consts::TAU
+        } else {
+            d
+        };
+        if off.abs() > 0.35 {
+            return None;
+        }
+        let t = a + 0.5 * off;
+        Some(Vector2::new(t.cos(), t.sin()))
+    };
+    let l1 = line(cross[0], cross[2])?;
+    let l2 = line(cross[1], cross[3])?;
+    // The two lines cross at a clear angle (≥ 20°).
+    if l1.dot(&l2).abs() > 0.94 {
+        return None;
+    }
+    Some([l1, l2])
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// An X-junction of contrast 0.8 at (20.3, 19.6) rotated by `a`.
+    fn corner(a: f64) -> Plane {
+        let (w, h) = (40, 40);
+        let mut data = vec![0.0f32; w * h];
+        let (c, s) = (a.cos(), a.sin());
+        for y in 0..h {
+            for x in 0..w {
+                let mut acc = 0.0;
+                for sy in 0..4 {
+                    for sx in 0..4 {
+                        let dx = x as f64 + (sx as f64 + 0.5) / 4.0 - 0.5 - 20.3;
+                        let dy = y as f64 + (sy as f64 + 0.5) / 4.0 - 0.5 - 19.6;
+                        let (u, v) = (c * dx + s * dy, -s * dx + c * dy);
+                        acc += if (u > 0.0) == (v > 0.0) { 0.9 } else { 0.1 };
+                    }
+                }
+                data[y * w + x] = acc / 16.0;
+            }
+        }
+        Plane {
+            width: w,
+            height: h,
+            data,
+        }
+    }
+
+    #[test]
+    fn response_reads_the_contrast_at_any_rotation() {
+        for a in [0.0, 0.4, 0.785] {
+            let img = corner(a);
+            for sigma in [1.5, 3.0] {
+                let r = saddle_response(&img.blur(sigma), sigma);
+                let peak = r.data.iter().cloned().fold(0.0f32, f32::max);
+                // Pixel integration and finite differences blur a little
+                // more than σ: the peak reads low by up to ~20 % at σ 1.5.
+                assert!(
+                    (peak as f64 - 0.8).abs() < 0.18,
+                    "angle {a} σ {sigma}: {peak}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn candidate_lines_follow_the_edges() {
+        let a: f64 = 0.3;
+        let img = corner(a);
+        let c = SaddleFinder::default().find(&img);
+        assert_eq!(c.len(), 1, "{c:?}");
+        assert!((c[0].pos - Point2::new(20.3, 19.6)).norm() < 0.6);
+        let e = [
+            Vector2::new(a.cos(), a.sin()),
+            Vector2::new(-a.sin(), a.cos()),
+        ];
+        for l in c[0].lines {
+            let best = e.iter().map(|d| d.dot(&l).abs()).fold(0.0, f64::max);
+            assert!(best > 0.99, "{l:?}");
+        }
+    }
+
+    #[test]
+    fn an_edge_or_a_flat_image_has_no_candidates() {
+        let mut img = corner(0.0);
+        for y in 0..40 {
+            for x in 0..40 {
+                img.data[y * 40 + x] = if x < 20 { 0.1 } else { 0.9 };
+            }
+        }
+        assert!(SaddleFinder::default().find(&img).is_empty());
+    }
+}
