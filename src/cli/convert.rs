@@ -1,19 +1,21 @@
-//! `genscan convert`: between EXR range images and PLY clouds.
+//! `genscan convert`: between EXR range images and PLY clouds, and from
+//! either to glTF binary (GLB) for Blender and web viewers.
 //!
-//! EXR → PLY writes the valid pixels (with grid normals unless
-//! `--no-normals`); PLY → EXR needs a grid: a Stanford scan's `range_grid`,
-//! or `--calib` to project the cloud through that calibration's camera.
+//! EXR → PLY or GLB writes the valid pixels (with grid normals unless
+//! `--no-normals`); a PLY mesh stays a mesh in GLB; PLY → EXR needs a grid:
+//! a Stanford scan's `range_grid`, or `--calib` to project the cloud
+//! through that calibration's camera.
 
 use std::path::PathBuf;
 
 use clap::Args;
 use genscan_calibration::file::read_calibration;
 use genscan_reconstruct::io::{
-    read_ply_scan, read_range_exr, write_ply, write_range_exr, PlyFormat,
+    read_ply_scan, read_range_exr, write_glb, write_ply, write_range_exr, GlbFrame, PlyFormat,
 };
 use genscan_reconstruct::merge::is_exr;
 use genscan_reconstruct::normals::GridNormals;
-use genscan_reconstruct::RangeImage;
+use genscan_reconstruct::{PointCloud, RangeImage, TriangleMesh};
 
 use super::CliResult;
 
@@ -21,7 +23,7 @@ use super::CliResult;
 pub struct ConvertArgs {
     /// Input: .exr range image or .ply cloud/scan.
     pub input: PathBuf,
-    /// Output: .exr or .ply.
+    /// Output: .exr, .ply or .glb (glTF binary: a mesh, or the points).
     pub output: PathBuf,
     /// PLY encoding: ascii, binary_little_endian or binary_big_endian.
     #[arg(long, default_value = "binary_little_endian")]
@@ -37,6 +39,31 @@ pub struct ConvertArgs {
     /// a unit keep it.
     #[arg(long, value_name = "UNIT", value_parser = super::util::parse_unit)]
     pub unit: Option<String>,
+    /// → GLB: the frame of the input, `camera` (OpenCV's y-down camera
+    /// frame, as genscan writes; turned y-up in the file) or `y-up` (as
+    /// Stanford scans; written as it is).
+    #[arg(long, default_value = "camera")]
+    pub frame: GlbFrame,
+}
+
+fn is_glb(p: &std::path::Path) -> bool {
+    p.extension().is_some_and(|e| e.eq_ignore_ascii_case("glb"))
+}
+
+/// Writes a cloud or mesh to the PLY or GLB output.
+fn write_points(args: &ConvertArgs, cloud: PointCloud, triangles: Vec<[u32; 3]>) -> CliResult {
+    let mesh = TriangleMesh {
+        vertices: cloud,
+        triangles,
+    };
+    if is_glb(&args.output) {
+        write_glb(&args.output, &mesh, args.frame)?;
+    } else if mesh.triangles.is_empty() {
+        write_ply(&args.output, &mesh.vertices, args.format)?;
+    } else {
+        genscan_reconstruct::io::write_mesh_ply(&args.output, &mesh, args.format)?;
+    }
+    Ok(())
 }
 
 pub fn run(args: ConvertArgs) -> CliResult {
@@ -60,7 +87,7 @@ pub fn run(args: ConvertArgs) -> CliResult {
                     .map_err(|e| format!("{}: {e}", args.input.display()))?
             };
             count = cloud.len();
-            write_ply(&args.output, &cloud, args.format)?;
+            write_points(&args, cloud, Vec::new())?;
         }
         (true, true) => {
             let range = read_range_exr(&args.input)?;
@@ -74,7 +101,7 @@ pub fn run(args: ConvertArgs) -> CliResult {
             }
             if !to_exr {
                 count = scan.cloud.len();
-                write_ply(&args.output, &scan.cloud, args.format)?;
+                write_points(&args, scan.cloud, scan.triangles)?;
             } else {
                 let range = if let Some(calib) = &args.calib {
                     let cam = read_calibration(calib)?.camera;

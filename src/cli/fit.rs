@@ -71,7 +71,7 @@ pub struct FitArgs {
     /// Output model file (*.model.json).
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Also write the tessellated model (.obj or .ply).
+    /// Also write the tessellated model (.ply, .obj or .glb).
     #[arg(long)]
     pub mesh: Option<PathBuf>,
     /// For a composite hierarchy (e.g. cup): the part of each input point,
@@ -248,11 +248,13 @@ pub fn run_fit(a: FitArgs) -> CliResult {
         return run_composite(&a, &points, unit, options);
     };
     let result = Fitter::new(options).fit_with_sensors(&points, &sensors, &hierarchy)?;
-    let file = ModelFile::from_fit(&result, unit.filter(|u| !u.is_empty()));
+    let unit = unit.filter(|u| !u.is_empty());
+    let file = ModelFile::from_fit(&result, unit.clone());
     file.write(&a.output)?;
     if let Some(mesh) = &a.mesh {
         let n = a.mesh_resolution.max(4);
-        result.model.tessellate(n, n).write(mesh)?;
+        let u = unit.as_deref().unwrap_or("mm");
+        crate::pipeline::output::write_model_mesh(&result.model.tessellate(n, n), u, mesh)?;
     }
     crate::out!("{}", file.describe());
     crate::outln!("wrote {}", a.output.display());
@@ -280,11 +282,13 @@ fn run_composite(
         fitter: Fitter::new(options),
     };
     let fit = fitter.fit(points, &h, seg.as_deref())?;
-    let file = CompositeModelFile::from_fit(&fit, unit.filter(|u| !u.is_empty()));
+    let unit = unit.filter(|u| !u.is_empty());
+    let file = CompositeModelFile::from_fit(&fit, unit.clone());
     file.write(&a.output)?;
     if let Some(mesh) = &a.mesh {
         let n = a.mesh_resolution.max(4);
-        fit.model.tessellate(n, n).write(mesh)?;
+        let u = unit.as_deref().unwrap_or("mm");
+        crate::pipeline::output::write_model_mesh(&fit.model.tessellate(n, n), u, mesh)?;
     }
     crate::out!("{}", file.describe());
     crate::outln!("wrote {}", a.output.display());

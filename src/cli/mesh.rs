@@ -1,10 +1,10 @@
-//! `genscan mesh`: a range image to a triangle mesh (PLY or OBJ).
+//! `genscan mesh`: a range image to a triangle mesh (PLY, OBJ or GLB).
 
 use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use genscan_reconstruct::filters::{filter_confidence, DiscontinuityFilter};
-use genscan_reconstruct::io::{write_mesh_ply, write_obj, PlyFormat};
+use genscan_reconstruct::io::{write_mesh, PlyFormat};
 use genscan_reconstruct::merge::load_range;
 use genscan_reconstruct::meshing::{MeshMethod, RangeMesher};
 
@@ -24,7 +24,7 @@ pub enum Method {
 pub struct MeshArgs {
     /// Range image: EXR, or a PLY scan with a range_grid.
     pub input: PathBuf,
-    /// Output mesh: .ply or .obj.
+    /// Output mesh: .ply, .obj or .glb (glTF binary).
     #[arg(short, long)]
     pub output: PathBuf,
     #[arg(long, value_enum, default_value = "auto")]
@@ -70,15 +70,7 @@ pub fn run(args: MeshArgs) -> CliResult {
     let mesh = mesher
         .mesh(&range)
         .map_err(|e| format!("{}: {e}", args.input.display()))?;
-    let obj = args
-        .output
-        .extension()
-        .is_some_and(|e| e.eq_ignore_ascii_case("obj"));
-    if obj {
-        write_obj(&args.output, &mesh)?;
-    } else {
-        write_mesh_ply(&args.output, &mesh, args.format)?;
-    }
+    write_mesh(&args.output, &mesh, args.format)?;
     crate::outln!(
         "{} vertices, {} triangles -> {}",
         mesh.vertices.len(),

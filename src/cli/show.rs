@@ -17,7 +17,8 @@ pub struct ShowArgs {
     /// Output PNG.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Turn the view about the up direction (degrees; 0: as the camera saw it).
+    /// Turn the view about the up direction (degrees; with elevation 0: from
+    /// where the camera that took the data stood).
     #[arg(long, default_value_t = 0.0, allow_negative_numbers = true)]
     pub azimuth: f64,
     /// Raise the view toward the up direction (degrees, −90…90).
@@ -51,7 +52,13 @@ pub fn run(a: ShowArgs) -> CliResult {
         return Err(format!("{}: the output must be a .png file", a.output.display()).into());
     }
     let (w, h) = a.size;
-    let view = View::camera_frame(a.azimuth, a.elevation, w, h);
+    // Azimuth = elevation = 0: from where the camera that took the data
+    // stood (genscan's files are in its frame), turned to frame the object.
+    let view = if a.azimuth == 0.0 && a.elevation == 0.0 {
+        View::as_the_camera_saw_it(w, h)
+    } else {
+        View::camera_frame(a.azimuth, a.elevation, w, h)
+    };
     let colour = [0.93, 0.72, 0.45];
     let what;
     let img = match ext(&a.file).as_str() {
@@ -68,9 +75,9 @@ pub fn run(a: ShowArgs) -> CliResult {
             }
             if mesh.triangles.is_empty() {
                 what = format!("cloud of {} points", pts.len());
-                let cols = vec![[0.85, 0.85, 0.85]; pts.len()];
                 let n = &mesh.vertices.normals;
-                render::render_points(pts, (n.len() == pts.len()).then_some(n.as_slice()), &cols, &view)
+                let n = (n.len() == pts.len()).then_some(n.as_slice());
+                render::render_points(pts, n, &render::cloud_colours(pts, n), &view)
             } else {
                 what = format!("mesh of {} triangles", mesh.triangles.len());
                 render::render_mesh(pts, &mesh.triangles, &view, colour)
@@ -92,9 +99,8 @@ pub fn run(a: ShowArgs) -> CliResult {
                 let c = genscan_reconstruct::normals::GridNormals::default()
                     .cloud(&r)
                     .map_err(|e| format!("{}: {e}", a.file.display()))?;
-                let cols = vec![[0.85, 0.85, 0.85]; c.len()];
                 let n = (c.normals.len() == c.len()).then_some(c.normals.as_slice());
-                render::render_points(&c.points, n, &cols, &view).map_err(|e| format!("{}: {e}", a.file.display()))?
+                render::render_points(&c.points, n, &render::cloud_colours(&c.points, n), &view).map_err(|e| format!("{}: {e}", a.file.display()))?
             }
         }
         other => {

@@ -3,6 +3,7 @@
 //! folder that appears only when complete. Every stage calls the library
 //! crates (the same functions the single-stage subcommands use).
 
+mod content;
 pub mod output;
 pub mod segment;
 
@@ -26,8 +27,8 @@ use nalgebra::{Point3, Vector3};
 
 use crate::cli::decode::{CaptureArgs, DecoderArgs};
 use crate::cli::shadow::ShadowTriangulateArgs;
-use crate::report::render::{self, View};
-use crate::report::{self, CaptureSection, Figure, ScanReport, TreeNode};
+use crate::report::render;
+use crate::report::{self, CaptureSection, Figure};
 use output::Staging;
 use segment::{Segmentation, Segmenter};
 
@@ -164,6 +165,33 @@ fn false_colour(w: u32, h: u32, values: &[f32], lo: f64, hi: f64) -> RgbImage {
     })
 }
 
+/// A decoded map in false colour with its colour scale (`label`: what the
+/// colour means, with its unit) under it.
+#[allow(clippy::too_many_arguments)]
+fn map_figure(
+    title: &str,
+    (w, h): (u32, u32),
+    values: &[f32],
+    (lo, hi): (f64, f64),
+    label: &str,
+    caption: &str,
+) -> Result<Figure, BoxError> {
+    let img = report::plot::with_colour_bar(&false_colour(w, h, values, lo, hi), lo, hi, label)?;
+    Ok(Figure::new(title, img, caption.to_string()))
+}
+
+/// The range image shaded and tinted by depth, with its depth scale.
+fn range_figure(range: &RangeImage, unit: &str) -> Result<Figure, BoxError> {
+    let img = render::render_range(range, None);
+    let (lo, hi) = render::depth_range(range).unwrap_or((0.0, 1.0));
+    let img = report::plot::with_colour_bar(&img, lo, hi, &format!("depth z ({unit})"))?;
+    Ok(Figure::new(
+        "range image",
+        img,
+        "shaded by its normals, tinted by the distance along the camera's axis".into(),
+    ))
+}
+
 fn image_size(first: &Path) -> Result<(u32, u32), BoxError> {
     Ok(image::image_dimensions(first).map_err(|e| format!("{}: {e}", first.display()))?)
 }
@@ -282,32 +310,38 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
             thumbs.push(Figure::new(label, thumbnail(p, 200)?, folder_name(p)));
         }
     }
-    let (w, h) = (codes.width, codes.height);
-    let mut maps = vec![Figure::new(
+    let size = (codes.width, codes.height);
+    let mut maps = vec![map_figure(
         "decoded projector column",
-        false_colour(w, h, &codes.column, 0.0, layout.projector_width as f64),
-        format!(
-            "0 (blue) … {} (red); dark: not decoded",
-            layout.projector_width
-        ),
-    )];
+        size,
+        &codes.column,
+        (0.0, layout.projector_width as f64),
+        "projector column (px)",
+        "dark: not decoded",
+    )?];
     if let Some(r) = &codes.row {
-        maps.push(Figure::new(
+        maps.push(map_figure(
             "decoded projector row",
-            false_colour(w, h, r, 0.0, layout.projector_height as f64),
-            format!("0 (blue) … {} (red)", layout.projector_height),
-        ));
+            size,
+            r,
+            (0.0, layout.projector_height as f64),
+            "projector row (px)",
+            "dark: not decoded",
+        )?);
     }
     let conf: Vec<f32> = codes
         .confidence
         .iter()
         .map(|&c| if c > 0.0 { c } else { f32::NAN })
         .collect();
-    maps.push(Figure::new(
+    maps.push(map_figure(
         "confidence",
-        false_colour(w, h, &conf, 0.0, 1.0),
-        "0 … 1 (contrast, halved per uncertain bit)".into(),
-    ));
+        size,
+        &conf,
+        (0.0, 1.0),
+        "confidence (0–1)",
+        "contrast, halved per uncertain bit",
+    )?);
     Ok(CaptureOutcome {
         name: folder_name(dir),
         section: CaptureSection {
@@ -316,11 +350,7 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
             summary,
             frames: thumbs,
             maps,
-            range: Figure::new(
-                "range image",
-                render::render_range(&range, None),
-                "shaded, tinted by depth (near: blue)".into(),
-            ),
+            range: range_figure(&range, &calib.unit)?,
         },
         range,
         calib,
@@ -380,19 +410,22 @@ fn shadow_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxErr
     let (w, h) = (t.width, t.height);
     let contrast: Vec<f32> = (0..t.t_enter.len()).map(|i| t.contrast(i)).collect();
     let maps = vec![
-        Figure::new(
+        map_figure(
             "shadow time (entering)",
-            false_colour(w, h, &t.t_enter, 0.0, (t.frames.max(2) - 1) as f64),
-            format!(
-                "frame 0 (blue) … {} (red); dark: never shadowed",
-                t.frames.saturating_sub(1)
-            ),
-        ),
-        Figure::new(
+            (w, h),
+            &t.t_enter,
+            (0.0, (t.frames.max(2) - 1) as f64),
+            "frame the shadow's edge arrived",
+            "dark: never shadowed",
+        )?,
+        map_figure(
             "contrast Imax − Imin",
-            false_colour(w, h, &contrast, 0.0, 1.0),
-            "0 … 1".into(),
-        ),
+            (w, h),
+            &contrast,
+            (0.0, 1.0),
+            "contrast (0–1 of full scale)",
+            "",
+        )?,
     ];
     Ok(CaptureOutcome {
         name: folder_name(dir),
@@ -402,11 +435,7 @@ fn shadow_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxErr
             summary,
             frames: thumbs,
             maps,
-            range: Figure::new(
-                "range image",
-                render::render_range(&scan.range, None),
-                "shaded, tinted by depth (near: blue)".into(),
-            ),
+            range: range_figure(&scan.range, &calib.unit)?,
         },
         range: scan.range,
         calib,
@@ -664,9 +693,6 @@ fn percentile(v: &[f64], q: f64) -> f64 {
     s[((s.len() - 1) as f64 * q).round() as usize]
 }
 
-const MODEL_COLOUR: [f64; 3] = [0.93, 0.72, 0.45];
-const TRUTH_COLOUR: [f64; 3] = [0.55, 0.75, 0.95];
-
 /// Runs the whole scan.
 pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
     if cfg.captures.is_empty() {
@@ -854,8 +880,17 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
         .map_err(|e| format!("fit: {e}"))?;
     let mf = ModelFile::from_fit(&fit, Some(unit.clone()));
     mf.write(&dir.join("model.json"))?;
-    let mesh = fit.model.tessellate(64, 64);
-    mesh.write(&dir.join("model.ply"))?;
+    let mesh = output::model_mesh(&fit.model.tessellate(64, 64), &unit);
+    genscan_reconstruct::io::write_mesh(
+        dir.join("model.ply"),
+        &mesh,
+        PlyFormat::BinaryLittleEndian,
+    )?;
+    genscan_reconstruct::io::write_mesh(
+        dir.join("model.glb"),
+        &mesh,
+        PlyFormat::BinaryLittleEndian,
+    )?;
     let node = if mf.node.is_empty() {
         "root".to_string()
     } else {
@@ -883,7 +918,7 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
 
     // Report.
     let t0 = st.begin("report", true);
-    let rep = build_report(
+    let rep = content::build_report(
         cfg,
         &outcomes,
         &merged.cloud,
@@ -908,329 +943,5 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
         out,
         model: mf,
         error_percent: error,
-    })
-}
-
-#[allow(clippy::too_many_arguments)]
-fn build_report(
-    cfg: &ScanConfig,
-    outcomes: &[CaptureOutcome],
-    cloud: &PointCloud,
-    seg: &Segmentation,
-    seg_text: &str,
-    object: &PointCloud,
-    fit: &FitResult,
-    error: Option<f64>,
-    stages: &[(String, f64, String)],
-    seconds: f64,
-    unit: &str,
-    fit_points: usize,
-    sensors: &[Sensor],
-) -> Result<ScanReport, BoxError> {
-    let view3 = |w, h| View::camera_frame(35.0, 25.0, w, h);
-    // Frame the object and its surroundings, not the whole desk.
-    let (oc, or) = render::bounding_sphere(&object.points).ok_or("no object points")?;
-    let frame = (oc, or * 1.8);
-    // The merged cloud, and the same coloured by segmentation label.
-    let shade_cols = vec![[0.85, 0.85, 0.85]; cloud.len()];
-    let normals = (cloud.normals.len() == cloud.len()).then_some(cloud.normals.as_slice());
-    let cloud_fig = Figure::new(
-        "merged cloud",
-        render::render_points_framed(&cloud.points, normals, &shade_cols, &view3(480, 360), frame)?,
-        format!(
-            "{} points, around the object, seen from 35° azimuth, 25° elevation{}",
-            cloud.len(),
-            if matches!(cfg.placement, Placement::Turntable { .. }) && outcomes.len() > 1 {
-                "; the desk stood still while the object turned, so each view's desk appears turned by its angle (still one plane)"
-            } else {
-                ""
-            }
-        ),
-    );
-    let seg_cols: Vec<[f64; 3]> = seg
-        .label
-        .iter()
-        .map(|l| match l {
-            0 => [0.95, 0.55, 0.15],
-            1 => [0.70, 0.72, 0.75],
-            2 => [0.35, 0.35, 0.40],
-            _ => [0.60, 0.30, 0.80],
-        })
-        .collect();
-    let seg_fig = Figure::new(
-        "segmentation",
-        render::render_points_framed(&cloud.points, normals, &seg_cols, &view3(480, 360), frame)?,
-        "orange: object (kept); grey: support plane; dark: behind it; purple: small clusters (dropped)".into(),
-    );
-    // Tree thumbnails (node models live in the normalised frame, which keeps
-    // the data's orientation).
-    let thumb_view = View::camera_frame(30.0, 25.0, 150, 112);
-    let tree: Vec<TreeNode> = fit
-        .tree
-        .iter()
-        .enumerate()
-        .map(|(i, n)| TreeNode {
-            parent: n.parent,
-            label: if n.curves.is_empty() {
-                "root".into()
-            } else {
-                n.curves.join(" + ")
-            },
-            d: n.d,
-            cost: n.cost,
-            parameters: n.parameters,
-            seconds: n.seconds,
-            chosen: n.chosen,
-            thumbnail: fit.node_models.get(i).and_then(|m| {
-                render::render_model(
-                    m,
-                    &thumb_view,
-                    if n.chosen {
-                        MODEL_COLOUR
-                    } else {
-                        [0.8, 0.8, 0.8]
-                    },
-                )
-                .ok()
-            }),
-        })
-        .collect();
-    let mut model_figs = vec![
-        Figure::new(
-            "recovered model",
-            render::render_model(&fit.model, &view3(420, 315), MODEL_COLOUR)?,
-            format!("{} parameters", fit.stats.parameters),
-        ),
-        Figure::new(
-            "recovered model, camera's view",
-            render::render_model(
-                &fit.model,
-                &View::camera_frame(0.0, 0.0, 420, 315),
-                MODEL_COLOUR,
-            )?,
-            "as the (first) camera saw it".into(),
-        ),
-    ];
-    if let Some(t) = &cfg.truth {
-        model_figs.insert(
-            1,
-            Figure::new(
-                "ground truth",
-                render::render_model(t, &view3(420, 315), TRUTH_COLOUR)?,
-                "the synthetic scene's true model, same view".into(),
-            ),
-        );
-    }
-    let curves = crate::report::plot::plot_model_curves(&fit.model)?
-        .into_iter()
-        .map(|(name, img)| Figure::new(name.clone(), img, String::new()))
-        .collect();
-    // Data coloured by distance to the model.
-    let dist = distances_to_model(&fit.model, &object.points);
-    let hi = percentile(&dist, 0.98).max(1e-9);
-    let cols: Vec<[f64; 3]> = dist.iter().map(|&d| render::colormap(d / hi)).collect();
-    let onorm = (object.normals.len() == object.len()).then_some(object.normals.as_slice());
-    let rms = (dist
-        .iter()
-        .filter(|d| d.is_finite())
-        .map(|d| d * d)
-        .sum::<f64>()
-        / dist.len().max(1) as f64)
-        .sqrt();
-    let distance = vec![
-        Figure::new(
-            "object points by distance to the model",
-            render::render_points(&object.points, onorm, &cols, &view3(480, 360))?,
-            String::new(),
-        ),
-        Figure::new(
-            "colour scale",
-            crate::report::plot::colour_bar(0.0, hi, unit, 480, 70)?,
-            String::new(),
-        ),
-    ];
-    let mut distance = distance;
-    if let Some(t) = &cfg.truth {
-        let dt = distances_to_model(t, &object.points);
-        let cols: Vec<[f64; 3]> = dt.iter().map(|&d| render::colormap(d / hi)).collect();
-        distance.push(Figure::new(
-            "object points by distance to the truth",
-            render::render_points(&object.points, onorm, &cols, &view3(480, 360))?,
-            format!(
-                "synthetic data: measurement and segmentation error before fitting, same colour scale (RMS {:.3} {unit})",
-                (dt.iter().map(|d| d * d).sum::<f64>() / dt.len().max(1) as f64).sqrt()
-            ),
-        ));
-    }
-    let distance_summary = format!(
-        "{} object points: RMS {:.3} {unit}, median {:.3} {unit}, 98th percentile {:.3} {unit} (the colour scale's top), max {:.3} {unit} (distance to the model surface: nearest of 256 × 256 samples, refined along its normal)",
-        dist.len(),
-        rms,
-        percentile(&dist, 0.5),
-        hi,
-        percentile(&dist, 1.0)
-    );
-    let node = if fit.model.curve_names().is_empty() {
-        "root".to_string()
-    } else {
-        fit.model.curve_names().join(" + ")
-    };
-    let mut summary = vec![
-        (
-            "hierarchy".into(),
-            format!("{} — {}", cfg.hierarchy.name, cfg.hierarchy.description),
-        ),
-        ("chosen node".into(), node),
-        (
-            "fit D".into(),
-            format!(
-                "{:.4} {unit} ({:.5} at unit size), C = {:.5}",
-                fit.stats.d, fit.stats.d_unit, fit.stats.cost
-            ),
-        ),
-        ("parameters".into(), fit.stats.parameters.to_string()),
-        (
-            "points".into(),
-            format!(
-                "{} in the merged cloud, {} on the object, {} given to the fitter",
-                cloud.len(),
-                object.len(),
-                fit_points
-            ),
-        ),
-        (
-            "views".into(),
-            format!(
-                "{} capture(s): {}",
-                outcomes.len(),
-                placement_text(&cfg.placement, outcomes.len(), unit, &cfg.out)
-            ),
-        ),
-        ("total time".into(), format!("{seconds:.1} s")),
-    ];
-    if let Some(t) = &cfg.truth {
-        let tn = t.curve_names();
-        summary.insert(
-            2,
-            (
-                "true node".into(),
-                if tn.is_empty() {
-                    "root".into()
-                } else {
-                    tn.join(" + ")
-                },
-            ),
-        );
-    }
-    if let Some(e) = error {
-        summary.insert(
-            2,
-            (
-                "accuracy vs truth".into(),
-                format!("{e:.3} % of the major axis (symmetric RMS distance between the true and the recovered surface)"),
-            ),
-        );
-    }
-    let o = &cfg.fit;
-    let mut parameters = vec![
-        (
-            "captures".into(),
-            cfg.captures.iter().map(|c| relative_to(&cfg.out, c)).collect::<Vec<_>>().join(", "),
-        ),
-        ("calibration".into(), relative_to(&cfg.out, &cfg.calib)),
-        ("placement".into(), placement_text(&cfg.placement, outcomes.len(), unit, &cfg.out)),
-        ("ICP".into(), cfg.icp.to_string()),
-        (
-            "discontinuity filter".into(),
-            cfg.discontinuity.map_or("off".into(), |f| {
-                format!("a 4-neighbour farther than {} × the range marks a jump; {} pixel(s) around it dropped", f.max_jump_ratio, f.grow)
-            }),
-        ),
-        ("voxel".into(), cfg.voxel.map_or("none".into(), |v| format!("{v} {unit}"))),
-        (
-            "Gray-code decoder".into(),
-            format!(
-                "contrast ≥ {}, margin {}, ≤ {} uncertain bits, robust {}, sub-pixel {}",
-                cfg.decoder.contrast_threshold, cfg.decoder.margin, cfg.decoder.max_uncertain_bits, cfg.decoder.robust, !cfg.decoder.no_subpixel
-            ),
-        ),
-        (
-            "outlier filter".into(),
-            cfg.outliers.map_or("off".into(), |f| {
-                format!("drop object points whose mean distance to their {} nearest neighbours is over {}σ above the mean", f.k, f.std_ratio)
-            }),
-        ),
-        (
-            "segmentation".into(),
-            format!(
-                "≤ {} support planes of ≥ {:.0} % of the points, RANSAC {} hypotheses (seed {}), cut at {}σ, clusters linked within {}× the spacing",
-                cfg.segmenter.max_planes,
-                100.0 * cfg.segmenter.min_plane_fraction,
-                cfg.segmenter.ransac_iterations,
-                cfg.segmenter.seed,
-                cfg.segmenter.plane_sigma_factor,
-                cfg.segmenter.cluster_spacing_factor
-            ),
-        ),
-        ("fit points".into(), format!("at most {} (voxel-grid averaged to an even density when there are more)", cfg.max_fit_points)),
-        (
-            "fitter".into(),
-            format!(
-                "Q = {} (a freed global {} of a curve), search {:?}, optimiser {:?}, samples {:?} → {:?}, τ = {}, K = {}, final residual {:?}, robust loss {:?}; visibility {}",
-                o.q, o.global_level_weight, o.search, o.optimizer, o.samples, o.final_samples, o.tau, o.smoothness_k, o.final_residual, o.robust,
-                match &o.visibility {
-                    Some(_) => {
-                        let lit = sensors.iter().filter(|s| s.light.is_some()).count();
-                        format!(
-                            "on: model surface none of the {} view(s) could have measured (seen by the camera{}) is left out of the model→data half of Φ",
-                            sensors.len(),
-                            match lit {
-                                0 => String::new(),
-                                n if n == sensors.len() => " and lit by the view's projector or lamp".into(),
-                                n => format!("; for {n} of them also lit by their projector or lamp"),
-                            }
-                        )
-                    }
-                    None => "off (the paper's Φ)".into(),
-                }
-            ),
-        ),
-    ];
-    parameters.push((
-        "fit stages".into(),
-        fit.stages
-            .iter()
-            .map(|s| format!("{} {:.2} s (D {:.5})", s.stage, s.seconds, s.d))
-            .collect::<Vec<_>>()
-            .join("; "),
-    ));
-    let files = vec![
-        ("model.json".into(), "the generative model (genscan-model v1): curves, extrinsics, fit statistics, recognition tree".into()),
-        ("model.ply".into(), "the model tessellated (64 × 64)".into()),
-        ("cloud.ply".into(), "the merged point cloud (all views; with the desk unless it was removed in each view before merging)".into()),
-        ("object.ply".into(), "the object's points after segmentation".into()),
-    ];
-    let mut files: Vec<(String, String)> = files;
-    for (i, o) in outcomes.iter().enumerate() {
-        files.push((
-            format!("range-{i:02}.exr"),
-            format!("range image of {}", o.name),
-        ));
-    }
-    Ok(ScanReport {
-        title: cfg.title.clone(),
-        summary,
-        captures: outcomes.iter().map(|o| o.section.clone()).collect(),
-        cloud: vec![cloud_fig, seg_fig],
-        segmentation: seg_text.to_string(),
-        tree,
-        q: o.q,
-        model: model_figs,
-        curves,
-        distance,
-        distance_summary,
-        timings: stages.to_vec(),
-        parameters,
-        files,
     })
 }

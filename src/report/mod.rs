@@ -4,10 +4,14 @@
 //! its segmentation, the recognition tree drawn like the paper's fig. 8
 //! (thumbnail, D and C at every node, the chosen path highlighted), the
 //! final curves with their control points (fig. 5), the data coloured by
-//! distance to the model, timings and parameters.
+//! distance to the model, timings and parameters; near the top an
+//! interactive 3-D view ([`viewer`]) of the data, the model and the truth.
+//! Large pictures show small and open full size on a click; the long
+//! tables fold away, so a report stays a few screens long.
 
 pub mod plot;
 pub mod render;
+pub mod viewer;
 
 use base64::Engine;
 use image::RgbImage;
@@ -73,6 +77,8 @@ pub struct ScanReport {
     pub parameters: Vec<(String, String)>,
     /// Files beside the report: (name, what it holds).
     pub files: Vec<(String, String)>,
+    /// The interactive 3-D view's layers (none: no 3-D view).
+    pub scene: Option<viewer::Scene3d>,
 }
 
 /// Escapes text for HTML.
@@ -101,14 +107,23 @@ fn img_tag(img: &RgbImage, alt: &str) -> String {
     )
 }
 
+/// Pictures wider than this show at this width and open full size on a
+/// click.
+const SMALL_WIDTH: u32 = 260;
+
 fn figure(f: &Figure) -> String {
     let cap = if f.caption.is_empty() {
         format!("<b>{}</b>", esc(&f.title))
     } else {
         format!("<b>{}</b><br>{}", esc(&f.title), esc(&f.caption))
     };
+    let zoom = if f.image.width() > SMALL_WIDTH {
+        " class=\"zoom\" title=\"click to open full size\""
+    } else {
+        ""
+    };
     format!(
-        "<figure>{}<figcaption>{cap}</figcaption></figure>\n",
+        "<figure{zoom}>{}<figcaption>{cap}</figcaption></figure>\n",
         img_tag(&f.image, &f.title)
     )
 }
@@ -117,6 +132,21 @@ fn figures(fs: &[Figure]) -> String {
     format!(
         "<div class=\"row\">\n{}</div>\n",
         fs.iter().map(figure).collect::<String>()
+    )
+}
+
+/// The 3-D view: a canvas, one checkbox per layer, the scene's JSON.
+fn view3d_html(scene: &viewer::Scene3d) -> String {
+    let Some(json) = scene.to_json() else {
+        return String::new();
+    };
+    format!(
+        "<h2 id=\"view\">3-D view</h2>\n<p class=\"note\">Drag to turn, scroll to zoom, double-click to reset; the boxes show or hide each layer. \
+         The cloud is subsampled for the page; the full data are in the files beside this report.</p>\n\
+         <div class=\"view3d\"><canvas id=\"view3d\" width=\"860\" height=\"520\" style=\"background:{bg}\"></canvas>\
+         <div id=\"layers3d\" class=\"layers\"></div></div>\n\
+         <script type=\"application/json\" id=\"scene3d\">{json}</script>\n",
+        bg = viewer::BACKGROUND
     )
 }
 
@@ -183,6 +213,7 @@ table.times td.s { text-align: right; font-variant-numeric: tabular-nums; white-
 .headline div { background: #fff; border: 1px solid #dde2e8; border-radius: 6px; padding: 8px 14px; }
 .headline b { display: block; font-size: 20px; }
 .tree { overflow-x: auto; padding: 8px 0 16px; }
+.tree > ul { width: max-content; margin: 0 auto; }
 .tree ul { padding-top: 18px; position: relative; display: flex; justify-content: center; margin: 0; padding-left: 0; }
 .tree li { list-style: none; position: relative; padding: 18px 6px 0; text-align: center; }
 .tree li::before, .tree li::after { content: ""; position: absolute; top: 0; right: 50%; width: 50%; height: 18px; border-top: 2px solid #b9c1cc; }
@@ -200,6 +231,16 @@ table.times td.s { text-align: right; font-variant-numeric: tabular-nums; white-
 .node .meta { font-size: 11.5px; color: #5b6573; }
 .legend span { display: inline-block; padding: 1px 8px; border-radius: 4px; margin-right: 8px; font-size: 13px; }
 code { background: #eef1f5; padding: 1px 4px; border-radius: 3px; }
+figure.zoom img { max-width: 260px; cursor: zoom-in; }
+figure.zoom figcaption { max-width: 260px; }
+figure.zoom.big img { max-width: 100%; cursor: zoom-out; }
+figure.zoom.big figcaption { max-width: 480px; }
+.view3d { display: flex; gap: 14px; align-items: flex-start; flex-wrap: wrap; }
+.view3d canvas { border: 1px solid #dde2e8; border-radius: 6px; cursor: grab; max-width: 100%; touch-action: none; }
+.layers label { display: block; font-size: 14px; margin: 4px 0; }
+details { margin: 6px 0; }
+details > summary { cursor: pointer; font-weight: 600; }
+@media print { figure.zoom img { max-width: 100%; } details { display: block; } }
 "#;
 
 /// The whole report as one HTML document.
@@ -229,33 +270,14 @@ pub fn to_html(r: &ScanReport) -> String {
         .cloned()
         .collect();
     s += &table(&rest);
-    s += "<p class=\"note\">Contents: <a href=\"#inputs\">inputs and decoding</a> · <a href=\"#cloud\">cloud and segmentation</a> · <a href=\"#tree\">recognition tree</a> · <a href=\"#model\">model and curves</a> · <a href=\"#distance\">fit quality</a> · <a href=\"#times\">timings and parameters</a></p>\n";
+    s += "<p class=\"note\">Contents: <a href=\"#view\">3-D view</a> · <a href=\"#inputs\">inputs and decoding</a> · <a href=\"#cloud\">cloud and segmentation</a> · <a href=\"#tree\">recognition tree</a> · <a href=\"#model\">model and curves</a> · <a href=\"#distance\">fit quality</a> · <a href=\"#times\">timings and parameters</a></p>\n";
+
+    if let Some(scene) = &r.scene {
+        s += &view3d_html(scene);
+    }
 
     s += "<h2 id=\"inputs\">Inputs and decoding</h2>\n";
-    for (i, c) in r.captures.iter().enumerate() {
-        s += &format!(
-            "<h3>{} — {}</h3>\n<p class=\"note\">{}</p>\n",
-            esc(&c.name),
-            esc(&c.kind),
-            esc(&c.summary)
-        );
-        if i > 0 && c.kind == r.captures[0].kind {
-            // Further views of the same kind look like the first: one
-            // input frame and the range image are enough to tell them apart.
-            let mut few: Vec<Figure> = c.frames.iter().take(1).cloned().collect();
-            few.push(c.range.clone());
-            s += &figures(&few);
-            continue;
-        }
-        s += "<div class=\"row\">";
-        for f in &c.frames {
-            s += &figure(f);
-        }
-        s += "</div>\n<p class=\"note\">Decoded maps (false colour) and the triangulated range image:</p>\n";
-        let mut maps = c.maps.clone();
-        maps.push(c.range.clone());
-        s += &figures(&maps);
-    }
+    s += &captures_html(&r.captures);
 
     s += "<h2 id=\"cloud\">Merged cloud and segmentation</h2>\n";
     s += &format!(
@@ -287,7 +309,11 @@ pub fn to_html(r: &ScanReport) -> String {
     s += &format!("<p class=\"note\">{}</p>\n", esc(&r.distance_summary));
     s += &figures(&r.distance);
 
-    s += "<h2 id=\"times\">Timings</h2>\n<table class=\"kv times\">\n";
+    let total: f64 = r.timings.iter().map(|t| t.1).sum();
+    s += &format!(
+        "<h2 id=\"times\">Timings, parameters and files</h2>\n<details><summary>Timings of {} stages ({total:.1} s)</summary>\n<table class=\"kv times\">\n",
+        r.timings.len()
+    );
     for (name, secs, detail) in &r.timings {
         s += &format!(
             "<tr><th>{}</th><td class=\"s\">{secs:.2} s</td><td>{}</td></tr>\n",
@@ -295,9 +321,13 @@ pub fn to_html(r: &ScanReport) -> String {
             esc(detail)
         );
     }
-    s += "</table>\n<h2>Parameters</h2>\n";
+    s += "</table>\n</details>\n<details><summary>Parameters</summary>\n";
     s += &table(&r.parameters);
-    s += "<h2>Files</h2>\n<table class=\"kv\">\n";
+    s += "</details>\n";
+    s += &format!(
+        "<details open><summary>Files beside this report ({})</summary>\n<table class=\"kv\">\n",
+        r.files.len()
+    );
     for (f, what) in &r.files {
         s += &format!(
             "<tr><th><a href=\"{0}\">{0}</a></th><td>{1}</td></tr>\n",
@@ -305,6 +335,53 @@ pub fn to_html(r: &ScanReport) -> String {
             esc(what)
         );
     }
-    s += "</table>\n</body>\n</html>\n";
+    s += &format!(
+        "</table>\n</details>\n<script>{}</script>\n</body>\n</html>\n",
+        viewer::VIEWER_JS
+    );
+    s
+}
+
+/// The inputs section: the first capture of each kind in full (frames,
+/// decoded maps, range image); further views of a kind look like their
+/// first, so they share one row of range images, their numbers folded.
+fn captures_html(captures: &[CaptureSection]) -> String {
+    let mut s = String::new();
+    let mut further: Vec<&CaptureSection> = Vec::new();
+    for (i, c) in captures.iter().enumerate() {
+        if captures[..i].iter().any(|p| p.kind == c.kind) {
+            further.push(c);
+            continue;
+        }
+        s += &format!(
+            "<h3>{} — {}</h3>\n<p class=\"note\">{}</p>\n",
+            esc(&c.name),
+            esc(&c.kind),
+            esc(&c.summary)
+        );
+        s += &figures(&c.frames);
+        s += "<p class=\"note\">Decoded maps (false colour, each with its scale) and the triangulated range image:</p>\n";
+        let mut maps = c.maps.clone();
+        maps.push(c.range.clone());
+        s += &figures(&maps);
+    }
+    if !further.is_empty() {
+        s += &format!("<h3>Further views ({})</h3>\n", further.len());
+        let ranges: Vec<Figure> = further
+            .iter()
+            .map(|c| Figure {
+                title: format!("{}: range image", c.name),
+                ..c.range.clone()
+            })
+            .collect();
+        s += &figures(&ranges);
+        s += "<details><summary>Decoding numbers of each further view</summary>\n";
+        let rows: Vec<(String, String)> = further
+            .iter()
+            .map(|c| (c.name.clone(), c.summary.clone()))
+            .collect();
+        s += &table(&rows);
+        s += "</details>\n";
+    }
     s
 }

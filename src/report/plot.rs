@@ -186,8 +186,20 @@ pub fn plot_model_curves(model: &GenerativeModel) -> Result<Vec<(String, RgbImag
     Ok(out)
 }
 
-/// A bar of the distance colour map with its range written under it.
-pub fn colour_bar(lo: f64, hi: f64, unit: &str, width: u32, height: u32) -> PlotResult {
+/// A picture with its colour scale under it: a bar of
+/// [`super::render::colormap`] over `lo..hi`, ticks and `label` (what the
+/// colour means, with its unit), as wide as the picture (at least 260 px).
+pub fn with_colour_bar(img: &RgbImage, lo: f64, hi: f64, label: &str) -> PlotResult {
+    let w = img.width().max(260);
+    let bar = colour_bar(lo, hi, label, w, 58)?;
+    let mut out = RgbImage::from_pixel(w, img.height() + bar.height(), image::Rgb([255, 255, 255]));
+    image::imageops::replace(&mut out, img, ((w - img.width()) / 2) as i64, 0);
+    image::imageops::replace(&mut out, &bar, 0, img.height() as i64);
+    Ok(out)
+}
+
+/// A bar of the colour map over `lo..hi` with ticks and `label` under it.
+pub fn colour_bar(lo: f64, hi: f64, label: &str, width: u32, height: u32) -> PlotResult {
     ensure_font();
     let mut buf = vec![255u8; (width * height * 3) as usize];
     {
@@ -203,7 +215,7 @@ pub fn colour_bar(lo: f64, hi: f64, unit: &str, width: u32, height: u32) -> Plot
             .disable_y_mesh()
             .disable_y_axis()
             .disable_x_mesh()
-            .x_desc(format!("distance to the model ({unit})"))
+            .x_desc(label)
             .label_style(("sans-serif", 12))
             .draw()
             .map_err(err)?;

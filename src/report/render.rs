@@ -26,6 +26,11 @@ pub struct View {
     pub height: u32,
     /// Vertical field of view.
     pub fov_deg: f64,
+    /// Camera-frame data seen from the camera itself: at azimuth and
+    /// elevation 0 the eye sits at the origin (where the camera that took
+    /// the data was) and turns toward the object, framing it. Data behind
+    /// that camera, and any other angle, use the orbit.
+    pub from_camera: bool,
 }
 
 impl View {
@@ -40,6 +45,16 @@ impl View {
             width,
             height,
             fov_deg: 30.0,
+            from_camera: false,
+        }
+    }
+
+    /// [`View::camera_frame`] at azimuth = elevation = 0 from where the
+    /// camera stood ([`View::from_camera`]).
+    pub fn as_the_camera_saw_it(width: u32, height: u32) -> Self {
+        View {
+            from_camera: true,
+            ..View::camera_frame(0.0, 0.0, width, height)
         }
     }
 }
@@ -62,6 +77,13 @@ struct Eye {
 
 impl Eye {
     fn new(view: &View, centre: Point3<f64>, radius: f64) -> Eye {
+        let at_origin = view.from_camera
+            && view.azimuth_deg == 0.0
+            && view.elevation_deg == 0.0
+            && centre.coords.dot(&view.forward) > radius * 1.05;
+        if at_origin {
+            return Eye::at_origin(view, centre, radius);
+        }
         let up0 = view.up.normalize();
         let f0 = (view.forward - up0 * view.forward.dot(&up0)).normalize();
         let r0 = f0.cross(&up0);
@@ -89,6 +111,28 @@ impl Eye {
             up,
             tan_half,
             aspect: view.width as f64 / view.height.max(1) as f64,
+        }
+    }
+
+    /// The eye at the origin turned toward `centre`, the sphere filling
+    /// the picture's height.
+    fn at_origin(view: &View, centre: Point3<f64>, radius: f64) -> Eye {
+        let dist = centre.coords.norm();
+        let forward = centre.coords / dist;
+        let mut right = forward.cross(&view.up.normalize());
+        if right.norm() < 1e-6 {
+            right = forward.cross(&view.forward.normalize());
+        }
+        let right = right.normalize();
+        let up = right.cross(&forward).normalize();
+        let aspect = view.width as f64 / view.height.max(1) as f64;
+        Eye {
+            origin: Point3::origin(),
+            forward,
+            right,
+            up,
+            tan_half: radius / (dist * dist - radius * radius).sqrt() * 1.05 / aspect.min(1.0),
+            aspect,
         }
     }
 
@@ -127,6 +171,27 @@ pub fn bounding_sphere(points: &[Point3<f64>]) -> Option<(Point3<f64>, f64)> {
     let r = points.iter().map(|p| (p - c).norm()).fold(0.0, f64::max);
     Some((c, r.max(1e-9)))
 }
+
+/// Colours of a cloud that stand out on the background: one saturated
+/// blue when the points have normals (the shading shows the shape), else
+/// a ramp over depth (camera-frame z) so the shape still reads.
+pub fn cloud_colours(points: &[Point3<f64>], normals: Option<&[Vector3<f64>]>) -> Vec<[f64; 3]> {
+    if normals.is_some() {
+        return vec![CLOUD_COLOUR; points.len()];
+    }
+    let (lo, hi) = points
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), p| {
+            (a.min(p.z), b.max(p.z))
+        });
+    points
+        .iter()
+        .map(|p| colormap(if hi > lo { (p.z - lo) / (hi - lo) } else { 0.5 }))
+        .collect()
+}
+
+/// The colour of points with normals in `show` and the report.
+pub const CLOUD_COLOUR: [f64; 3] = [0.22, 0.47, 0.85];
 
 /// Background grey of every picture.
 const BACKGROUND: [u8; 3] = [238, 240, 243];
@@ -252,17 +317,7 @@ pub fn render_points_framed(
 /// there is no data. `tint` overrides the depth tint per pixel.
 pub fn render_range(range: &RangeImage, tint: Option<&[[f64; 3]]>) -> RgbImage {
     let (w, h) = (range.width, range.height);
-    let zs: Vec<f64> = range
-        .points
-        .iter()
-        .filter(|p| p[2].is_finite())
-        .map(|p| p[2] as f64)
-        .collect();
-    let (zmin, zmax) = zs
-        .iter()
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &z| {
-            (a.min(z), b.max(z))
-        });
+    let (zmin, zmax) = depth_range(range).unwrap_or((0.0, 0.0));
     let light = Vector3::new(-0.3, -0.5, -1.0).normalize();
     let mut img = RgbImage::from_pixel(w, h, image::Rgb(BACKGROUND));
     for y in 0..h {
@@ -297,8 +352,7 @@ pub fn render_range(range: &RangeImage, tint: Option<&[[f64; 3]]>) -> RgbImage {
                     } else {
                         0.5
                     };
-                    let c = colormap(0.15 + 0.7 * t);
-                    c.map(|v| 0.4 * v + 0.6)
+                    colormap(t)
                 }
             };
             img.put_pixel(
@@ -309,6 +363,20 @@ pub fn render_range(range: &RangeImage, tint: Option<&[[f64; 3]]>) -> RgbImage {
         }
     }
     img
+}
+
+/// Nearest and farthest depth (z) of a range image's points: the range of
+/// [`render_range`]'s depth tint (`colormap` over it, near blue).
+pub fn depth_range(range: &RangeImage) -> Option<(f64, f64)> {
+    range
+        .points
+        .iter()
+        .filter(|p| p[2].is_finite())
+        .map(|p| p[2] as f64)
+        .fold(None, |acc, z| match acc {
+            None => Some((z, z)),
+            Some((a, b)) => Some((f64::min(a, z), f64::max(b, z))),
+        })
 }
 
 /// A perceptually ordered blue → green → yellow → red ramp (0–1 per channel).

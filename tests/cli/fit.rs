@@ -58,9 +58,15 @@ fn fit_writes_a_model_that_reloads_to_the_same_mesh() {
     assert!(!f.tree.is_empty() && f.stats.is_some());
     let err = genscan_fit::metrics::error_percent(&truth, &f.model);
     assert!(err < 1.0, "error {err} %");
-    // The OBJ is the model file's own tessellation.
+    // The OBJ is the model file's own tessellation (comments aside).
     let obj = std::fs::read_to_string(&mesh).unwrap();
-    assert_eq!(obj, f.model.tessellate(64, 64).to_obj());
+    let body = |s: &str| -> Vec<String> {
+        s.lines()
+            .filter(|l| !l.starts_with('#'))
+            .map(String::from)
+            .collect()
+    };
+    assert_eq!(body(&obj), body(&f.model.tessellate(64, 64).to_obj()));
     let shown = ok(&["model", "show", model.to_str().unwrap()]);
     assert!(
         shown.contains("cross_section") && shown.contains("control points"),

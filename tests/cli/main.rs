@@ -1,6 +1,7 @@
 //! End-to-end tests through the `genscan` binary. One test binary (as
 //! ripgrep does); each area has its own module, helpers live in `util`.
 
+mod browser;
 mod calib;
 mod calibrate;
 mod demo;
@@ -9,5 +10,6 @@ mod graycode;
 mod merge;
 mod scan;
 mod shadow;
+mod show;
 mod synth;
 mod util;

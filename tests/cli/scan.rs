@@ -70,6 +70,10 @@ const PAIRED: &[&str] = &[
     "b",
     "code",
     "span",
+    "details",
+    "summary",
+    "canvas",
+    "label",
 ];
 
 /// The report parses as HTML, its paired tags balance, and every embedded
@@ -97,10 +101,12 @@ fn check_report(path: &Path) -> usize {
             .take_while(|c| c.is_ascii_alphanumeric())
             .collect::<String>()
             .to_ascii_lowercase();
-        if name == "style" && !closing {
-            // Skip the stylesheet's body (it may hold '>' in selectors).
-            let close = rest.find("</style>").expect("style closed");
-            rest = &rest[close + "</style>".len()..];
+        if (name == "style" || name == "script") && !closing {
+            // Skip the stylesheet's and scripts' bodies (they may hold '<'
+            // and '>').
+            let end = format!("</{name}>");
+            let close = rest.find(&end).expect("style or script closed");
+            rest = &rest[close + end.len()..];
             continue;
         }
         if !PAIRED.contains(&name.as_str()) {
@@ -174,6 +180,12 @@ fn check_outputs(out: &Path) -> ModelFile {
     let mesh = genscan_reconstruct::io::read_ply_mesh(out.join("model.ply")).unwrap();
     assert_eq!(mesh.vertices.len(), 64 * 64);
     assert!(!mesh.triangles.is_empty());
+    // The same mesh as glTF binary, valid for a glTF reader.
+    let glb = std::fs::read(out.join("model.glb")).unwrap();
+    let doc = gltf::Gltf::from_slice(&glb).expect("model.glb validates");
+    let prim = doc.meshes().next().unwrap().primitives().next().unwrap();
+    let pos = prim.get(&gltf::Semantic::Positions).unwrap();
+    assert_eq!(pos.count(), 64 * 64);
     let cloud = genscan_reconstruct::io::read_ply(out.join("cloud.ply")).unwrap();
     let object = genscan_reconstruct::io::read_ply(out.join("object.ply")).unwrap();
     // (A scan whose object was moved between views has its desk removed
@@ -208,10 +220,42 @@ fn check_outputs(out: &Path) -> ModelFile {
     model
 }
 
+/// A case scanned once per test run (its output folder kept), for the tests
+/// that look at the same scan in different ways.
+pub struct Scanned {
+    pub out: PathBuf,
+    pub model: ModelFile,
+    pub err: f64,
+    pub stdout: String,
+}
+
+pub fn scanned(name: &str, hierarchy: &str) -> &'static Scanned {
+    static SPOON: OnceLock<Scanned> = OnceLock::new();
+    static BANANA: OnceLock<Scanned> = OnceLock::new();
+    let cell = match name {
+        "spoon-structured-light" => &SPOON,
+        "banana-shadow-sweep" => &BANANA,
+        _ => panic!("no cached scan of {name}"),
+    };
+    cell.get_or_init(|| {
+        let d = tempfile::tempdir().unwrap().keep();
+        let (model, err, stdout) = scan_case_into(name, hierarchy, &d.join("out"));
+        Scanned {
+            out: d.join("out"),
+            model,
+            err,
+            stdout,
+        }
+    })
+}
+
 fn scan_case(name: &str, hierarchy: &str) -> (ModelFile, f64, String) {
-    let (_, _, truth) = case(name);
     let d = tempfile::tempdir().unwrap();
-    let out = d.path().join("out");
+    scan_case_into(name, hierarchy, &d.path().join("out"))
+}
+
+fn scan_case_into(name: &str, hierarchy: &str, out: &Path) -> (ModelFile, f64, String) {
+    let (_, _, truth) = case(name);
     let mut args = scan_args(name);
     assert!(
         args.contains(&format!("--hierarchy={hierarchy}")),
@@ -229,7 +273,7 @@ fn scan_case(name: &str, hierarchy: &str) -> (ModelFile, f64, String) {
             "no `{stage}` stage line in:\n{stdout}"
         );
     }
-    let model = check_outputs(&out);
+    let model = check_outputs(out);
     let truth = ModelFile::read(&truth).unwrap().model;
     let err = genscan_fit::metrics::error_percent(&truth, &model.model);
     (model, err, stdout)
@@ -237,7 +281,8 @@ fn scan_case(name: &str, hierarchy: &str) -> (ModelFile, f64, String) {
 
 #[test]
 fn shadow_scan_writes_every_output_and_a_banana_model() {
-    let (model, err, out) = scan_case("banana-shadow-sweep", "banana");
+    let s = scanned("banana-shadow-sweep", "banana");
+    let (model, err, out) = (&s.model, s.err, &s.stdout);
     assert_eq!(model.hierarchy, "banana");
     assert!(
         model.tree.len() >= 4,
@@ -260,7 +305,8 @@ fn shadow_scan_writes_every_output_and_a_banana_model() {
 /// Every output file is checked by `scan_case`.
 #[test]
 fn structured_light_spoon_is_recovered_within_one_percent() {
-    let (model, err, out) = scan_case("spoon-structured-light", "spoon");
+    let s = scanned("spoon-structured-light", "spoon");
+    let (model, err, out) = (&s.model, s.err, &s.stdout);
     assert_eq!(model.hierarchy, "spoon");
     assert!(
         model.tree.len() >= 4,
@@ -286,7 +332,8 @@ fn structured_light_spoon_is_recovered_within_one_percent() {
 /// bend for an off-centre cross-section (scale + cross_section, 1.26 %).
 #[test]
 fn shadow_sweep_banana_is_recovered_within_one_percent() {
-    let (model, err, out) = scan_case("banana-shadow-sweep", "banana");
+    let s = scanned("banana-shadow-sweep", "banana");
+    let (model, err, out) = (&s.model, s.err, &s.stdout);
     assert_eq!(model.hierarchy, "banana");
     assert!(
         model.node == ["rotation", "scale", "cross_section"] && err <= 1.0,

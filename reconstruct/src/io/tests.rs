@@ -351,3 +351,62 @@ mod prop {
         }
     }
 }
+
+/// A GLB read back by the `gltf` crate (which validates the document):
+/// the primitive's mode, vertex count, positions, normals and indices.
+fn read_glb(path: &std::path::Path) -> (gltf::mesh::Mode, Vec<[f32; 3]>, usize, Vec<u32>, f32) {
+    let bytes = std::fs::read(path).unwrap();
+    let doc = gltf::Gltf::from_slice(&bytes).expect("GLB validates and loads");
+    let blob = doc.blob.clone().expect("GLB has its binary chunk");
+    assert_eq!(doc.meshes().count(), 1);
+    let node = doc.nodes().next().unwrap();
+    let scale = node.transform().decomposed().2[0];
+    let prim = doc.meshes().next().unwrap().primitives().next().unwrap();
+    let reader = prim.reader(|_| Some(&blob));
+    let pos: Vec<[f32; 3]> = reader.read_positions().unwrap().collect();
+    let normals = reader.read_normals().map_or(0, |n| n.count());
+    let idx: Vec<u32> = reader
+        .read_indices()
+        .map(|i| i.into_u32().collect())
+        .unwrap_or_default();
+    (prim.mode(), pos, normals, idx, scale)
+}
+
+#[test]
+fn glb_meshes_and_clouds_validate_and_round_trip() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut mesh = TriangleMesh {
+        vertices: cloud(true, true, false),
+        triangles: (0..50).map(|i| [i, i + 1, i + 2]).collect(),
+    };
+    mesh.vertices.unit = "mm".into();
+    let p = dir.path().join("m.glb");
+    write_mesh(&p, &mesh, PlyFormat::default()).unwrap();
+    let (mode, pos, normals, idx, scale) = read_glb(&p);
+    assert_eq!(mode, gltf::mesh::Mode::Triangles);
+    assert_eq!(pos.len(), mesh.vertices.len());
+    assert_eq!(normals, mesh.vertices.len());
+    assert_eq!(idx, mesh.triangles.concat());
+    assert!((scale - 0.001).abs() < 1e-9, "mm → m scale {scale}");
+    for (a, b) in pos.iter().zip(&mesh.vertices.points) {
+        assert!((a[0] as f64 - b.x).abs() < 1e-4 && (a[2] as f64 - b.z).abs() < 1e-3);
+    }
+    // A cloud: POINTS, no indices; normals left out when one is missing.
+    let mut c = cloud(true, false, true);
+    c.normals[3] = Vector3::zeros();
+    let p = dir.path().join("c.glb");
+    write_glb_cloud(&p, &c, GlbFrame::YUp).unwrap();
+    let (mode, pos, normals, idx, scale) = read_glb(&p);
+    assert_eq!(mode, gltf::mesh::Mode::Points);
+    assert_eq!((pos.len(), normals, idx.len(), scale), (c.len(), 0, 0, 1.0));
+    // Bad meshes are refused before anything is written.
+    let bad = TriangleMesh {
+        triangles: vec![[0, 1, 99]],
+        ..mesh.clone()
+    };
+    let e = write_mesh(dir.path().join("bad.glb"), &bad, PlyFormat::default()).unwrap_err();
+    assert!(e.to_string().contains("vertex 99"), "{e}");
+    assert!(!dir.path().join("bad.glb").exists());
+    let e = write_mesh(dir.path().join("m.stl"), &mesh, PlyFormat::default()).unwrap_err();
+    assert!(e.to_string().contains(".glb"), "{e}");
+}
