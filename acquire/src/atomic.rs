@@ -8,7 +8,7 @@
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use crate::AcquireError;
 
@@ -16,6 +16,11 @@ use crate::AcquireError;
 /// same folder, which is flushed, synced and renamed over `path` only when
 /// everything succeeded. On any error the temporary file is removed and
 /// `path` is left as it was.
+///
+/// The result looks as if the file had been written in place: a new file
+/// gets the mode the umask gives (not the temporary file's private 0600),
+/// an existing file keeps its mode, and a `path` that is a symbolic link
+/// stays a link, its target replaced.
 ///
 /// ```
 /// use std::io::Write;
@@ -28,19 +33,54 @@ pub fn write_atomic_with<F>(path: &Path, write: F) -> std::io::Result<()>
 where
     F: FnOnce(&mut BufWriter<&mut File>) -> std::io::Result<()>,
 {
-    let dir = path
+    let target = through_links(path)?;
+    let dir = target
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir)?;
+    let existing = std::fs::metadata(&target).ok().filter(|m| m.is_file());
+    let mut builder = tempfile::Builder::new();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        // Created with 0666 the umask applies, as for any new file.
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    let mut tmp = builder.tempfile_in(dir)?;
     {
         let mut w = BufWriter::new(tmp.as_file_mut());
         write(&mut w)?;
         w.flush()?;
     }
+    if let Some(m) = existing {
+        tmp.as_file().set_permissions(m.permissions())?;
+    }
     tmp.as_file().sync_all()?;
-    tmp.persist(path).map_err(|e| e.error)?;
+    tmp.persist(&target).map_err(|e| e.error)?;
     Ok(())
+}
+
+/// The file a write to `path` should replace: `path` itself, or the final
+/// target of the symbolic links it names (which need not exist yet).
+fn through_links(path: &Path) -> std::io::Result<PathBuf> {
+    let mut p = path.to_path_buf();
+    // A bounded walk, as the system's own path resolution (40 links).
+    for _ in 0..40 {
+        match std::fs::symlink_metadata(&p) {
+            Ok(m) if m.file_type().is_symlink() => {
+                let to = std::fs::read_link(&p)?;
+                p = match p.parent() {
+                    Some(parent) if to.is_relative() => parent.join(to),
+                    _ => to,
+                };
+            }
+            _ => return Ok(p),
+        }
+    }
+    Err(std::io::Error::other(format!(
+        "{}: too many levels of symbolic links",
+        path.display()
+    )))
 }
 
 /// Writes `bytes` to `path` through a temporary file in the same folder.
@@ -75,5 +115,41 @@ mod tests {
         let path = Path::new("/nonexistent-genscan-dir/out.bin");
         let err = write_atomic(path, b"x").unwrap_err().to_string();
         assert!(err.contains("/nonexistent-genscan-dir/out.bin"), "{err}");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn outputs_get_the_umask_mode_and_keep_an_existing_mode() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
+        // What the umask gives a plain new file here.
+        let plain = dir.path().join("plain");
+        std::fs::write(&plain, b"x").unwrap();
+        let new = dir.path().join("new.bin");
+        write_atomic(&new, b"new").unwrap();
+        assert_eq!(mode(&new), mode(&plain));
+        let old = dir.path().join("old.bin");
+        std::fs::write(&old, b"old").unwrap();
+        std::fs::set_permissions(&old, std::fs::Permissions::from_mode(0o640)).unwrap();
+        write_atomic(&old, b"replaced").unwrap();
+        assert_eq!(mode(&old), 0o640);
+        assert_eq!(std::fs::read(&old).unwrap(), b"replaced");
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn a_symlinked_output_stays_a_link_and_its_target_is_replaced() {
+        let dir = tempfile::tempdir().unwrap();
+        let real = dir.path().join("real.bin");
+        std::fs::write(&real, b"old").unwrap();
+        let link = dir.path().join("link.bin");
+        std::os::unix::fs::symlink("real.bin", &link).unwrap();
+        write_atomic(&link, b"new").unwrap();
+        assert!(std::fs::symlink_metadata(&link)
+            .unwrap()
+            .file_type()
+            .is_symlink());
+        assert_eq!(std::fs::read(&real).unwrap(), b"new");
     }
 }

@@ -70,19 +70,33 @@ impl TriangleMesh {
     }
 }
 
-/// Writes `bytes` to a temporary file beside `path`, then renames it.
+/// Writes `bytes` to a temporary file beside `path`, then renames it, as
+/// if written in place: a new file gets the umask's mode, an existing one
+/// keeps its mode, a symbolic link keeps pointing at its (replaced) target.
+/// (`fit` depends on no other crate, so it cannot share acquire's writer.)
 pub(crate) fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FitError> {
     let io = |source| FitError::Io {
         path: path.into(),
         source,
     };
-    let dir = path
+    let target = std::fs::canonicalize(path).unwrap_or_else(|_| path.to_path_buf());
+    let dir = target
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let mut tmp = tempfile::NamedTempFile::new_in(dir).map_err(io)?;
+    let existing = std::fs::metadata(&target).ok().filter(|m| m.is_file());
+    let mut builder = tempfile::Builder::new();
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        builder.permissions(std::fs::Permissions::from_mode(0o666));
+    }
+    let mut tmp = builder.tempfile_in(dir).map_err(io)?;
     tmp.write_all(bytes).map_err(io)?;
-    tmp.persist(path).map_err(|e| io(e.error))?;
+    if let Some(m) = existing {
+        tmp.as_file().set_permissions(m.permissions()).map_err(io)?;
+    }
+    tmp.persist(&target).map_err(|e| io(e.error))?;
     Ok(())
 }
 
