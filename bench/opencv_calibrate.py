@@ -7,8 +7,8 @@ images (run by hand; needs `pip install opencv-contrib-python-headless`).
         ../shared/data/shadow-two-plane-lowres/calib/*.jpg
 
 Prints RMS, fx, fy, cx, cy for both, their differences and the wall-time
-ratio. The refinement window follows genscan's default rule (0.45 × the
-smallest corner spacing, clamped to 2..11 px half size) so both refine alike.
+ratio. The refinement window follows genscan's default rule (0.3 × the
+smallest corner spacing, clamped to 2..8 px half size) so both refine alike.
 """
 import argparse
 import json
@@ -49,7 +49,7 @@ def main():
                 np.linalg.norm(np.diff(pts, axis=1), axis=2).min(),
                 np.linalg.norm(np.diff(pts, axis=0), axis=2).min(),
             )
-            half = int(min(11, max(2, np.floor(0.45 * spacing))))
+            half = int(min(8, max(2, np.floor(0.3 * spacing))))
             crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_MAX_ITER, 30, 1e-3)
             c = cv2.cornerSubPix(g, c, (half, half), (-1, -1), crit)
             objs.append(obj)

@@ -75,5 +75,42 @@ fn bench(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, bench);
+/// The 23 FLIR views of `../shared/data` from files to camera, as
+/// `genscan calibrate camera` does it (decode, detect, refine, calibrate
+/// with outlier rejection). `bench/opencv_calibrate.py` times OpenCV's
+/// imread + findChessboardCorners + cornerSubPix + calibrateCamera on the
+/// same files for the ratio.
+fn bench_flir(c: &mut Criterion) {
+    use genscan_calibration::camera_calib::OutlierRejection;
+    use genscan_calibration::views::detect_views;
+    let dir = Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../shared/data/calib-flir-1280x1024"
+    ));
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        eprintln!("skipping the FLIR bench: {} is absent", dir.display());
+        return;
+    };
+    let mut paths: Vec<_> = entries
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "jpg"))
+        .collect();
+    paths.sort();
+    let board = BoardSpec::new(9, 6, 40.0).unwrap();
+    let cal = CameraCalibrator {
+        rejection: Some(OutlierRejection::default()),
+        ..Default::default()
+    };
+    let mut g = c.benchmark_group("flir");
+    g.sample_size(10);
+    g.bench_function("calibrate_flir_23_views_from_files", |b| {
+        b.iter(|| {
+            let det = detect_views(&paths, &board, &CheckerboardDetector::default()).unwrap();
+            cal.calibrate(black_box(&det.views), det.size).unwrap()
+        })
+    });
+    g.finish();
+}
+
+criterion_group!(benches, bench, bench_flir);
 criterion_main!(benches);

@@ -1,12 +1,15 @@
 //! Checkerboard inner-corner detection.
 //!
-//! Finding and labelling the grid is done by the `calib-targets` crate
-//! (ChESS corner response + grid growing; robust, and it labels every corner
-//! with its grid coordinate). Its positions are ~0.15–0.25 px from OpenCV's
-//! `cornerSubPix` on real images, so each corner is then refined here with
-//! the same gradient-orthogonality iteration as `cornerSubPix` (Förstner
-//! style: at the corner q every gradient g(p) in the window is orthogonal to
-//! p − q, so q solves Σ g gᵀ · q = Σ g gᵀ · p).
+//! The grid is found from saddle points of the smoothed image, each checked
+//! on circles for four alternating sectors ([`crate::saddle`]), and grown
+//! from a seed cell one row or column at a time ([`crate::board_grid`]);
+//! only a grid of exactly the board's size whose squares alternate is
+//! accepted, so a board cut by the image edge is not found rather than
+//! found in part. Where that search finds nothing the `calib-targets`
+//! detector (ChESS response + its own grid growing) is tried. Each corner
+//! is then refined with the gradient-orthogonality iteration of OpenCV's
+//! `cornerSubPix` (Förstner style: at the corner q every gradient g(p) in
+//! the window is orthogonal to p − q, so q solves Σ g gᵀ · q = Σ g gᵀ · p).
 //!
 //! Ordering is canonical: corner `i = r·cols + c`, the column direction runs
 //! along the board's `cols` side, the grid is right-handed in the image
@@ -92,7 +95,15 @@ impl CheckerboardDetector {
         };
         let grid = match self.saddle_grid(frame, board) {
             Ok(g) => g,
-            Err(ours) => self
+            Err(Miss::Several(count)) => {
+                return Err(CalibError::SeveralBoards {
+                    image: name.to_string(),
+                    cols: board.cols,
+                    rows: board.rows,
+                    count,
+                })
+            }
+            Err(Miss::NotFound(ours)) => self
                 .calib_targets_grid(frame, board)
                 .map_err(|theirs| not_found(ours.or(theirs).unwrap_or_default()))?,
         };
@@ -114,11 +125,7 @@ impl CheckerboardDetector {
     /// The board's corners (in board order, not yet canonical) from saddle
     /// points and grid growing; on failure what was seen instead, if
     /// anything worth saying.
-    fn saddle_grid(
-        &self,
-        frame: &Frame,
-        board: &BoardSpec,
-    ) -> Result<Vec<Point2<f64>>, Option<String>> {
+    fn saddle_grid(&self, frame: &Frame, board: &BoardSpec) -> Result<Vec<Point2<f64>>, Miss> {
         let full = Plane::from_frame(frame);
         // Large images are searched at half size (squares of a board that
         // fills a phone photo are 100+ px; the circles reach 18 px), then
@@ -137,7 +144,9 @@ impl CheckerboardDetector {
         };
         let boards: Vec<&Grid> = grids.iter().filter(fits).collect();
         match boards.as_slice() {
-            [] => Err(grids.first().map(|g| size_hint(board, g.width, g.height))),
+            [] => Err(Miss::NotFound(
+                grids.first().map(|g| size_hint(board, g.width, g.height)),
+            )),
             [g] => {
                 let at = |i: usize, j: usize| {
                     let p = g.points[j * g.width + i];
@@ -153,10 +162,7 @@ impl CheckerboardDetector {
                     })
                     .collect())
             }
-            more => Err(Some(format!(
-                "; {} boards of that size are in view: show one board per image",
-                more.len()
-            ))),
+            more => Err(Miss::Several(more.len())),
         }
     }
 
@@ -218,6 +224,14 @@ impl CheckerboardDetector {
     }
 }
 
+/// Why the saddle-point search gave no board.
+enum Miss {
+    /// No grid of the board's size; what was seen instead, if anything.
+    NotFound(Option<String>),
+    /// More than one (how many): which to use is not ours to guess.
+    Several(usize),
+}
+
 /// Fills grid cells the detector left empty: each from a homography of
 /// the nearest found corners (in grid steps; local, so lens distortion
 /// hardly biases it), to be refined like the others. `None` when a gap has
@@ -266,6 +280,12 @@ fn fill_missing(g: &[Option<Point2<f64>>], b: &BoardSpec) -> Option<Vec<Point2<f
 /// board given.
 fn size_hint(board: &BoardSpec, nu: usize, nv: usize) -> String {
     let (c, r) = (board.cols, board.rows);
+    // Name the grid turned as the board was given.
+    let (nu, nv) = if (nu > nv) != (c > r) {
+        (nv, nu)
+    } else {
+        (nu, nv)
+    };
     let mut s = format!("; the largest grid found has {nu}x{nv} inner corners");
     let fits = |a: usize, b: usize| (nu, nv) == (a, b) || (nu, nv) == (b, a);
     if c >= 2 && r >= 2 && fits(c - 1, r - 1) {
@@ -443,10 +463,14 @@ pub(crate) mod tests {
     /// with 4×4 supersampling; outer squares included. Square (i, j) with
     /// i + j even is dark, so the square outside corner 0 is dark.
     pub fn render_board(cam: &Camera, pose: &Pose, b: &BoardSpec) -> Frame {
+        render_board_sampled(cam, pose, b, 4)
+    }
+
+    /// [`render_board`] with `n × n` samples per pixel.
+    pub fn render_board_sampled(cam: &Camera, pose: &Pose, b: &BoardSpec, n: u32) -> Frame {
         let inv = pose.inverse();
         let (w, h) = (cam.width, cam.height);
         let mut data = vec![0.0f32; (w * h) as usize];
-        let n = 4;
         for y in 0..h {
             for x in 0..w {
                 let mut acc = 0.0;
@@ -550,6 +574,51 @@ pub(crate) mod tests {
             );
             assert!((d.corners[8] - t[8]).norm() < 0.2);
         }
+    }
+
+    #[test]
+    fn a_smaller_board_size_names_the_grid_seen() {
+        let b = BoardSpec::new(9, 6, 20.0).unwrap();
+        let c = cam();
+        let f = render_board(&c, &pose_for(&b, 0.1, 0.2), &b);
+        let wrong = BoardSpec::new(8, 6, 20.0).unwrap();
+        let e = CheckerboardDetector::default()
+            .detect(&f, &wrong, "photo.jpg")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("photo.jpg") && e.contains("9x6 inner corners") && e.contains("--board 9x6"),
+            "{e}"
+        );
+        assert!(!e.contains("labelled"), "{e}");
+    }
+
+    #[test]
+    fn two_boards_in_one_photo_are_refused() {
+        let b = BoardSpec::new(7, 6, 25.0).unwrap();
+        let c = cam();
+        let one = render_board(&c, &pose_for(&b, 0.1, 0.2), &b);
+        let two = render_board(&c, &pose_for(&b, -0.2, 0.3), &b);
+        let (w, h) = (c.width as usize, c.height as usize);
+        let mut data = Vec::with_capacity(2 * w * h);
+        for y in 0..h {
+            data.extend_from_slice(&one.data[y * w..(y + 1) * w]);
+            data.extend_from_slice(&two.data[y * w..(y + 1) * w]);
+        }
+        let both = Frame {
+            width: 2 * c.width,
+            height: c.height,
+            bit_depth: 8,
+            data,
+        };
+        let e = CheckerboardDetector::default()
+            .detect(&both, &b, "pair.png")
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("pair.png") && e.contains("2 7x6 checkerboards"),
+            "{e}"
+        );
     }
 
     #[test]

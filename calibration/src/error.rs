@@ -67,6 +67,14 @@ pub enum CalibError {
         /// What was seen instead and a hint, starting with "; " (or empty).
         detail: String,
     },
+    /// More than one board of the size given is in view.
+    #[error("{image}: {count} {cols}x{rows} checkerboards in view; show one board per image")]
+    SeveralBoards {
+        image: String,
+        cols: usize,
+        rows: usize,
+        count: usize,
+    },
     /// Calibration input that cannot give a result (too few views, sizes
     /// differ, ...).
     #[error("{0}")]
