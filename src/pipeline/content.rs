@@ -93,7 +93,7 @@ pub(super) fn build_report(
     );
     // Tree thumbnails (node models live in the normalised frame, which keeps
     // the data's orientation).
-    let thumb_view = View::camera_frame(30.0, 25.0, 150, 112);
+    let thumb_view = View::camera_frame(30.0, 25.0, 120, 90);
     let tree: Vec<TreeNode> = fit
         .tree
         .iter()

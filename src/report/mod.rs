@@ -109,7 +109,7 @@ fn img_tag(img: &RgbImage, alt: &str) -> String {
 
 /// Pictures wider than this show at this width and open full size on a
 /// click.
-const SMALL_WIDTH: u32 = 260;
+const SMALL_WIDTH: u32 = 220;
 
 fn figure(f: &Figure) -> String {
     let cap = if f.caption.is_empty() {
@@ -143,7 +143,7 @@ fn view3d_html(scene: &viewer::Scene3d) -> String {
     format!(
         "<h2 id=\"view\">3-D view</h2>\n<p class=\"note\">Drag to turn, scroll to zoom, double-click to reset; the boxes show or hide each layer. \
          The cloud is subsampled for the page; the full data are in the files beside this report.</p>\n\
-         <div class=\"view3d\"><canvas id=\"view3d\" width=\"860\" height=\"520\" style=\"background:{bg}\"></canvas>\
+         <div class=\"view3d\"><canvas id=\"view3d\" width=\"760\" height=\"440\" style=\"background:{bg}\"></canvas>\
          <div id=\"layers3d\" class=\"layers\"></div></div>\n\
          <script type=\"application/json\" id=\"scene3d\">{json}</script>\n",
         bg = viewer::BACKGROUND
@@ -168,7 +168,7 @@ fn tree_html(nodes: &[TreeNode]) -> String {
             .map(|t| img_tag(t, &n.label))
             .unwrap_or_default();
         *out += &format!(
-            "<li><div class=\"node{}\">{thumb}<div class=\"label\">{}</div><div class=\"dc\">D = {:.4}<br>C = {:.4}</div><div class=\"meta\">{} params · {:.1} s</div></div>",
+            "<li><div class=\"node{}\">{thumb}<div class=\"label\">{}</div><div class=\"dc\">D {:.4} · C {:.4}</div><div class=\"meta\">{} params · {:.1} s</div></div>",
             if n.chosen { " chosen" } else { "" },
             esc(&n.label),
             n.d,
@@ -214,28 +214,29 @@ table.times td.s { text-align: right; font-variant-numeric: tabular-nums; white-
 .headline b { display: block; font-size: 20px; }
 .tree { overflow-x: auto; padding: 8px 0 16px; }
 .tree > ul { width: max-content; margin: 0 auto; }
-.tree ul { padding-top: 18px; position: relative; display: flex; justify-content: center; margin: 0; padding-left: 0; }
-.tree li { list-style: none; position: relative; padding: 18px 6px 0; text-align: center; }
-.tree li::before, .tree li::after { content: ""; position: absolute; top: 0; right: 50%; width: 50%; height: 18px; border-top: 2px solid #b9c1cc; }
+.tree ul { padding-top: 12px; position: relative; display: flex; justify-content: center; margin: 0; padding-left: 0; }
+.tree li { list-style: none; position: relative; padding: 12px 4px 0; text-align: center; }
+.tree li::before, .tree li::after { content: ""; position: absolute; top: 0; right: 50%; width: 50%; height: 12px; border-top: 2px solid #b9c1cc; }
 .tree li::after { right: auto; left: 50%; border-left: 2px solid #b9c1cc; }
 .tree li:only-child::before, .tree li:only-child::after { display: none; }
 .tree li:only-child { padding-top: 0; }
 .tree li:first-child::before, .tree li:last-child::after { border: 0 none; }
 .tree li:last-child::before { border-right: 2px solid #b9c1cc; }
-.tree ul ul::before { content: ""; position: absolute; top: 0; left: 50%; height: 18px; border-left: 2px solid #b9c1cc; }
+.tree ul ul::before { content: ""; position: absolute; top: 0; left: 50%; height: 12px; border-left: 2px solid #b9c1cc; }
 .tree > ul { padding-top: 0; }
-.node { display: inline-block; background: #fff; border: 2px solid #c9d0d9; border-radius: 8px; padding: 6px; min-width: 150px; opacity: 0.78; }
+.node { display: inline-block; background: #fff; border: 2px solid #c9d0d9; border-radius: 8px; padding: 6px; min-width: 124px; opacity: 0.78; }
 .node.chosen { border: 3px solid #e07b1a; background: #fff6ec; opacity: 1; box-shadow: 0 1px 6px rgba(224,123,26,0.35); }
 .node .label { font-weight: 600; font-size: 13.5px; margin-top: 3px; }
 .node .dc { font-size: 12.5px; font-variant-numeric: tabular-nums; }
 .node .meta { font-size: 11.5px; color: #5b6573; }
 .legend span { display: inline-block; padding: 1px 8px; border-radius: 4px; margin-right: 8px; font-size: 13px; }
 code { background: #eef1f5; padding: 1px 4px; border-radius: 3px; }
-figure.zoom img { max-width: 260px; cursor: zoom-in; }
-figure.zoom figcaption { max-width: 260px; }
+figure.zoom img { max-width: 220px; cursor: zoom-in; }
+figure.zoom figcaption { max-width: 220px; }
 figure.zoom.big img { max-width: 100%; cursor: zoom-out; }
 figure.zoom.big figcaption { max-width: 480px; }
-.view3d { display: flex; gap: 14px; align-items: flex-start; flex-wrap: wrap; }
+.view3d { display: flex; gap: 14px; align-items: flex-start; }
+.view3d .layers { max-width: 380px; }
 .view3d canvas { border: 1px solid #dde2e8; border-radius: 6px; cursor: grab; max-width: 100%; touch-action: none; }
 .layers label { display: block; font-size: 14px; margin: 4px 0; }
 details { margin: 6px 0; }
@@ -325,7 +326,7 @@ pub fn to_html(r: &ScanReport) -> String {
     s += &table(&r.parameters);
     s += "</details>\n";
     s += &format!(
-        "<details open><summary>Files beside this report ({})</summary>\n<table class=\"kv\">\n",
+        "<details><summary>Files beside this report ({})</summary>\n<table class=\"kv\">\n",
         r.files.len()
     );
     for (f, what) in &r.files {
@@ -371,6 +372,7 @@ fn captures_html(captures: &[CaptureSection]) -> String {
             .iter()
             .map(|c| Figure {
                 title: format!("{}: range image", c.name),
+                caption: String::new(),
                 ..c.range.clone()
             })
             .collect();

@@ -77,7 +77,7 @@ function project(view, x, y, z) {
 
 function makeView(scene, cam, canvas) {
   const focal = Math.min(canvas.width, canvas.height) * 1.6;
-  const dist = (scene.radius * 3.4) / cam.zoom;
+  const dist = (scene.radius * 2.7) / cam.zoom;
   return {
     m: viewMatrix(cam), centre: scene.centre, dist: dist,
     focal: focal, cx: canvas.width / 2, cy: canvas.height / 2,
