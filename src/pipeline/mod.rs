@@ -307,7 +307,7 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
     }
     for (label, role) in want {
         if let Some(p) = frames.files.get(&role) {
-            thumbs.push(Figure::new(label, thumbnail(p, 200)?, folder_name(p)));
+            thumbs.push(Figure::new(label, thumbnail(p, 160)?, folder_name(p)));
         }
     }
     let size = (codes.width, codes.height);
@@ -403,7 +403,7 @@ fn shadow_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxErr
         let i = ((k - 1) as f64 * f).round() as usize;
         thumbs.push(Figure::new(
             format!("frame {i} (frames 0…{})", k - 1),
-            thumbnail(&sc.files[i], 200)?,
+            thumbnail(&sc.files[i], 160)?,
             folder_name(&sc.files[i]),
         ));
     }

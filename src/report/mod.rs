@@ -143,7 +143,7 @@ fn view3d_html(scene: &viewer::Scene3d) -> String {
     format!(
         "<h2 id=\"view\">3-D view</h2>\n<p class=\"note\">Drag to turn, scroll to zoom, double-click to reset; the boxes show or hide each layer. \
          The cloud is subsampled for the page; the full data are in the files beside this report.</p>\n\
-         <div class=\"view3d\"><canvas id=\"view3d\" width=\"760\" height=\"440\" style=\"background:{bg}\"></canvas>\
+         <div class=\"view3d\"><canvas id=\"view3d\" width=\"680\" height=\"400\" style=\"background:{bg}\"></canvas>\
          <div id=\"layers3d\" class=\"layers\"></div></div>\n\
          <script type=\"application/json\" id=\"scene3d\">{json}</script>\n",
         bg = viewer::BACKGROUND
@@ -282,21 +282,21 @@ pub fn to_html(r: &ScanReport) -> String {
 
     s += "<h2 id=\"cloud\">Merged cloud and segmentation</h2>\n";
     s += &format!(
-        "<p class=\"note\">The object is separated from its support: the dominant planes (RANSAC, refined by least squares; \
+        "<details><summary>How the object was separated, in numbers</summary><p class=\"note\">The object is separated from its support: the dominant planes (RANSAC, refined by least squares; \
          points within a few noise σ removed, σ from the MAD of the plane's inliers), then the largest connected cluster \
-         above them is kept. This scan: {}</p>\n",
+         above them is kept. This scan: {}</p></details>\n",
         esc(&r.segmentation)
     );
     s += &figures(&r.cloud);
 
     s += "<h2 id=\"tree\">Recognition tree</h2>\n";
     s += &format!(
-        "<p class=\"note\">As in fig. 8 of Ramamoorthi &amp; Arvo (1999): each node is a model with one more parameter turned \
+        "<details><summary>How to read the tree</summary><p class=\"note\">As in fig. 8 of Ramamoorthi &amp; Arvo (1999): each node is a model with one more parameter turned \
          into a curve; D is the error of fit (eq. 5) and C its cost (eq. 1, Q = {}): D + N·Q, or with the floor-corrected cost \
          (the default) D less the floor F that the true surface would score on these data, + N·Q, N the level (a level that \
          only frees a held global, such as a superquadric's taper, counts as a fraction of a curve); all at unit size (major axis \
          spanning [−1, 1]). The search moves to the cheapest child while it beats its parent; the chosen path is outlined \
-         in orange.</p>\n",
+         in orange.</p></details>\n",
         r.q
     );
     s += &tree_html(&r.tree);
