@@ -56,7 +56,9 @@ const PROBE: &str = r#"<script>
 fn chromium(page: &Path, extra: &[String]) -> (String, String) {
     let profile = tempfile::tempdir().unwrap();
     let (out_path, err_path) = (profile.path().join("stdout"), profile.path().join("stderr"));
-    let exe = option_env!("GENSCAN_CHROMIUM").expect("build.rs found no Chromium");
+    let Some(exe) = option_env!("GENSCAN_CHROMIUM") else {
+        panic!("build.rs found no Chromium");
+    };
     let mut child = Command::new(exe)
         .args([
             "--headless",
@@ -126,7 +128,7 @@ fn probe(report: &Path, dir: &Path) -> serde_json::Value {
 /// the canvas background, as a fraction of the rectangle.
 fn drawn_fraction(png: &Path, rect: [f64; 4]) -> f64 {
     let img = image::open(png).unwrap().to_rgb8();
-    let bg = [0xf3, 0xf5, 0xf8];
+    let bg: [i32; 3] = [0xf3, 0xf5, 0xf8];
     let (x0, y0) = (rect[0].ceil() as u32 + 2, rect[1].ceil() as u32 + 2);
     let (x1, y1) = (
         ((rect[0] + rect[2]) as u32 - 2).min(img.width()),
@@ -137,7 +139,7 @@ fn drawn_fraction(png: &Path, rect: [f64; 4]) -> f64 {
     for y in y0..y1 {
         for x in x0..x1 {
             let p = img.get_pixel(x, y).0;
-            if (0..3).any(|k| (p[k] as i32 - bg[k] as i32).abs() > 24) {
+            if (0..3).any(|k| (p[k] as i32 - bg[k]).abs() > 24) {
                 drawn += 1;
             }
         }

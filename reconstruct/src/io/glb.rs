@@ -95,9 +95,7 @@ impl Layout {
     /// Appends `bytes` as a buffer view (`target` 34962 vertex data, 34963
     /// indices) and an accessor over it; returns the accessor's index.
     fn push(&mut self, bytes: &[u8], target: u32, mut accessor: serde_json::Value) -> usize {
-        while self.bin.len() % 4 != 0 {
-            self.bin.push(0);
-        }
+        pad(&mut self.bin, 0);
         accessor["bufferView"] = json!(self.views.len());
         self.views.push(json!({
             "buffer": 0,
@@ -207,9 +205,7 @@ pub fn glb_bytes(
         // Half a turn about x, as a quaternion (x, y, z, w).
         node["rotation"] = json!([1.0, 0.0, 0.0, 0.0]);
     }
-    while lay.bin.len() % 4 != 0 {
-        lay.bin.push(0);
-    }
+    pad(&mut lay.bin, 0);
     let doc = json!({
         "asset": { "version": "2.0", "generator": "genscan", "extras": { "unit": vertices.unit } },
         "scene": 0,
@@ -221,9 +217,7 @@ pub fn glb_bytes(
         "accessors": lay.accessors,
     });
     let mut text = serde_json::to_vec(&doc).map_err(|e| e.to_string())?;
-    while text.len() % 4 != 0 {
-        text.push(b' ');
-    }
+    pad(&mut text, b' ');
     let total = 12 + 8 + text.len() + 8 + lay.bin.len();
     let total = u32::try_from(total).map_err(|_| format!("{total} bytes: over GLB's 4 GiB"))?;
     let mut out = Vec::with_capacity(total as usize);
@@ -237,6 +231,12 @@ pub fn glb_bytes(
     out.extend_from_slice(b"BIN\0");
     out.extend_from_slice(&lay.bin);
     Ok(out)
+}
+
+/// Pads `buf` with `byte` to a multiple of 4 bytes (GLB chunks and
+/// vertex data must be 4-byte aligned).
+fn pad(buf: &mut Vec<u8>, byte: u8) {
+    buf.resize(buf.len().next_multiple_of(4), byte);
 }
 
 /// The sRGB transfer function undone (IEC 61966-2-1).
