@@ -114,6 +114,35 @@ impl Staging {
     }
 }
 
+/// A tessellated model as a reconstruct mesh in `unit` (the fit crate keeps
+/// its own minimal mesh type: it may not depend on reconstruct).
+pub fn model_mesh(
+    mesh: &genscan_fit::TriangleMesh,
+    unit: &str,
+) -> genscan_reconstruct::TriangleMesh {
+    genscan_reconstruct::TriangleMesh {
+        vertices: genscan_reconstruct::PointCloud {
+            unit: unit.to_string(),
+            ..genscan_reconstruct::PointCloud::from_points(
+                mesh.vertices
+                    .iter()
+                    .map(|&p| nalgebra::Point3::from(p))
+                    .collect(),
+            )
+        },
+        triangles: mesh.triangles.clone(),
+    }
+}
+
+/// Writes a tessellated model as PLY, OBJ or GLB by the file's extension.
+pub fn write_model_mesh(
+    mesh: &genscan_fit::TriangleMesh,
+    unit: &str,
+    path: &Path,
+) -> Result<(), genscan_reconstruct::ReconstructError> {
+    genscan_reconstruct::io::write_mesh(path, &model_mesh(mesh, unit), Default::default())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -149,33 +178,4 @@ mod tests {
         assert_eq!(std::fs::read_dir(d.path()).unwrap().count(), 0);
         assert!(Staging::new(Path::new(""), false, &[]).is_err());
     }
-}
-
-/// A tessellated model as a reconstruct mesh in `unit` (the fit crate keeps
-/// its own minimal mesh type: it may not depend on reconstruct).
-pub fn model_mesh(
-    mesh: &genscan_fit::TriangleMesh,
-    unit: &str,
-) -> genscan_reconstruct::TriangleMesh {
-    genscan_reconstruct::TriangleMesh {
-        vertices: genscan_reconstruct::PointCloud {
-            unit: unit.to_string(),
-            ..genscan_reconstruct::PointCloud::from_points(
-                mesh.vertices
-                    .iter()
-                    .map(|&p| nalgebra::Point3::from(p))
-                    .collect(),
-            )
-        },
-        triangles: mesh.triangles.clone(),
-    }
-}
-
-/// Writes a tessellated model as PLY, OBJ or GLB by the file's extension.
-pub fn write_model_mesh(
-    mesh: &genscan_fit::TriangleMesh,
-    unit: &str,
-    path: &Path,
-) -> Result<(), genscan_reconstruct::ReconstructError> {
-    genscan_reconstruct::io::write_mesh(path, &model_mesh(mesh, unit), Default::default())
 }
