@@ -76,12 +76,42 @@ impl Capture {
             rows: g.rows,
             white_black: g.white_black,
             centred: g.centred,
+            bits: g.bits.map_or([None, None], |b| [Some(b[0]), Some(b[1])]),
+            bit_order: g.bit_order,
+            code: g.code,
+            inverses: g.inverses,
         };
         layout.validate().map_err(|e| AcquireError::Manifest {
             path: self.manifest_path.clone(),
             message: e.to_string(),
         })?;
-        let frames = if !g.frames.is_empty() {
+        let in_manifest = |e: AcquireError| AcquireError::Manifest {
+            path: self.manifest_path.clone(),
+            message: e.to_string(),
+        };
+        let frames = if let Some(template) = &g.names {
+            let names = crate::graycode::FrameNames::parse(template).map_err(in_manifest)?;
+            let mut ff = names
+                .frames(&layout, &frames::list_images(&self.dir)?)
+                .map_err(in_manifest)?;
+            if layout.white_black {
+                for (role, file, key) in [
+                    (crate::FrameRole::White, &g.white, "white"),
+                    (crate::FrameRole::Black, &g.black, "black"),
+                ] {
+                    let file = file.as_ref().ok_or_else(|| AcquireError::Manifest {
+                        path: self.manifest_path.clone(),
+                        message: format!(
+                            "`names` covers the patterns; say which file is the {key} frame \
+                             (`{key} = \"…\"`) or set white_black = false"
+                        ),
+                    })?;
+                    ff.files.insert(role, self.dir.join(file));
+                }
+            }
+            crate::graycode::check_complete(&layout, &ff)?;
+            ff
+        } else if !g.frames.is_empty() {
             let mut files = std::collections::HashMap::new();
             for f in &g.frames {
                 if files.insert(f.role, self.dir.join(&f.file)).is_some() {
@@ -179,6 +209,13 @@ mod tests {
                 rows: true,
                 white_black: true,
                 centred: false,
+                bits: None,
+                bit_order: Default::default(),
+                code: Default::default(),
+                inverses: true,
+                names: None,
+                white: None,
+                black: None,
                 files: vec![],
                 frames: vec![
                     FrameEntry {

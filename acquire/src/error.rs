@@ -23,6 +23,14 @@ pub enum AcquireError {
     Layout(String),
     #[error("missing frames for the layout (it needs {expected}): {missing}")]
     MissingFrames { expected: usize, missing: String },
+    /// A capture's image count does not fit its layout.
+    #[error("{dir}: {images} images, the layout needs {needs} ({}): {layout}", count_difference(*images, *needs))]
+    FrameCount {
+        dir: String,
+        images: usize,
+        needs: usize,
+        layout: String,
+    },
     #[error("{frame}: {message}")]
     FrameMismatch { frame: String, message: String },
     #[error(
@@ -54,4 +62,12 @@ pub enum AcquireError {
         frame: String,
         message: String,
     },
+}
+
+fn count_difference(images: usize, needs: usize) -> String {
+    if images > needs {
+        format!("{} too many", images - needs)
+    } else {
+        format!("{} too few", needs - images)
+    }
 }

@@ -15,6 +15,15 @@
 //! # optional: the image files in capture order (default: the folder's
 //! # images in name order)
 //! files = ["graycode_00.png", "..."]
+//! # optional: another tool's layout
+//! bits = [11, 11]           # per axis (default ceil(log2 size))
+//! bit_order = "lsb"         # capture order: "msb" (default) or "lsb" first
+//! code = "binary"           # or "gray" (default)
+//! inverses = false          # default true; without, bits are read against (white + black)/2
+//! # optional: file names saying what each frame is (see `graycode::FrameNames`)
+//! names = "cap_{axis:x|y}_{bit:lsb}{inverse:|_inv}.png"
+//! white = "white.png"       # with `names`, when white/black are captured
+//! black = "black.png"
 //! # optional instead of `order`: every frame with its role
 //! # [[graycode.frame]]
 //! # file = "w.png"
@@ -25,7 +34,7 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
-use crate::graycode::{FrameRole, LayoutOrder};
+use crate::graycode::{BitOrder, Code, FrameRole, LayoutOrder};
 
 /// The manifest's format name.
 pub const MANIFEST_FORMAT: &str = "genscan-capture";
@@ -75,6 +84,28 @@ pub struct GrayCodeManifest {
     pub white_black: bool,
     #[serde(default)]
     pub centred: bool,
+    /// Bits per axis (columns, rows); default ceil(log2 size).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bits: Option<[u32; 2]>,
+    /// Capture order of the bits.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub bit_order: BitOrder,
+    /// Gray or plain binary coding.
+    #[serde(default, skip_serializing_if = "is_default")]
+    pub code: Code,
+    /// Whether each pattern is followed by its inverse.
+    #[serde(default = "yes", skip_serializing_if = "is_true")]
+    pub inverses: bool,
+    /// A file-name template with `{axis}`, `{bit}` and `{inverse}` fields
+    /// naming each pattern frame (see `graycode::FrameNames`); overrides
+    /// `order` and `files`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub names: Option<String>,
+    /// With `names`: the white and black frames' files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub white: Option<PathBuf>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub black: Option<PathBuf>,
     /// Image files in capture order; empty means the folder's images in name order.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub files: Vec<PathBuf>,
@@ -83,8 +114,42 @@ pub struct GrayCodeManifest {
     pub frames: Vec<FrameEntry>,
 }
 
+impl GrayCodeManifest {
+    /// The manifest table describing `layout`, frames in layout order
+    /// (the folder's images in name order until `files` is set).
+    pub fn from_layout(layout: &crate::GrayCodeLayout) -> Self {
+        use crate::graycode::Axis;
+        let bits = [layout.bits(Axis::Column), layout.bits(Axis::Row)];
+        let min = [layout.min_bits(Axis::Column), layout.min_bits(Axis::Row)];
+        Self {
+            projector: [layout.projector_width, layout.projector_height],
+            order: layout.order,
+            rows: layout.rows,
+            white_black: layout.white_black,
+            centred: layout.centred,
+            bits: (bits != min).then_some(bits),
+            bit_order: layout.bit_order,
+            code: layout.code,
+            inverses: layout.inverses,
+            names: None,
+            white: None,
+            black: None,
+            files: Vec::new(),
+            frames: Vec::new(),
+        }
+    }
+}
+
 fn yes() -> bool {
     true
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
+}
+
+fn is_default<T: Default + PartialEq>(v: &T) -> bool {
+    *v == T::default()
 }
 
 /// An axis-aligned pixel box, inclusive bounds: x0..=x1, y0..=y1.

@@ -8,6 +8,7 @@
 
 use rayon::prelude::*;
 
+use super::frame_stats::{frame_warnings, FrameStats};
 use super::source::{check_complete, FrameSource};
 use super::subpixel::SubpixelRefinement;
 use super::{Axis, FrameRole, GrayCodeLayout};
@@ -247,9 +248,24 @@ impl GrayCodeDecoder {
         layout: &GrayCodeLayout,
         src: &dyn FrameSource,
     ) -> Result<CodeMaps, AcquireError> {
+        self.decode_checked(layout, src).map(|(c, _)| c)
+    }
+
+    /// [`GrayCodeDecoder::decode`], plus warnings about frames that look
+    /// misassigned (see [`super::FrameStats`]).
+    pub fn decode_checked(
+        &self,
+        layout: &GrayCodeLayout,
+        src: &dyn FrameSource,
+    ) -> Result<(CodeMaps, Vec<String>), AcquireError> {
         self.validate()?;
         layout.validate()?;
         check_complete(layout, src)?;
+        if !layout.inverses && self.robust.is_some() {
+            return Err(AcquireError::Setting(
+                "robust classification needs inverse frames; the layout has none".into(),
+            ));
+        }
         let mut check = FrameCheck { first: None };
         let load = |role: FrameRole| src.load(role);
         let load_pair = |a: FrameRole, b: FrameRole| {
@@ -260,6 +276,7 @@ impl GrayCodeDecoder {
         // White and black first: contrast and luminance.
         let mut contrast: Option<Vec<f32>> = None;
         let mut luminance: Option<Vec<f32>> = None;
+        let mut mid: Option<Frame> = None;
         if layout.white_black {
             let (w, b) = load_pair(FrameRole::White, FrameRole::Black)?;
             check.check(src.label(FrameRole::White), &w)?;
@@ -271,8 +288,32 @@ impl GrayCodeDecoder {
                     .map(|(w, b)| w - b)
                     .collect(),
             );
+            if !layout.inverses {
+                mid = Some(Frame {
+                    data: w
+                        .data
+                        .par_iter()
+                        .zip(b.data.par_iter())
+                        .map(|(w, b)| 0.5 * (w + b))
+                        .collect(),
+                    ..b
+                });
+            }
             luminance = Some(w.data);
         }
+        // A bit's pattern frame and what it is compared with: its inverse,
+        // or the mean of white and black.
+        let load_bit = |axis: Axis, bit: u32, check: &mut FrameCheck| {
+            let (p, q) = match &mid {
+                None => load_pair(pattern(axis, bit, false), pattern(axis, bit, true))?,
+                Some(m) => (load(pattern(axis, bit, false))?, m.clone()),
+            };
+            check.check(src.label(pattern(axis, bit, false)), &p)?;
+            if mid.is_none() {
+                check.check(src.label(pattern(axis, bit, true)), &q)?;
+            }
+            Ok::<_, AcquireError>((p, q))
+        };
 
         // Which bits to read first: the finest ones, kept for sub-pixel
         // edges and, when robust, the direct/global estimate.
@@ -331,10 +372,7 @@ impl GrayCodeDecoder {
         if self.robust.is_some() {
             let mut lmaxmin = Vec::<[f32; 2]>::new();
             for &(ai, bit) in &first {
-                let axis = axes[ai];
-                let (p, q) = load_pair(pattern(axis, bit, false), pattern(axis, bit, true))?;
-                check.check(src.label(pattern(axis, bit, false)), &p)?;
-                check.check(src.label(pattern(axis, bit, true)), &q)?;
+                let (p, q) = load_bit(axes[ai], bit, &mut check)?;
                 ensure(&p, &mut acc, &mut minmax, &mut n_pixels);
                 if lmaxmin.is_empty() {
                     lmaxmin = vec![[f32::NEG_INFINITY, f32::INFINITY]; p.data.len()];
@@ -416,8 +454,10 @@ impl GrayCodeDecoder {
             }
         };
 
+        let mut stats: Vec<FrameStats> = Vec::new();
         for (ai, bit, p, q) in std::mem::take(&mut held) {
             fold(ai, bit, &p, &q, &mut acc, &mut minmax, &mut kept);
+            stats.push(FrameStats::of(axes[ai], bit, &p, &q, self.margin));
         }
         let todo: Vec<(usize, u32)> = if self.robust.is_some() {
             rest
@@ -427,12 +467,10 @@ impl GrayCodeDecoder {
             all
         };
         for (ai, bit) in todo {
-            let axis = axes[ai];
-            let (p, q) = load_pair(pattern(axis, bit, false), pattern(axis, bit, true))?;
-            check.check(src.label(pattern(axis, bit, false)), &p)?;
-            check.check(src.label(pattern(axis, bit, true)), &q)?;
+            let (p, q) = load_bit(axes[ai], bit, &mut check)?;
             ensure(&p, &mut acc, &mut minmax, &mut n_pixels);
             fold(ai, bit, &p, &q, &mut acc, &mut minmax, &mut kept);
+            stats.push(FrameStats::of(axes[ai], bit, &p, &q, self.margin));
         }
         drop(direct_global);
 
@@ -486,6 +524,7 @@ impl GrayCodeDecoder {
                     .collect()
             })
             .collect();
+        let warnings = frame_warnings(layout, &axes, &codes, &stats, |r| src.label(r));
         let uncertain: Vec<u32> = (0..n_pixels)
             .into_par_iter()
             .map(|i| acc.iter().map(|a| a[i].uncertain as u32).sum())
@@ -529,7 +568,7 @@ impl GrayCodeDecoder {
             .into_par_iter()
             .filter(|&i| column[i].is_finite() && row.as_ref().is_none_or(|r| r[i].is_finite()))
             .count();
-        Ok(CodeMaps {
+        let maps = CodeMaps {
             width,
             height,
             column,
@@ -546,7 +585,8 @@ impl GrayCodeDecoder {
                 best_contrast,
                 bit_depth,
             },
-        })
+        };
+        Ok((maps, warnings))
     }
 }
 

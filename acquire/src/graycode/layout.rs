@@ -1,10 +1,12 @@
 //! Gray-code pattern layouts: which frame shows which bit of which axis.
 //!
 //! A projector of width W needs N = ceil(log2 W) column bits (and likewise
-//! rows). Column x is encoded as the reflected binary Gray code of
-//! `x + offset`, where the optional centring offset `(2^N − W) / 2` puts the
-//! code's symmetric middle on the projector's middle column. Bit 0 is the
-//! most significant (the coarsest stripes).
+//! rows); a layout may project more (another tool's 11 row bits for 800
+//! rows). Column x is encoded as the reflected binary Gray code (or plain
+//! binary) of `x + offset`, where the optional centring offset
+//! `(2^N − W) / 2` puts the code's symmetric middle on the projector's
+//! middle column. Bit 0 is the most significant (the coarsest stripes),
+//! whatever order the frames were captured in.
 
 use serde::{Deserialize, Serialize};
 
@@ -43,6 +45,28 @@ pub enum LayoutOrder {
     Genscan,
 }
 
+/// The order bits were captured in.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum BitOrder {
+    /// Coarsest stripes first.
+    #[default]
+    Msb,
+    /// Finest stripes first.
+    Lsb,
+}
+
+/// How coordinates are coded in the bit planes.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum Code {
+    /// Reflected binary Gray code: neighbours differ in one bit.
+    #[default]
+    Gray,
+    /// Plain binary.
+    Binary,
+}
+
 /// The full description of a Gray-code sequence.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct GrayCodeLayout {
@@ -55,6 +79,15 @@ pub struct GrayCodeLayout {
     pub white_black: bool,
     /// Whether codes are centred: `x + (2^N − W)/2` is encoded.
     pub centred: bool,
+    /// Bits projected per axis (columns, rows); `None`: ceil(log2 extent).
+    pub bits: [Option<u32>; 2],
+    /// The order bits were captured in.
+    pub bit_order: BitOrder,
+    /// Gray or plain binary coding.
+    pub code: Code,
+    /// Whether each pattern is followed by its inverse. Without inverses a
+    /// bit is read against the mean of the white and black frames.
+    pub inverses: bool,
 }
 
 impl GrayCodeLayout {
@@ -68,7 +101,17 @@ impl GrayCodeLayout {
             rows: true,
             white_black: true,
             centred: false,
+            bits: [None, None],
+            bit_order: BitOrder::Msb,
+            code: Code::Gray,
+            inverses: true,
         }
+    }
+
+    /// The fewest bits that code every coordinate of an axis: ceil(log2 extent).
+    pub fn min_bits(&self, axis: Axis) -> u32 {
+        let n = self.extent(axis);
+        32 - (n - 1).leading_zeros()
     }
 
     pub fn validate(&self) -> Result<(), AcquireError> {
@@ -84,6 +127,24 @@ impl GrayCodeLayout {
                 self.projector_width, self.projector_height
             )));
         }
+        for axis in self.axes() {
+            let (n, min) = (self.bits(axis), self.min_bits(axis));
+            if n < min || n > 24 {
+                return Err(AcquireError::Layout(format!(
+                    "{n} {} bits: a {} of {} pixels needs {min} to 24",
+                    axis_name(axis),
+                    axis_name(axis),
+                    self.extent(axis)
+                )));
+            }
+        }
+        if !self.inverses && !self.white_black {
+            return Err(AcquireError::Layout(
+                "a layout without inverse frames needs the white and black frames (each bit is \
+                 read against their mean)"
+                    .into(),
+            ));
+        }
         Ok(())
     }
 
@@ -95,10 +156,13 @@ impl GrayCodeLayout {
         }
     }
 
-    /// Number of bits for an axis: ceil(log2 extent).
+    /// Number of bits for an axis: as set, else ceil(log2 extent).
     pub fn bits(&self, axis: Axis) -> u32 {
-        let n = self.extent(axis);
-        32 - (n - 1).leading_zeros()
+        let i = match axis {
+            Axis::Column => 0,
+            Axis::Row => 1,
+        };
+        self.bits[i].unwrap_or_else(|| self.min_bits(axis))
     }
 
     /// The centring offset for an axis (0 when not centred).
@@ -122,9 +186,19 @@ impl GrayCodeLayout {
     /// Every frame's role, in capture order.
     pub fn frames(&self) -> Vec<FrameRole> {
         let mut patterns = Vec::new();
+        let inverses: &[bool] = if self.inverses {
+            &[false, true]
+        } else {
+            &[false]
+        };
         for axis in self.axes() {
-            for bit in 0..self.bits(axis) {
-                for inverse in [false, true] {
+            let n = self.bits(axis);
+            for k in 0..n {
+                let bit = match self.bit_order {
+                    BitOrder::Msb => k,
+                    BitOrder::Lsb => n - 1 - k,
+                };
+                for &inverse in inverses {
                     patterns.push(FrameRole::Pattern { axis, bit, inverse });
                 }
             }
@@ -140,20 +214,26 @@ impl GrayCodeLayout {
         }
     }
 
-    /// The Gray code of a projector coordinate (with the offset applied).
+    /// The code of a projector coordinate (with the offset applied): its
+    /// Gray code, or the coordinate itself for plain binary.
     pub fn gray(&self, axis: Axis, coord: u32) -> u32 {
         let c = coord + self.offset(axis);
-        c ^ (c >> 1)
+        match self.code {
+            Code::Gray => c ^ (c >> 1),
+            Code::Binary => c,
+        }
     }
 
     /// Inverse of [`GrayCodeLayout::gray`]: the projector coordinate of a
-    /// Gray code (may fall outside the projector for invalid codes).
+    /// code (may fall outside the projector for invalid codes).
     pub fn decode(&self, axis: Axis, gray: u32) -> i64 {
         let mut b = gray;
-        let mut shift = 1;
-        while shift < 32 {
-            b ^= b >> shift;
-            shift <<= 1;
+        if self.code == Code::Gray {
+            let mut shift = 1;
+            while shift < 32 {
+                b ^= b >> shift;
+                shift <<= 1;
+            }
         }
         b as i64 - self.offset(axis) as i64
     }
@@ -176,9 +256,75 @@ impl GrayCodeLayout {
     }
 }
 
+/// An axis in words.
+pub(crate) fn axis_name(axis: Axis) -> &'static str {
+    match axis {
+        Axis::Column => "column",
+        Axis::Row => "row",
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn other_tools_layouts() {
+        let mut l = GrayCodeLayout::opencv(1280, 800);
+        l.bits = [None, Some(11)];
+        l.bit_order = BitOrder::Lsb;
+        l.white_black = false;
+        assert_eq!(l.bits(Axis::Row), 11);
+        let f = l.frames();
+        assert_eq!(f.len(), 44);
+        assert_eq!(
+            f[0],
+            FrameRole::Pattern {
+                axis: Axis::Column,
+                bit: 10,
+                inverse: false
+            }
+        );
+        assert_eq!(
+            f[21],
+            FrameRole::Pattern {
+                axis: Axis::Column,
+                bit: 0,
+                inverse: true
+            }
+        );
+        l.validate().unwrap();
+        // Row 799 < 1024: the 11-bit code's top bit is never lit.
+        assert_eq!(
+            f[42],
+            FrameRole::Pattern {
+                axis: Axis::Row,
+                bit: 0,
+                inverse: false
+            }
+        );
+        assert!((0..800).all(|y| !l.is_lit(f[42], 0, y)));
+        l.bits = [Some(10), None];
+        let e = l.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("10 column bits: a column of 1280 pixels needs 11"),
+            "{e}"
+        );
+        let mut b = GrayCodeLayout::opencv(1000, 600);
+        b.code = Code::Binary;
+        b.inverses = false;
+        assert_eq!(b.frames().len(), 10 + 10 + 2);
+        for x in 0..1000 {
+            assert_eq!(b.gray(Axis::Column, x), x);
+            assert_eq!(b.decode(Axis::Column, x), x as i64);
+        }
+        b.white_black = false;
+        assert!(b
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("white and black"));
+    }
 
     #[test]
     fn bit_counts_and_offsets() {

@@ -18,17 +18,25 @@
 
 mod codes_file;
 mod decode;
+mod frame_stats;
 mod layout;
+mod names;
 mod pattern;
 mod source;
 mod subpixel;
 
 pub use codes_file::{read_codes_exr, write_codes_exr};
 pub use decode::{CodeMaps, DecodeStats, GrayCodeDecoder, RobustClassification};
-pub use layout::{Axis, FrameRole, GrayCodeLayout, LayoutOrder};
+pub use frame_stats::FrameStats;
+pub use layout::{Axis, BitOrder, Code, FrameRole, GrayCodeLayout, LayoutOrder};
+pub use names::FrameNames;
 pub use pattern::{pattern_image, pattern_image_16};
-pub use source::{check_complete, describe_role, FileFrames, FrameSource, MemoryFrames};
+pub use source::{
+    check_complete, describe_layout, describe_role, FileFrames, FrameSource, MemoryFrames,
+};
 pub use subpixel::SubpixelRefinement;
 
+#[cfg(test)]
+mod layout_tests;
 #[cfg(test)]
 mod tests;

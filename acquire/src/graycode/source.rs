@@ -63,6 +63,29 @@ pub fn describe_role(r: FrameRole) -> String {
     }
 }
 
+/// A layout in words: "a 1280x800 projector: 11 column bits, 11 row bits,
+/// each with its inverse, white, black".
+pub fn describe_layout(l: &GrayCodeLayout) -> String {
+    let mut s = format!(
+        "a {}x{} projector: {} column bits",
+        l.projector_width,
+        l.projector_height,
+        l.bits(super::Axis::Column)
+    );
+    if l.rows {
+        s.push_str(&format!(", {} row bits", l.bits(super::Axis::Row)));
+    }
+    s.push_str(if l.inverses {
+        ", each with its inverse"
+    } else {
+        " without inverses"
+    });
+    if l.white_black {
+        s.push_str(", white, black");
+    }
+    s
+}
+
 /// Frames as image files, one per role.
 #[derive(Debug, Clone, PartialEq)]
 pub struct FileFrames {
@@ -80,27 +103,11 @@ impl FileFrames {
                 .and_then(|p| p.parent())
                 .map(|p| p.display().to_string())
                 .unwrap_or_else(|| "capture".into());
-            return Err(AcquireError::MissingFrames {
-                expected: roles.len(),
-                missing: format!(
-                    "{dir} has {} images but a {}x{} projector with this layout needs {} \
-                     ({} column bits{}{}, each with its inverse)",
-                    files.len(),
-                    layout.projector_width,
-                    layout.projector_height,
-                    roles.len(),
-                    layout.bits(super::Axis::Column),
-                    if layout.rows {
-                        format!(", {} row bits", layout.bits(super::Axis::Row))
-                    } else {
-                        String::new()
-                    },
-                    if layout.white_black {
-                        ", white, black"
-                    } else {
-                        ""
-                    },
-                ),
+            return Err(AcquireError::FrameCount {
+                dir,
+                images: files.len(),
+                needs: roles.len(),
+                layout: describe_layout(layout),
             });
         }
         Ok(Self {

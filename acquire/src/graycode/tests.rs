@@ -270,13 +270,8 @@ fn manifest_capture_with_explicit_frames_decodes() {
         version: crate::manifest::MANIFEST_VERSION,
         kind: crate::CaptureKind::Graycode,
         graycode: Some(crate::GrayCodeManifest {
-            projector: [90, 64],
-            order: LayoutOrder::Opencv,
-            rows: true,
-            white_black: true,
-            centred: false,
-            files: vec![],
             frames: entries,
+            ..crate::GrayCodeManifest::from_layout(&l)
         }),
         shadow: None,
     };
@@ -329,7 +324,10 @@ fn bad_captures_are_reported_clearly() {
     let e = FileFrames::in_name_order(&l, dir.path())
         .unwrap_err()
         .to_string();
-    assert!(e.contains("has 27 images") && e.contains("needs 28"), "{e}");
+    assert!(
+        e.contains(": 27 images, the layout needs 28 (1 too few)"),
+        "{e}"
+    );
     let mut partial = frames.clone();
     partial.frames.remove(&l.frames()[7]);
     let e = GrayCodeDecoder::default()
