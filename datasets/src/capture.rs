@@ -135,6 +135,10 @@ pub fn graycode_layout(scene: &Scene) -> Result<GrayCodeLayout, DatasetError> {
         rows: g.rows,
         white_black: g.white_black,
         centred: g.centred,
+        bits: g.bits.map_or([None, None], |b| [Some(b[0]), Some(b[1])]),
+        bit_order: g.bit_order,
+        code: g.code,
+        inverses: g.inverses,
     };
     layout.validate()?;
     Ok(layout)
@@ -175,13 +179,8 @@ pub fn write_graycode_folder(
         version: MANIFEST_VERSION,
         kind: CaptureKind::Graycode,
         graycode: Some(GrayCodeManifest {
-            projector: [layout.projector_width, layout.projector_height],
-            order: layout.order,
-            rows: layout.rows,
-            white_black: layout.white_black,
-            centred: layout.centred,
             files: files.iter().map(PathBuf::from).collect(),
-            frames: vec![],
+            ..GrayCodeManifest::from_layout(&layout)
         }),
         shadow: None,
     };

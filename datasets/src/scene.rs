@@ -28,6 +28,7 @@
 
 use std::path::{Path, PathBuf};
 
+use genscan_acquire::graycode::{BitOrder, Code};
 use genscan_acquire::LayoutOrder;
 use genscan_calibration::{Camera, Distortion, Pose};
 use nalgebra::{Point3, Vector3};
@@ -196,6 +197,17 @@ pub struct GrayCodeSpec {
     pub white_black: bool,
     #[serde(default)]
     pub centred: bool,
+    /// Bits per axis (columns, rows); default ceil(log2 size).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bits: Option<[u32; 2]>,
+    /// Capture order of the bits: "msb" (default) or "lsb" first.
+    #[serde(default)]
+    pub bit_order: BitOrder,
+    /// "gray" (default) or "binary".
+    #[serde(default)]
+    pub code: Code,
+    #[serde(default = "yes")]
+    pub inverses: bool,
 }
 
 impl Default for GrayCodeSpec {
@@ -205,6 +217,10 @@ impl Default for GrayCodeSpec {
             rows: true,
             white_black: true,
             centred: false,
+            bits: None,
+            bit_order: BitOrder::Msb,
+            code: Code::Gray,
+            inverses: true,
         }
     }
 }

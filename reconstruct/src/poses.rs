@@ -12,6 +12,11 @@
 //! `rotation` is row-major; `quaternion` is (w, x, y, z); scan paths are
 //! relative to the poses file. A view point p maps to the common frame as
 //! R·p + t.
+//!
+//! A turntable file (`genscan-turntable`, as `genscan synth turntable`
+//! writes beside its views) is read as a poses file too: each view names its
+//! capture folder (`capture`) and its pose in view 0's frame
+//! (`pose_view0_view`); nothing else in it is read.
 
 use std::path::{Path, PathBuf};
 
@@ -78,18 +83,74 @@ fn check_rigid(path: &Path, what: &str, pose: &Pose) -> Result<(), ReconstructEr
     Ok(())
 }
 
+/// The turntable file's format name.
+pub const TURNTABLE_FORMAT: &str = "genscan-turntable";
+
+#[derive(Deserialize)]
+struct TurntableFile {
+    version: u32,
+    views: Vec<TurntableView>,
+}
+
+#[derive(Deserialize)]
+struct TurntableView {
+    capture: String,
+    pose_view0_view: Pose,
+}
+
+/// What a pose listing names per view.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Listed {
+    /// Scan files (range images, point clouds): a poses file.
+    Scans,
+    /// Capture folders: a turntable file.
+    Captures,
+}
+
+/// A pose listing as read, before anything it names is opened.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PoseListing {
+    pub listed: Listed,
+    pub views: Vec<ViewPose>,
+}
+
 /// Reads a genscan poses file. Every scan it names must exist.
 pub fn read_poses(path: impl AsRef<Path>) -> Result<Vec<ViewPose>, ReconstructError> {
     let path = path.as_ref();
+    let listing = read_pose_listing(path)?;
+    for (i, v) in listing.views.iter().enumerate() {
+        if !v.scan.exists() {
+            return Err(format_err(
+                path,
+                format!("view {i}: {} does not exist", v.scan.display()),
+            ));
+        }
+    }
+    Ok(listing.views)
+}
+
+/// Reads a poses or turntable file and checks its poses, without opening
+/// the scans or captures it names (so a scan can check its arguments before
+/// decoding).
+pub fn read_pose_listing(path: impl AsRef<Path>) -> Result<PoseListing, ReconstructError> {
+    let path = path.as_ref();
     let bytes = read_all(path)?;
-    let file: PosesFile = serde_json::from_slice(&bytes)
+    let value: serde_json::Value = serde_json::from_slice(&bytes)
         .map_err(|e| format_err(path, format!("not a poses file: {e}")))?;
-    if file.format != POSES_FORMAT {
+    let format = value.get("format").and_then(|f| f.as_str()).unwrap_or("");
+    if format == TURNTABLE_FORMAT {
+        return read_turntable(path, value);
+    }
+    if format != POSES_FORMAT {
         return Err(format_err(
             path,
-            format!("format is {:?}, expected {POSES_FORMAT:?}", file.format),
+            format!(
+                "format is {format:?}, expected {POSES_FORMAT:?} (or a {TURNTABLE_FORMAT:?} file)"
+            ),
         ));
     }
+    let file: PosesFile = serde_json::from_value(value)
+        .map_err(|e| format_err(path, format!("not a poses file: {e}")))?;
     if file.version > POSES_VERSION {
         return Err(format_err(
             path,
@@ -125,16 +186,45 @@ pub fn read_poses(path: impl AsRef<Path>) -> Result<Vec<ViewPose>, ReconstructEr
         };
         let pose = Pose::new(rotation, Vector3::from(v.translation));
         check_rigid(path, &what, &pose)?;
-        let scan = resolve(path, &v.scan);
-        if !scan.exists() {
-            return Err(format_err(
-                path,
-                format!("{what}: scan {} does not exist", scan.display()),
-            ));
-        }
-        out.push(ViewPose { scan, pose });
+        out.push(ViewPose {
+            scan: resolve(path, &v.scan),
+            pose,
+        });
     }
-    Ok(out)
+    Ok(PoseListing {
+        listed: Listed::Scans,
+        views: out,
+    })
+}
+
+fn read_turntable(path: &Path, value: serde_json::Value) -> Result<PoseListing, ReconstructError> {
+    let file: TurntableFile = serde_json::from_value(value)
+        .map_err(|e| format_err(path, format!("not a turntable file: {e}")))?;
+    if file.version > 1 {
+        return Err(format_err(
+            path,
+            format!("version {} is newer than this reader (1)", file.version),
+        ));
+    }
+    if file.views.is_empty() {
+        return Err(format_err(path, "turntable file lists no views"));
+    }
+    let mut views = Vec::new();
+    for (i, v) in file.views.into_iter().enumerate() {
+        check_rigid(
+            path,
+            &format!("view {i} ({})", v.capture),
+            &v.pose_view0_view,
+        )?;
+        views.push(ViewPose {
+            scan: resolve(path, &v.capture),
+            pose: v.pose_view0_view,
+        });
+    }
+    Ok(PoseListing {
+        listed: Listed::Captures,
+        views,
+    })
 }
 
 /// Writes a genscan poses file (scan paths as given, relative or absolute).
@@ -357,5 +447,33 @@ mod tests {
         assert_eq!(parse_axis("-y").unwrap(), -Vector3::y());
         assert_eq!(parse_axis("0,0.5,1").unwrap(), Vector3::new(0.0, 0.5, 1.0));
         assert!(parse_axis("w").is_err());
+    }
+
+    #[test]
+    fn turntable_files_list_captures() {
+        let dir = tempfile::tempdir().unwrap();
+        let turn = Pose::from_axis_angle(Vector3::new(0.0, 0.5, 0.0), Vector3::new(3.0, 0.0, -1.0));
+        let p = dir.path().join("turntable.json");
+        let v = serde_json::json!({
+            "format": "genscan-turntable", "version": 1, "unit": "mm", "step_deg": 30.0,
+            "views": [
+                {"capture": "view_00", "angle_deg": 0.0, "pose_view0_view": Pose::identity()},
+                {"capture": "view_01", "angle_deg": 30.0, "pose_view0_view": turn},
+            ],
+        });
+        std::fs::write(&p, serde_json::to_vec(&v).unwrap()).unwrap();
+        let l = read_pose_listing(&p).unwrap();
+        assert_eq!(l.listed, Listed::Captures);
+        assert_eq!(l.views[1].scan, dir.path().join("view_01"));
+        assert_eq!(l.views[1].pose, turn);
+        // The folders do not exist: a listing is fine, opening them is not.
+        let e = read_poses(&p).unwrap_err().to_string();
+        assert!(e.contains("view_00") && e.contains("does not exist"), "{e}");
+        std::fs::write(&p, r#"{"format":"other","views":[]}"#).unwrap();
+        let e = read_pose_listing(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("\"other\"") && e.contains("genscan-turntable"),
+            "{e}"
+        );
     }
 }

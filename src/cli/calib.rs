@@ -4,7 +4,9 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use clap::Subcommand;
-use genscan_calibration::file::{read_calibration_with, write_calibration, ImportOptions};
+use genscan_calibration::file::{
+    read_calibration_with, write_calibration_styled, ImportOptions, KeyStyle,
+};
 use genscan_calibration::{Calibration, Camera};
 
 use super::util::parse_size;
@@ -24,7 +26,18 @@ pub enum CalibCommand {
         #[arg(long, value_name = "WxH", value_parser = parse_size)]
         projector_size: Option<(u32, u32)>,
     },
-    /// Convert between .calib.json, OpenCV .yml/.yaml and .xml (by extension).
+    /// Convert between .calib.json, OpenCV .yml/.yaml and .xml, and the
+    /// Bouguet toolbox's Calib_Results.m (by extension). OpenCV files of
+    /// any tool below are read; `--keys` picks the names written. In all of
+    /// them R, T map camera to projector coordinates, X_p = R·X_c + T.
+    ///
+    /// genscan: cam_int cam_dist proj_int proj_dist rotation translation;
+    /// opencv: camera_matrix distortion_coefficients (calibration sample);
+    /// opencv-stereo: M1 D1 M2 D2 R T (stereo_calib sample);
+    /// scan3d: cam_K cam_kc proj_K proj_kc R T (Moreno & Taubin);
+    /// procam: cam_K cam_kc pro_K pro_kc cam_size pro_size R T;
+    /// kamino410: cam_int cam_dist proj_int proj_dist roration translation img_shape.
+    #[command(verbatim_doc_comment)]
     Convert {
         /// Input file.
         input: PathBuf,
@@ -36,7 +49,16 @@ pub enum CalibCommand {
         /// Projector size, for procam inputs that lack it.
         #[arg(long, value_name = "WxH", value_parser = parse_size)]
         projector_size: Option<(u32, u32)>,
+        /// Key names of the OpenCV file written: genscan (default), opencv,
+        /// opencv-stereo, scan3d, procam or kamino410.
+        #[arg(long, value_name = "STYLE", value_parser = parse_style)]
+        keys: Option<&'static KeyStyle>,
     },
+}
+
+fn parse_style(s: &str) -> Result<&'static KeyStyle, String> {
+    KeyStyle::by_name(s)
+        .ok_or_else(|| format!("unknown key style `{s}` (known: {})", KeyStyle::names()))
 }
 
 pub fn run(c: CalibCommand) -> CliResult {
@@ -59,7 +81,15 @@ pub fn run(c: CalibCommand) -> CliResult {
             output,
             image_size,
             projector_size,
+            keys,
         } => {
+            if keys.is_some() && !is_opencv(&output) {
+                return Err(format!(
+                    "{}: --keys names OpenCV keys; the output must be .yml, .yaml or .xml",
+                    output.display()
+                )
+                .into());
+            }
             if same_file(&input, &output) {
                 return Err(format!(
                     "{}: refusing to overwrite the input; choose another output",
@@ -72,7 +102,7 @@ pub fn run(c: CalibCommand) -> CliResult {
                 projector_size,
             };
             let calib = read_calibration_with(&input, &opts)?;
-            write_calibration(&output, &calib)?;
+            write_calibration_styled(&output, &calib, keys)?;
             if !calib.views.is_empty() && !output_is_json(&output) {
                 eprintln!(
                     "note: {} per-view poses are not carried by OpenCV files and were left out",
@@ -83,6 +113,12 @@ pub fn run(c: CalibCommand) -> CliResult {
             Ok(())
         }
     }
+}
+
+fn is_opencv(p: &Path) -> bool {
+    p.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| ["yml", "yaml", "xml"].contains(&e.to_ascii_lowercase().as_str()))
 }
 
 fn output_is_json(p: &Path) -> bool {

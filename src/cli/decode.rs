@@ -128,6 +128,7 @@ pub fn open_graycode(a: &CaptureArgs) -> Result<(GrayCodeLayout, FileFrames), Bo
         rows: !a.columns_only,
         white_black: !a.no_white_black,
         centred: a.centred,
+        ..GrayCodeLayout::opencv(w, h)
     };
     layout.validate()?;
     let frames = FileFrames::in_name_order(&layout, &a.capture)?;
@@ -171,7 +172,10 @@ pub fn decode_capture(
     let (layout, frames) = open_graycode(input)?;
     let d = decoder(dec);
     let t0 = std::time::Instant::now();
-    let codes = d.decode(&layout, &frames)?;
+    let (codes, warnings) = d.decode_checked(&layout, &frames)?;
+    for w in warnings {
+        eprintln!("genscan: warning: {w}");
+    }
     let s = codes.stats;
     crate::outln!(
         "decoded {} of {} pixels ({:.1} %; {} passed the contrast threshold), {}-bit frames, \

@@ -10,7 +10,8 @@ use genscan_reconstruct::icp::{Icp, MultiViewIcp};
 use genscan_reconstruct::io::{write_ply, PlyFormat};
 use genscan_reconstruct::merge::{load_view_as, Merger};
 use genscan_reconstruct::poses::{
-    parse_axis, read_poses, read_stanford_conf, turntable_poses, write_poses, ViewPose,
+    parse_axis, read_pose_listing, read_poses, read_stanford_conf, turntable_poses, write_poses,
+    Listed, ViewPose,
 };
 use nalgebra::Point3;
 
@@ -96,6 +97,32 @@ fn same_file(a: &Path, b: &Path) -> bool {
     }
 }
 
+/// Pairs each input scan, in order, with a turntable file's views (which
+/// name capture folders, not scans).
+fn match_turntable(
+    inputs: &[PathBuf],
+    listed: Vec<ViewPose>,
+    file: &Path,
+) -> Result<(Vec<PathBuf>, Vec<Pose>), String> {
+    if inputs.len() != listed.len() {
+        return Err(format!(
+            "{}: a turntable file lists {} views (capture folders); give their {} scans, in the same order",
+            file.display(),
+            listed.len(),
+            listed.len()
+        ));
+    }
+    for input in inputs {
+        if !input.exists() {
+            return Err(format!("{}: no such scan", input.display()));
+        }
+    }
+    Ok((
+        inputs.to_vec(),
+        listed.into_iter().map(|v| v.pose).collect(),
+    ))
+}
+
 /// Pairs each input with its pose from a poses/conf listing.
 fn match_listed(
     inputs: &[PathBuf],
@@ -129,7 +156,11 @@ fn match_listed(
 
 pub fn run(args: MergeArgs) -> CliResult {
     let (paths, poses) = if let Some(file) = &args.poses {
-        match_listed(&args.inputs, read_poses(file)?, file)?
+        let listing = read_pose_listing(file)?;
+        match listing.listed {
+            Listed::Captures => match_turntable(&args.inputs, listing.views, file)?,
+            Listed::Scans => match_listed(&args.inputs, read_poses(file)?, file)?,
+        }
     } else if let Some(file) = &args.conf {
         match_listed(&args.inputs, read_stanford_conf(file)?, file)?
     } else if let Some(axis) = &args.turntable {

@@ -50,6 +50,7 @@ pub fn run(a: PatternsArgs) -> CliResult {
         rows: !a.columns_only,
         white_black: !a.no_white_black,
         centred: a.centred,
+        ..GrayCodeLayout::opencv(a.projector.0, a.projector.1)
     };
     layout.validate()?;
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
@@ -75,15 +76,7 @@ pub fn run(a: PatternsArgs) -> CliResult {
         format: MANIFEST_FORMAT.into(),
         version: MANIFEST_VERSION,
         kind: CaptureKind::Graycode,
-        graycode: Some(GrayCodeManifest {
-            projector: [layout.projector_width, layout.projector_height],
-            order,
-            rows: layout.rows,
-            white_black: layout.white_black,
-            centred: layout.centred,
-            files: vec![],
-            frames: vec![],
-        }),
+        graycode: Some(GrayCodeManifest::from_layout(&layout)),
         shadow: None,
     };
     let mpath = a.out.join("capture.toml");

@@ -214,9 +214,12 @@ fn graycode_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxE
         },
     )?;
     check_size(&cfg.calib, &calib, dir, size)?;
-    let codes = crate::cli::decode::decoder(&cfg.decoder)
-        .decode(&layout, &frames)
+    let (codes, warnings) = crate::cli::decode::decoder(&cfg.decoder)
+        .decode_checked(&layout, &frames)
         .map_err(|e| format!("{}: {e}", dir.display()))?;
+    for w in warnings {
+        eprintln!("genscan: warning: {w}");
+    }
     let (range, st) = ProcamTriangulator::default()
         .triangulate(&calib, &codes)
         .map_err(|e| format!("{}: {e}", cfg.calib.display()))?;
@@ -427,9 +430,10 @@ fn process_capture(dir: &Path, cfg: &ScanConfig) -> Result<CaptureOutcome, BoxEr
     }
 }
 
-fn poses_for(cfg: &ScanConfig, ranges: &[PathBuf]) -> Result<Vec<Pose>, BoxError> {
-    use genscan_reconstruct::poses::{read_poses, turntable_poses};
-    let n = ranges.len();
+/// The views' poses, checked against the captures before any is decoded.
+fn poses_for(cfg: &ScanConfig) -> Result<Vec<Pose>, BoxError> {
+    use genscan_reconstruct::poses::{read_pose_listing, turntable_poses, Listed};
+    let n = cfg.captures.len();
     match &cfg.placement {
         Placement::Identity => {
             if n > 1 && !cfg.icp {
@@ -450,17 +454,38 @@ fn poses_for(cfg: &ScanConfig, ranges: &[PathBuf]) -> Result<Vec<Pose>, BoxError
             Ok(turntable_poses(*axis, *centre, angles)?)
         }
         Placement::File(f) => {
-            let listed = read_poses(f)?;
-            if listed.len() != n {
+            let listing = read_pose_listing(f)?;
+            if listing.views.len() != n {
                 return Err(format!(
                     "{}: lists {} poses for {n} captures (one per capture, in order)",
                     f.display(),
-                    listed.len()
+                    listing.views.len()
                 )
                 .into());
             }
-            Ok(listed.into_iter().map(|v| v.pose).collect())
+            if listing.listed == Listed::Captures {
+                // A turntable file names its captures: they must be these, in order.
+                for (v, c) in listing.views.iter().zip(&cfg.captures) {
+                    if !same_path(&v.scan, c) {
+                        return Err(format!(
+                            "{}: lists {} where the captures given have {} (same folders, same order)",
+                            f.display(),
+                            v.scan.display(),
+                            c.display()
+                        )
+                        .into());
+                    }
+                }
+            }
+            Ok(listing.views.into_iter().map(|v| v.pose).collect())
         }
+    }
+}
+
+fn same_path(a: &Path, b: &Path) -> bool {
+    match (a.canonicalize(), b.canonicalize()) {
+        (Ok(x), Ok(y)) => x == y,
+        _ => a == b,
     }
 }
 
@@ -689,6 +714,9 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
     };
     let total = Instant::now();
 
+    // Placement errors come before hours of decoding.
+    let poses = poses_for(cfg)?;
+
     // Decode and triangulate every capture, writing its range image.
     let mut outcomes = Vec::new();
     let mut range_files = Vec::new();
@@ -725,7 +753,6 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
 
     // Merge.
     let t0 = st.begin("merge", outcomes.len() > 1);
-    let poses = poses_for(cfg, &range_files)?;
     let mut views = Vec::new();
     for f in &range_files {
         views.push(load_view(f)?);

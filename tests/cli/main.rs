@@ -4,6 +4,7 @@
 mod calib;
 mod calibrate;
 mod demo;
+mod files;
 mod fit;
 mod graycode;
 mod merge;
