@@ -5,6 +5,7 @@ mod browser;
 mod calib;
 mod calibrate;
 mod demo;
+mod files;
 mod fit;
 mod graycode;
 mod merge;
