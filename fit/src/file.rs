@@ -139,6 +139,15 @@ impl ModelFile {
                 "fit: D = {:.4} {u} ({:.4} at unit size), cost C = {:.4}, {} points, {} parameters, {} iterations, {} evaluations, {:.2} s\n",
                 st.d, st.d_unit, st.cost, st.points, st.parameters, st.iterations, st.evaluations, st.seconds
             );
+            if st.partial_view {
+                s += "partial view: the data cover one side of the model; fitted by the data→model likelihood alone\n";
+            }
+            if !st.at_bounds.is_empty() {
+                s += &format!(
+                    "warning: {} at the bound of the valid domain (the data asked for a shape outside it)\n",
+                    st.at_bounds.join(", ")
+                );
+            }
         }
         let q = m.quaternion;
         let scale: f64 = q.iter().map(|x| x * x).sum();

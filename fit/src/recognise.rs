@@ -149,9 +149,10 @@ pub struct FitOptions {
     /// its surface (one side of the object: the symmetric Φ would shrink
     /// the model onto it) its result is the fit. None switches it off.
     pub recovery: Option<crate::superquadric_recovery::RecoveryOptions>,
-    /// Fraction of the recovered surface the data must cover (a datum
-    /// within a few data spacings and σ of it) for the fit to be treated
-    /// as of a whole object.
+    /// Without sensors: the fraction of the recovered surface the data
+    /// must cover (a datum within two data spacings and 2σ) for the cloud
+    /// to be treated as a whole object (below it: one side, fitted by the
+    /// recovery alone).
     pub partial_coverage: f64,
 }
 
@@ -321,12 +322,29 @@ type Normalized = (Normalization, Vec<[f64; 3]>, [[f64; 3]; 3], [f64; 3]);
 impl Normalization {
     /// Moves a model from the unit frame back to the input's:
     /// x = c + (t' + M(q')x0)/s.
-    fn to_input(&self, m: &mut GenerativeModel) -> Result<(), FitError> {
+    fn restore(&self, m: &mut GenerativeModel) -> Result<(), FitError> {
         let s = self.scale;
         m.translation = [0, 1, 2].map(|k| self.center[k] + m.translation[k] / s);
         m.quaternion = m.quaternion.map(|x| x / s.sqrt());
         m.validate()
     }
+}
+
+/// Names of the globals of `m` (in the unit frame) resting on a bound of
+/// their slot's valid domain.
+fn at_bounds(m: &GenerativeModel) -> Vec<String> {
+    m.hierarchy
+        .slots
+        .iter()
+        .zip(&m.slots)
+        .filter_map(|(spec, v)| match (spec.bounds, v) {
+            (Some([lo, hi]), SlotValue::Global(x)) => {
+                let tol = 1e-9 * (1.0 + lo.abs().max(hi.abs()));
+                (*x <= lo + tol || *x >= hi - tol).then(|| spec.name.clone())
+            }
+            _ => None,
+        })
+        .collect()
 }
 
 fn normalize(points: &[[f64; 3]]) -> Result<Normalized, FitError> {
@@ -572,7 +590,7 @@ impl Fitter {
         }
         // Deferred-slot hints of each candidate (None for most).
         let mut hints: Vec<Option<SlotHints>> = vec![None; candidates.len()];
-        if let Some(rec) = self.recover(hierarchy, &cloud)? {
+        if let Some(rec) = self.recover(hierarchy, &ctx)? {
             if rec.partial {
                 return self.partial_result(&ctx, rec, norm, points.len(), start);
             }
@@ -732,8 +750,9 @@ impl Fitter {
         });
 
         let unit = 1.0 / norm.scale;
+        let at_bounds = at_bounds(&p.model);
         let mut model = p.model;
-        norm.to_input(&mut model)?;
+        norm.restore(&mut model)?;
         let (iters, evals) = stages
             .iter()
             .fold((0, 0), |a, s| (a.0 + s.iterations, a.1 + s.evaluations));
@@ -747,7 +766,7 @@ impl Fitter {
             evaluations: evals,
             seconds: start.elapsed().as_secs_f64(),
             unit_scale: unit,
-            at_bounds: vec![],
+            at_bounds,
             partial_view: false,
         };
         Ok(FitResult {

@@ -98,9 +98,9 @@ pub struct RecoveryOptions {
 impl Default for RecoveryOptions {
     fn default() -> Self {
         RecoveryOptions {
-            max_points: 400,
+            max_points: 250,
             outlier_prior: 0.1,
-            em_iterations: 20,
+            em_iterations: 15,
             lm_iterations: 2,
             switch_rounds: 3,
             bounds: DomainBounds::default(),
@@ -120,6 +120,8 @@ pub struct Recovered {
     pub sigma: f64,
     /// Mean log-likelihood per datum of the mixture.
     pub log_likelihood: f64,
+    /// Mean posterior probability that a datum is an inlier.
+    pub inliers: f64,
     /// Names of the parameters resting on a bound of the valid domain.
     pub at_bounds: Vec<String>,
 }
@@ -190,15 +192,13 @@ pub fn recover(points: &[[f64; 3]], opts: &RecoveryOptions) -> Result<Recovered,
         sigma2_floor: (1e-4 * extent).powi(2),
     };
     let starts = initial_states(centre, axes, half, &data);
+    // The most likely start goes on to switching.
     let best = starts
         .into_par_iter()
-        .map(|s| {
-            let s = em(s, &data, opts);
-            switch(s, &data, opts)
-        })
+        .map(|s| em(s, &data, opts))
         .reduce_with(|a, b| if b.ll > a.ll { b } else { a })
         .expect("at least one start");
-    Ok(result(&best, &data))
+    Ok(result(&switch(best, &data, opts), &data))
 }
 
 /// The principal frame of the points: centroid, axes (columns, major
@@ -275,8 +275,8 @@ fn initial_states(c: [f64; 3], r: [[f64; 3]; 3], half: [f64; 3], data: &Data) ->
 
 /// Keeps the parameters in the valid domain.
 fn project(p: &mut Params, data: &Data) {
-    for k in 0..14 {
-        p[k] = p[k].clamp(data.lo[k], data.hi[k]);
+    for ((x, lo), hi) in p.iter_mut().zip(&data.lo).zip(&data.hi) {
+        *x = x.clamp(*lo, *hi);
     }
 }
 
@@ -327,7 +327,7 @@ fn em(mut s: State, data: &Data, opts: &RecoveryOptions) -> State {
         let gain = ll1 - ll;
         w = w1;
         ll = ll1;
-        if gain.abs() < 1e-4 {
+        if gain.abs() < 1e-3 {
             break;
         }
     }
@@ -500,6 +500,12 @@ fn result(s: &State, data: &Data) -> Recovered {
         rotation: s.r,
         sigma: s.sigma2.sqrt(),
         log_likelihood: s.ll,
+        inliers: {
+            let mut res = Vec::new();
+            residuals(&s.p, &s.r, &data.pts, &mut res);
+            let (w, _) = e_step(&res, s.sigma2, data);
+            w.iter().sum::<f64>() / w.len().max(1) as f64
+        },
         at_bounds,
     }
 }

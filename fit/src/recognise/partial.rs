@@ -25,11 +25,33 @@ pub(super) struct Recovery {
     pub model: GenerativeModel,
     /// The data cover less than `partial_coverage` of its surface.
     pub partial: bool,
-    pub at_bounds: Vec<String>,
 }
 
-/// Model samples probed for coverage.
-const COVERAGE_SAMPLES: usize = 1500;
+/// Tessellation (per direction) of the model probed for coverage.
+const COVERAGE_GRID: usize = 40;
+
+/// The fraction of the model's area with a datum within `reach` (by the
+/// centroids of a tessellation, weighted by triangle area).
+fn covered_fraction(m: &GenerativeModel, cloud: &Cloud, reach: f64) -> f64 {
+    let mesh = m.tessellate(COVERAGE_GRID, COVERAGE_GRID);
+    let (mut covered, mut total) = (0.0, 0.0);
+    for t in &mesh.triangles {
+        let [p, q, r] = t.map(|i| mesh.vertices[i as usize]);
+        let e1 = [0, 1, 2].map(|k| q[k] - p[k]);
+        let e2 = [0, 1, 2].map(|k| r[k] - p[k]);
+        let area = 0.5 * crate::model::norm(crate::model::cross(e1, e2));
+        let c = [0, 1, 2].map(|k| (p[k] + q[k] + r[k]) / 3.0);
+        total += area;
+        if cloud.nearest(&c).1 <= reach * reach {
+            covered += area;
+        }
+    }
+    if total > 0.0 {
+        covered / total
+    } else {
+        0.0
+    }
+}
 
 impl Fitter {
     /// The recovery of a superquadric hierarchy's root (None for other
@@ -37,7 +59,7 @@ impl Fitter {
     pub(super) fn recover(
         &self,
         h: &Hierarchy,
-        cloud: &Cloud,
+        ctx: &super::Ctx,
     ) -> Result<Option<Recovery>, FitError> {
         let Some(ro) = &self.options.recovery else {
             return Ok(None);
@@ -49,21 +71,17 @@ impl Fitter {
         if let Some(b) = crate::superquadric_recovery::DomainBounds::of(h) {
             ro.bounds = b;
         }
-        let rec = crate::superquadric_recovery::recover(&cloud.points, &ro)?;
+        let rec = crate::superquadric_recovery::recover(&ctx.cloud.points, &ro)?;
         let model = rec.model(h)?;
-        let spacing = cloud.floor_estimate(super::FLOOR_PROBES).surface_nn2.sqrt();
-        let reach = 3.0 * spacing + 3.0 * rec.sigma;
-        let samples = crate::metrics::sample_area_uniform(&model, COVERAGE_SAMPLES, 1);
-        let covered = samples
-            .iter()
-            .filter(|x| cloud.nearest(x).1 <= reach * reach)
-            .count();
-        let coverage = covered as f64 / samples.len().max(1) as f64;
-        Ok(Some(Recovery {
-            model,
-            partial: coverage < self.options.partial_coverage,
-            at_bounds: rec.at_bounds,
-        }))
+        // With a sensor the visibility-aware Φ knows the view; without,
+        // a model whose surface the data leave bare is fitted to one side.
+        let floor = ctx
+            .floor
+            .unwrap_or_else(|| ctx.cloud.floor_estimate(super::FLOOR_PROBES));
+        let reach = 2.0 * floor.surface_nn2.sqrt() + 2.0 * rec.sigma;
+        let partial = ctx.weighting.visibility.is_none()
+            && covered_fraction(&model, ctx.cloud, reach) < self.options.partial_coverage;
+        Ok(Some(Recovery { model, partial }))
     }
 
     /// The fit result of a partial view: the recovered root, measured.
@@ -103,7 +121,7 @@ impl Fitter {
             d,
         }];
         let mut model = unit_model.clone();
-        norm.to_input(&mut model)?;
+        norm.restore(&mut model)?;
         let unit = 1.0 / norm.scale;
         let stats = FitStats {
             d: d * unit,
@@ -115,7 +133,7 @@ impl Fitter {
             evaluations: p.stats.evaluations,
             seconds: start.elapsed().as_secs_f64(),
             unit_scale: unit,
-            at_bounds: rec.at_bounds,
+            at_bounds: super::at_bounds(&unit_model),
             partial_view: true,
         };
         Ok(FitResult {
