@@ -123,7 +123,10 @@ fn bad_captures_fail_with_clear_messages() {
     // Missing frames for the layout.
     std::fs::remove_file(pat.join("graycode_07.png")).unwrap();
     let e = decode(&pat);
-    assert!(e.contains("has 23 images") && e.contains("needs 24"), "{e}");
+    assert!(
+        e.contains("23 images, the layout needs 24 (1 too few)"),
+        "{e}"
+    );
     let e = fails(&[
         "decode",
         "graycode",

@@ -53,6 +53,26 @@ fn covered_fraction(m: &GenerativeModel, cloud: &Cloud, reach: f64) -> f64 {
     }
 }
 
+/// The fraction of the data a recovery must have within reach of its
+/// surface to be taken as a one-sided view of it.
+const EXPLAINED: f64 = 0.95;
+
+/// Tessellation (per direction) of the model the data are measured to.
+const EXPLAIN_GRID: usize = 96;
+
+/// The fraction of the data with the model's surface within `reach` (by
+/// the vertices of a fine tessellation).
+fn explained_fraction(m: &GenerativeModel, cloud: &Cloud, reach: f64) -> Result<f64, FitError> {
+    let mesh = m.tessellate(EXPLAIN_GRID, EXPLAIN_GRID);
+    let surface = Cloud::new(mesh.vertices.clone())?;
+    let near = cloud
+        .points
+        .iter()
+        .filter(|p| surface.nearest(p).1 <= reach * reach)
+        .count();
+    Ok(near as f64 / cloud.points.len().max(1) as f64)
+}
+
 impl Fitter {
     /// The recovery of a superquadric hierarchy's root (None for other
     /// hierarchies or with [`super::FitOptions::recovery`] off).
@@ -79,8 +99,11 @@ impl Fitter {
             .floor
             .unwrap_or_else(|| ctx.cloud.floor_estimate(super::FLOOR_PROBES));
         let reach = 2.0 * floor.surface_nn2.sqrt() + 2.0 * rec.sigma;
+        // Only a recovery that explains the data may stand for the whole
+        // fit: a local minimum also leaves its surface bare.
         let partial = ctx.weighting.visibility.is_none()
-            && covered_fraction(&model, ctx.cloud, reach) < self.options.partial_coverage;
+            && covered_fraction(&model, ctx.cloud, reach) < self.options.partial_coverage
+            && explained_fraction(&model, ctx.cloud, reach)? >= EXPLAINED;
         Ok(Some(Recovery { model, partial }))
     }
 
