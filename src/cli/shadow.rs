@@ -201,12 +201,15 @@ pub fn decode(a: ShadowDecodeArgs) -> CliResult {
 fn print_regions(regions: &[RegionEdges]) {
     for r in regions {
         crate::outln!(
-            "region `{}`: entering edge in {} of {} frames, leaving edge in {}; scanned along {:?}, shadow moving {}",
+            "region `{}`: entering edge in {} of {} frames, leaving edge in {}; scanned along {}, shadow moving {}",
             r.name,
             r.enter_count(),
             r.enter.len(),
             r.leave.iter().filter(|l| l.is_some()).count(),
-            r.scan,
+            match r.scan {
+                genscan_acquire::shadow::ScanOrder::Rows => "rows",
+                genscan_acquire::shadow::ScanOrder::Columns => "columns",
+            },
             match (r.scan, r.direction > 0) {
                 (genscan_acquire::shadow::ScanOrder::Rows, true) => "right",
                 (genscan_acquire::shadow::ScanOrder::Rows, false) => "left",
