@@ -44,6 +44,18 @@ fn coverage(png: &Path) -> (f64, f64) {
     (n as f64 / total, contrast / n.max(1) as f64)
 }
 
+/// `genscan show IN -o OUT` at 160×120.
+fn show_small(input: &std::path::Path, png: &std::path::Path) {
+    ok(&[
+        "show",
+        input.to_str().unwrap(),
+        "-o",
+        png.to_str().unwrap(),
+        "--size",
+        "160x120",
+    ]);
+}
+
 #[test]
 fn a_cloud_without_normals_stands_out_and_fills_the_picture() {
     let d = tempfile::tempdir().unwrap();
@@ -55,14 +67,7 @@ fn a_cloud_without_normals_stands_out_and_fills_the_picture() {
     )
     .unwrap();
     let png = d.path().join("sphere.png");
-    ok(&[
-        "show",
-        ply.to_str().unwrap(),
-        "-o",
-        png.to_str().unwrap(),
-        "--size",
-        "160x120",
-    ]);
+    show_small(&ply, &png);
     let (covered, contrast) = coverage(&png);
     // The sphere's disc fills the picture's height: π/4 · 3/4 of it.
     assert!(covered > 0.4, "only {:.0} % covered", 100.0 * covered);
@@ -84,14 +89,7 @@ fn a_mesh_off_the_axis_is_seen_from_its_camera_and_framed() {
     let ply = d.path().join("mesh.ply");
     write_mesh_ply(&ply, &mesh, PlyFormat::default()).unwrap();
     let png = d.path().join("mesh.png");
-    ok(&[
-        "show",
-        ply.to_str().unwrap(),
-        "-o",
-        png.to_str().unwrap(),
-        "--size",
-        "160x120",
-    ]);
+    show_small(&ply, &png);
     let (covered, _) = coverage(&png);
     assert!(covered > 0.4, "only {:.0} % covered", 100.0 * covered);
     // GLB from the same mesh: valid glTF, same vertex and index counts.
