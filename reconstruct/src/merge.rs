@@ -118,6 +118,32 @@ pub struct Merged {
     pub icp: Option<MultiViewResult>,
 }
 
+/// For each of `points` (in the common frame), the index of the view
+/// whose placed points hold its nearest neighbour: which view measured it.
+/// A voxel-fused point mixes views; it goes to the one nearest to it.
+pub fn nearest_view(
+    views: &[View],
+    poses: &[Pose],
+    points: &[Point3<f64>],
+) -> Result<Vec<usize>, ReconstructError> {
+    if views.len() != poses.len() {
+        return Err(ReconstructError::Invalid(format!(
+            "{} views but {} poses",
+            views.len(),
+            poses.len()
+        )));
+    }
+    let mut all = Vec::new();
+    let mut owner = Vec::new();
+    for (i, (v, p)) in views.iter().zip(poses).enumerate() {
+        let placed = v.cloud.transformed(p);
+        owner.extend(std::iter::repeat_n(i, placed.len()));
+        all.extend(placed.points);
+    }
+    let index = crate::spatial::PointIndex::new(&all, "the placed views")?;
+    Ok(points.iter().map(|q| owner[index.nearest(q).0]).collect())
+}
+
 impl Merger {
     /// Merges views placed by `poses` (`T_common_view`).
     pub fn merge(&self, views: &[View], poses: &[Pose]) -> Result<Merged, ReconstructError> {
@@ -166,5 +192,38 @@ impl Merger {
             }
         };
         Ok(Merged { cloud, poses, icp })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::{Matrix3, Vector3};
+
+    fn view(name: &str, pts: &[[f64; 3]]) -> View {
+        View {
+            name: name.into(),
+            path: PathBuf::from(name),
+            cloud: PointCloud::from_points(pts.iter().map(|&p| Point3::from(p)).collect()),
+        }
+    }
+
+    #[test]
+    fn nearest_view_names_the_view_that_measured_a_point_after_placing() {
+        let a = view("a", &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]);
+        // The same local points, placed 10 units along x.
+        let b = view("b", &[[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]);
+        let poses = [
+            Pose::identity(),
+            Pose::new(Matrix3::identity(), Vector3::new(10.0, 0.0, 0.0)),
+        ];
+        let q = [
+            Point3::new(0.2, 0.1, 0.0),
+            Point3::new(10.9, 0.0, 0.0),
+            Point3::new(4.0, 0.0, 0.0),
+        ];
+        let got = nearest_view(&[a.clone(), b], &poses, &q).unwrap();
+        assert_eq!(got, vec![0, 1, 0]);
+        assert!(nearest_view(&[a], &poses, &q).is_err());
     }
 }

@@ -11,7 +11,7 @@ use super::{
     Placement, ScanConfig,
 };
 use crate::report::render::{self, View};
-use crate::report::viewer::{even_subsample, Layer, LayerKind, Scene3d};
+use crate::report::viewer::{even_subsample, Colouring, Layer, LayerKind, Scene3d};
 use crate::report::{Figure, ScanReport, TreeNode};
 
 const MODEL_COLOUR: [f64; 3] = [0.93, 0.72, 0.45];
@@ -19,6 +19,28 @@ const TRUTH_COLOUR: [f64; 3] = [0.55, 0.75, 0.95];
 /// The object's points in cloud pictures, and the support's, faded.
 const OBJECT_COLOUR: [f64; 3] = render::CLOUD_COLOUR;
 const FADED: [f64; 3] = [0.83, 0.85, 0.88];
+
+/// Which view measured each object point (several views only).
+pub(super) struct ViewLabels {
+    pub names: Vec<String>,
+    /// For each object point, an index into `names`.
+    pub of_point: Vec<usize>,
+}
+
+/// Colours that stay apart from each other and from the canvas
+/// (Tableau 10); views beyond ten reuse them.
+const VIEW_COLOURS: [[u8; 3]; 10] = [
+    [31, 119, 180],
+    [255, 127, 14],
+    [44, 160, 44],
+    [214, 39, 40],
+    [148, 103, 189],
+    [140, 86, 75],
+    [227, 119, 194],
+    [127, 127, 127],
+    [188, 189, 34],
+    [23, 190, 207],
+];
 
 #[allow(clippy::too_many_arguments)]
 pub(super) fn build_report(
@@ -35,6 +57,7 @@ pub(super) fn build_report(
     unit: &str,
     fit_points: usize,
     sensors: &[Sensor],
+    views: Option<&ViewLabels>,
 ) -> Result<ScanReport, BoxError> {
     let view3 = |w, h| View::camera_frame(35.0, 25.0, w, h);
     // Frame the object and a little of its surroundings, not the whole
@@ -93,7 +116,7 @@ pub(super) fn build_report(
     );
     // Tree thumbnails (node models live in the normalised frame, which keeps
     // the data's orientation).
-    let thumb_view = View::camera_frame(30.0, 25.0, 120, 90);
+    let thumb_view = View::camera_frame(30.0, 25.0, 100, 75);
     let tree: Vec<TreeNode> = fit
         .tree
         .iter()
@@ -191,7 +214,7 @@ pub(super) fn build_report(
             ),
         ));
     }
-    let scene = scene3d(cfg, object, &dist, hi, fit);
+    let scene = scene3d(cfg, object, &dist, hi, fit, views);
     let distance_summary = format!(
         "{} object points: RMS {:.3} {unit}, median {:.3} {unit}, 98th percentile {:.3} {unit} (the colour scale's top), max {:.3} {unit} (distance to the model surface: nearest of 256 × 256 samples, refined along its normal)",
         dist.len(),
@@ -294,6 +317,7 @@ pub(super) fn build_report(
         segmentation: seg_text.to_string(),
         tree,
         q: o.q,
+        search: search_words(o.search),
         model: model_figs,
         curves,
         distance,
@@ -408,21 +432,26 @@ fn settings(cfg: &ScanConfig, outcomes: &[CaptureOutcome], unit: &str) -> Vec<(S
 }
 
 /// The fitter's settings in words.
-fn fitter_words(o: &genscan_fit::recognise::FitOptions, sensors: &[Sensor]) -> String {
-    use genscan_fit::objective::{Residual, RobustLoss};
-    use genscan_fit::optimize::Optimizer;
+/// How the recognition search moved through the tree, in words.
+fn search_words(search: genscan_fit::recognise::Search) -> String {
     use genscan_fit::recognise::Search;
-    let search = match o.search {
+    match search {
         Search::Greedy => {
             "greedy (the paper's: to the cheapest child while it beats its parent)".to_string()
         }
         Search::Beam { width } => {
-            format!("beam search keeping the {width} cheapest nodes of each level")
+            format!("beam search keeping the {width} cheapest nodes of each level; the cheapest node seen wins")
         }
         Search::Exhaustive => {
-            "exhaustive (every reachable set of curves, pruned by cost bounds)".to_string()
+            "exhaustive (every reachable set of curves, pruned by cost bounds); the cheapest node wins".to_string()
         }
-    };
+    }
+}
+
+fn fitter_words(o: &genscan_fit::recognise::FitOptions, sensors: &[Sensor]) -> String {
+    use genscan_fit::objective::{Residual, RobustLoss};
+    use genscan_fit::optimize::Optimizer;
+    let search = search_words(o.search);
     let optimiser = match o.optimizer {
         Optimizer::ConjugateGradient => "conjugate gradients (the paper's)",
         Optimizer::LevenbergMarquardt => "Levenberg–Marquardt",
@@ -497,30 +526,44 @@ fn mesh_layer(
 }
 
 /// The 3-D view: the object's points by distance to the model (the
-/// colours of the fit-quality pictures), the model and, when known, the
-/// truth (hidden at first).
+/// colours of the fit-quality pictures) or, with several views, by the view
+/// that measured them; the model and, when known, the truth (hidden at
+/// first).
 fn scene3d(
     cfg: &ScanConfig,
     object: &PointCloud,
     dist: &[f64],
     hi: f64,
     fit: &FitResult,
+    views: Option<&ViewLabels>,
 ) -> Scene3d {
     let pick = even_subsample(object.len(), VIEW_POINTS);
+    let mut colourings = vec![Colouring {
+        name: "distance to the model".into(),
+        colours: pick
+            .iter()
+            .map(|&i| render::colormap(dist[i] / hi).map(|c| (c * 255.0) as u8))
+            .collect(),
+        legend: Vec::new(),
+    }];
+    if let Some(v) = views.filter(|v| v.of_point.len() == object.len()) {
+        let colour = |k: usize| VIEW_COLOURS[k % VIEW_COLOURS.len()];
+        colourings.push(Colouring {
+            name: "view".into(),
+            colours: pick.iter().map(|&i| colour(v.of_point[i])).collect(),
+            legend: v
+                .names
+                .iter()
+                .enumerate()
+                .map(|(k, n)| (n.clone(), colour(k)))
+                .collect(),
+        });
+    }
     let mut layers = vec![
         Layer {
-            name: format!(
-                "object points by distance to the model ({} of {})",
-                pick.len(),
-                object.len()
-            ),
+            name: format!("object points ({} of {})", pick.len(), object.len()),
             vertices: pick.iter().map(|&i| object.points[i]).collect(),
-            kind: LayerKind::Points {
-                colours: pick
-                    .iter()
-                    .map(|&i| render::colormap(dist[i] / hi).map(|c| (c * 255.0) as u8))
-                    .collect(),
-            },
+            kind: LayerKind::Points { colourings },
             visible: true,
         },
         mesh_layer("recovered model", &fit.model, MODEL_COLOUR, true),

@@ -19,7 +19,7 @@ use genscan_fit::recognise::{FitOptions, FitResult, Fitter};
 use genscan_fit::{GenerativeModel, Hierarchy, Light, Sensor};
 use genscan_reconstruct::icp::MultiViewIcp;
 use genscan_reconstruct::io::{write_ply, write_range_exr, PlyFormat};
-use genscan_reconstruct::merge::{load_view, Merger};
+use genscan_reconstruct::merge::{load_view, nearest_view, Merger};
 use genscan_reconstruct::{PointCloud, ProcamTriangulator, RangeImage};
 use image::RgbImage;
 use indicatif::{ProgressBar, ProgressStyle};
@@ -945,6 +945,14 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
 
     // Report.
     let t0 = st.begin("report", true);
+    let view_labels = if views.len() > 1 {
+        Some(content::ViewLabels {
+            names: outcomes.iter().map(|o| o.name.clone()).collect(),
+            of_point: nearest_view(&views, &merged.poses, &object.points)?,
+        })
+    } else {
+        None
+    };
     let rep = content::build_report(
         cfg,
         &outcomes,
@@ -959,6 +967,7 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
         &unit,
         pts.len(),
         &sensors,
+        view_labels.as_ref(),
     )?;
     let html = report::to_html(&rep);
     crate::cli::util::write_atomic(&dir.join("report.html"), html.as_bytes())?;

@@ -68,6 +68,8 @@ pub struct ScanReport {
     pub segmentation: String,
     pub tree: Vec<TreeNode>,
     pub q: f64,
+    /// How the search moved through the tree, in words.
+    pub search: String,
     pub model: Vec<Figure>,
     pub curves: Vec<Figure>,
     pub distance: Vec<Figure>,
@@ -109,10 +111,14 @@ fn img_tag(img: &RgbImage, alt: &str) -> String {
 
 /// Pictures wider than this show at this width and open full size on a
 /// click.
-const SMALL_WIDTH: u32 = 220;
+const SMALL_WIDTH: u32 = 200;
 
-fn figure(f: &Figure) -> String {
-    let cap = if f.caption.is_empty() {
+/// A caption longer than this under a small picture would stretch its row
+/// down; it goes below the row instead, where it has the page's width.
+const SHORT_CAPTION: usize = 60;
+
+fn figure(f: &Figure, caption_below: bool) -> String {
+    let cap = if f.caption.is_empty() || caption_below {
         format!("<b>{}</b>", esc(&f.title))
     } else {
         format!("<b>{}</b><br>{}", esc(&f.title), esc(&f.caption))
@@ -128,11 +134,24 @@ fn figure(f: &Figure) -> String {
     )
 }
 
+/// A row of pictures. Long captions of small pictures are set below the
+/// row, each after its picture's title.
 fn figures(fs: &[Figure]) -> String {
-    format!(
+    let below =
+        |f: &Figure| f.image.width() > SMALL_WIDTH && f.caption.chars().count() > SHORT_CAPTION;
+    let mut s = format!(
         "<div class=\"row\">\n{}</div>\n",
-        fs.iter().map(figure).collect::<String>()
-    )
+        fs.iter().map(|f| figure(f, below(f))).collect::<String>()
+    );
+    let long: Vec<String> = fs
+        .iter()
+        .filter(|f| below(f))
+        .map(|f| format!("<b>{}</b>: {}", esc(&f.title), esc(&f.caption)))
+        .collect();
+    if !long.is_empty() {
+        s += &format!("<p class=\"captions\">{}</p>\n", long.join(" · "));
+    }
+    s
 }
 
 /// The 3-D view: a canvas, one checkbox per layer, the scene's JSON.
@@ -141,10 +160,10 @@ fn view3d_html(scene: &viewer::Scene3d) -> String {
         return String::new();
     };
     format!(
-        "<h2 id=\"view\">3-D view</h2>\n<p class=\"note\">Drag to turn, scroll to zoom, double-click to reset; the boxes show or hide each layer. \
-         The cloud is subsampled for the page; the full data are in the files beside this report.</p>\n\
+        "<h2 id=\"view\">3-D view</h2>\n\
          <div class=\"view3d\"><canvas id=\"view3d\" width=\"680\" height=\"400\" style=\"background:{bg}\"></canvas>\
-         <div id=\"layers3d\" class=\"layers\"></div></div>\n\
+         <div class=\"layers\"><p class=\"note\">Drag to turn, scroll to zoom, double-click to reset; the boxes show or hide each layer. \
+         The cloud is subsampled for the page; the full data are in the files beside this report.</p><div id=\"layers3d\"></div></div></div>\n\
          <script type=\"application/json\" id=\"scene3d\">{json}</script>\n",
         bg = viewer::BACKGROUND
     )
@@ -212,6 +231,9 @@ table.times td.s { text-align: right; font-variant-numeric: tabular-nums; white-
 .headline { display: flex; gap: 18px; flex-wrap: wrap; margin: 10px 0 4px; }
 .headline div { background: #fff; border: 1px solid #dde2e8; border-radius: 6px; padding: 8px 14px; }
 .headline b { display: block; font-size: 20px; }
+.pair { display: flex; flex-wrap: wrap; gap: 0 28px; align-items: flex-start; }
+.pair > section { min-width: 0; max-width: 100%; }
+.pair > .modelbox { flex: 1 1 420px; }
 .tree { overflow-x: auto; padding: 8px 0 16px; }
 .tree > ul { width: max-content; margin: 0 auto; }
 .tree ul { padding-top: 12px; position: relative; display: flex; justify-content: center; margin: 0; padding-left: 0; }
@@ -231,14 +253,18 @@ table.times td.s { text-align: right; font-variant-numeric: tabular-nums; white-
 .node .meta { font-size: 11.5px; color: #5b6573; }
 .legend span { display: inline-block; padding: 1px 8px; border-radius: 4px; margin-right: 8px; font-size: 13px; }
 code { background: #eef1f5; padding: 1px 4px; border-radius: 3px; }
-figure.zoom img { max-width: 220px; cursor: zoom-in; }
-figure.zoom figcaption { max-width: 220px; }
+figure.zoom img { max-width: 200px; cursor: zoom-in; }
+figure.zoom figcaption { max-width: 200px; }
+p.captions { font-size: 12.5px; color: #3a4350; margin: 6px 0 0; max-width: 1190px; }
 figure.zoom.big img { max-width: 100%; cursor: zoom-out; }
 figure.zoom.big figcaption { max-width: 480px; }
 .view3d { display: flex; gap: 14px; align-items: flex-start; }
 .view3d .layers { max-width: 380px; }
 .view3d canvas { border: 1px solid #dde2e8; border-radius: 6px; cursor: grab; max-width: 100%; touch-action: none; }
 .layers label { display: block; font-size: 14px; margin: 4px 0; }
+.layers .colourings { margin-left: 22px; }
+.layers .colourings label { font-size: 13px; }
+.layers .legend span { color: #fff; text-shadow: 0 0 2px #000; margin: 2px 4px 2px 0; }
 details { margin: 6px 0; }
 details > summary { cursor: pointer; font-weight: 600; }
 @media print { figure.zoom img { max-width: 100%; } details { display: block; } }
@@ -289,22 +315,26 @@ pub fn to_html(r: &ScanReport) -> String {
     );
     s += &figures(&r.cloud);
 
-    s += "<h2 id=\"tree\">Recognition tree</h2>\n";
+    // The tree and the model side by side when the tree is narrow; a wide
+    // tree takes the whole width and the model follows below it.
+    s += "<div class=\"pair\"><section class=\"treebox\">\n<h2 id=\"tree\">Recognition tree</h2>\n";
     s += &format!(
         "<details><summary>How to read the tree</summary><p class=\"note\">As in fig. 8 of Ramamoorthi &amp; Arvo (1999): each node is a model with one more parameter turned \
          into a curve; D is the error of fit (eq. 5) and C its cost (eq. 1, Q = {}): D + N·Q, or with the floor-corrected cost \
          (the default) D less the floor F that the true surface would score on these data, + N·Q, N the level (a level that \
          only frees a held global, such as a superquadric's taper, counts as a fraction of a curve); all at unit size (major axis \
-         spanning [−1, 1]). The search moves to the cheapest child while it beats its parent; the chosen path is outlined \
+         spanning [−1, 1]). Search: {}; the chosen path is outlined \
          in orange.</p></details>\n",
-        r.q
+        r.q,
+        esc(&r.search)
     );
     s += &tree_html(&r.tree);
-
-    s += "<h2 id=\"model\">Recovered model and its curves</h2>\n";
-    s += &figures(&r.model);
-    s += "<p class=\"note\">Every curve of the final model (as fig. 5): the curve in blue, its control points in orange joined by the control polygon (scalar curves: control points at their Greville abscissae).</p>\n";
-    s += &figures(&r.curves);
+    s += "</section>\n<section class=\"modelbox\">\n<h2 id=\"model\">Recovered model and its curves</h2>\n";
+    s += "<p class=\"note\">The model, then every curve of the final model (as fig. 5): the curve in blue, its control points in orange joined by the control polygon (scalar curves: control points at their Greville abscissae).</p>\n";
+    let mut row = r.model.clone();
+    row.extend(r.curves.iter().cloned());
+    s += &figures(&row);
+    s += "</section></div>\n";
 
     s += "<h2 id=\"distance\">Fit quality: data coloured by distance to the model</h2>\n";
     s += &format!("<p class=\"note\">{}</p>\n", esc(&r.distance_summary));

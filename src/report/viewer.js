@@ -3,7 +3,9 @@
 // the report embeds as JSON in <script id="scene3d">. Points are splatted
 // as small squares and triangles filled with Lambert shading, all drawn
 // back to front (painter's algorithm). Drag to turn, wheel to zoom,
-// double-click to reset; the checkboxes show or hide each layer.
+// double-click to reset; the checkboxes show or hide each layer, and a
+// points layer with several colourings (by distance, by view) offers them
+// as radio buttons, with named swatches where the colours stand for names.
 "use strict";
 
 function decodeBase64(text) {
@@ -27,7 +29,10 @@ function decodePositions(text, box) {
 function decodeLayer(layer, box) {
   const out = { name: layer.name, kind: layer.kind, visible: layer.visible };
   out.pos = decodePositions(layer.positions, box);
-  if (layer.colors) out.colors = decodeBase64(layer.colors);
+  out.colorings = (layer.colorings || []).map(function (c) {
+    return { name: c.name, colors: decodeBase64(c.colors), legend: c.legend || [] };
+  });
+  if (out.colorings.length) out.colors = out.colorings[0].colors;
   if (layer.indices) out.indices = new Uint32Array(decodeBase64(layer.indices).buffer);
   out.color = layer.color || [200, 200, 200];
   if (out.indices) out.normals = faceNormals(out.pos, out.indices);
@@ -202,14 +207,52 @@ function layerToggles(state, box) {
     const input = document.createElement("input");
     input.type = "checkbox";
     input.checked = layer.visible;
+    // A discrete choice draws at once; dragging and zooming coalesce
+    // their redraws into animation frames.
     input.addEventListener("change", function () {
       layer.visible = input.checked;
-      redraw(state);
+      draw(state);
     });
     label.appendChild(input);
     label.appendChild(document.createTextNode(" " + layer.name));
     box.appendChild(label);
+    if (layer.colorings.length > 1) colouringChoice(state, layer, box);
   });
+}
+
+function swatches(legend, div) {
+  div.textContent = "";
+  legend.forEach(function (entry) {
+    const s = document.createElement("span");
+    s.style.background = "rgb(" + entry[1].join(",") + ")";
+    s.textContent = entry[0];
+    div.appendChild(s);
+  });
+}
+
+function colouringChoice(state, layer, box) {
+  const group = document.createElement("div");
+  group.className = "colourings";
+  const legend = document.createElement("div");
+  legend.className = "legend";
+  layer.colorings.forEach(function (c, k) {
+    const label = document.createElement("label");
+    const input = document.createElement("input");
+    input.type = "radio";
+    input.name = "colouring-" + layer.name;
+    input.checked = k === 0;
+    input.addEventListener("change", function () {
+      layer.colors = c.colors;
+      swatches(c.legend, legend);
+      draw(state);
+    });
+    label.appendChild(input);
+    label.appendChild(document.createTextNode(" coloured by " + c.name));
+    group.appendChild(label);
+  });
+  group.appendChild(legend);
+  swatches(layer.colorings[0].legend, legend);
+  box.appendChild(group);
 }
 
 // Figures whose pictures are shown small open full size on a click.

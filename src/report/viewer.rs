@@ -17,13 +17,24 @@ pub const BACKGROUND: &str = "#f3f5f8";
 /// What a layer draws.
 #[derive(Debug, Clone, PartialEq)]
 pub enum LayerKind {
-    /// Each vertex a small square in its own colour.
-    Points { colours: Vec<[u8; 3]> },
+    /// Each vertex a small square in its own colour; the first colouring
+    /// shows at first, the others are offered beside it.
+    Points { colourings: Vec<Colouring> },
     /// Triangles in one colour, shaded.
     Mesh {
         triangles: Vec<[u32; 3]>,
         colour: [u8; 3],
     },
+}
+
+/// One way to colour a points layer: a colour per vertex, and what the
+/// colours mean (a scale's caption, or swatches named one by one).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Colouring {
+    pub name: String,
+    pub colours: Vec<[u8; 3]>,
+    /// Named swatches (e.g. one per view); empty for a continuous scale.
+    pub legend: Vec<(String, [u8; 3])>,
 }
 
 /// One thing to show, with a checkbox of its own.
@@ -91,9 +102,18 @@ impl Scene3d {
                     "positions": b64(&q),
                 });
                 match &l.kind {
-                    LayerKind::Points { colours } => {
+                    LayerKind::Points { colourings } => {
                         v["kind"] = json!("points");
-                        v["colors"] = json!(b64(&colours.concat()));
+                        v["colorings"] = colourings
+                            .iter()
+                            .map(|c| {
+                                json!({
+                                    "name": c.name,
+                                    "colors": b64(&c.colours.concat()),
+                                    "legend": c.legend,
+                                })
+                            })
+                            .collect();
                     }
                     LayerKind::Mesh { triangles, colour } => {
                         v["kind"] = json!("mesh");
@@ -135,7 +155,18 @@ mod tests {
                     name: "cloud </script>".into(),
                     vertices: vec![Point3::new(0.0, 0.0, 100.0), Point3::new(10.0, 5.0, 120.0)],
                     kind: LayerKind::Points {
-                        colours: vec![[255, 0, 0], [0, 0, 255]],
+                        colourings: vec![
+                            Colouring {
+                                name: "distance".into(),
+                                colours: vec![[255, 0, 0], [0, 0, 255]],
+                                legend: Vec::new(),
+                            },
+                            Colouring {
+                                name: "view".into(),
+                                colours: vec![[1, 2, 3], [4, 5, 6]],
+                                legend: vec![("view 0".into(), [1, 2, 3])],
+                            },
+                        ],
                     },
                     visible: true,
                 },
@@ -168,6 +199,12 @@ mod tests {
             .decode(v["layers"][1]["indices"].as_str().unwrap())
             .unwrap();
         assert_eq!(idx.len(), 12);
+        let by_view = &v["layers"][0]["colorings"][1];
+        assert_eq!(by_view["legend"][0][0], "view 0");
+        let cols = base64::engine::general_purpose::STANDARD
+            .decode(by_view["colors"].as_str().unwrap())
+            .unwrap();
+        assert_eq!(cols, vec![1, 2, 3, 4, 5, 6]);
         assert_eq!(v["layers"][1]["visible"], false);
         assert!(Scene3d::default().to_json().is_none());
         assert_eq!(even_subsample(10, 4), vec![0, 2, 5, 7]);

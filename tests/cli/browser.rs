@@ -2,8 +2,8 @@
 //! report (the spoon's four Gray-code views, the banana's four shadow
 //! sweeps) from its file, offline. A screenshot shows the model drawn in
 //! the 3-D canvas, the page logs no error, every recognition-tree node can
-//! be scrolled to; and (ignored until met) the page stays under 4,000 px
-//! at 1400 px wide.
+//! be scrolled to, the points can be coloured by view; and the page stays
+//! under 4,000 px at 1400 px wide, the six-view turntable scan's included.
 //!
 //! The layout is read by a probe script added to a copy of the report
 //! (measurements written into the DOM, read with `--dump-dom`), so the
@@ -24,7 +24,10 @@ const MAX_HEIGHT: f64 = 4000.0;
 /// Catches errors from the start of the page (before the viewer runs).
 const CATCH_ERRORS: &str = "<script>window.__errors=[];window.addEventListener('error',function(e){window.__errors.push(String(e.message));});</script>";
 
-/// Measures the laid-out page and writes the numbers into a <pre id=probe>.
+/// Measures the laid-out page, then switches the 3-D view's points to
+/// their second colouring (by view; the viewer redraws at once on such a
+/// choice) and checks that the canvas changed; writes the numbers into a
+/// <pre id=probe>.
 const PROBE: &str = r#"<script>
 (function () {
   var out = { height: document.documentElement.scrollHeight, errors: window.__errors };
@@ -42,10 +45,20 @@ const PROBE: &str = r#"<script>
       if (left < -0.5 || left + b.width > tree.scrollWidth + 0.5) out.unreachable.push(n.textContent.slice(0, 40));
     });
   }
-  var pre = document.createElement('pre');
-  pre.id = 'probe';
-  pre.textContent = JSON.stringify(out);
-  document.body.appendChild(pre);
+  function signature() { return c ? c.toDataURL() : ''; }
+  var before = signature();
+  var radios = document.querySelectorAll('#layers3d input[type=radio]');
+  out.colourings = radios.length;
+  function finish() {
+    out.recoloured = signature() !== before;
+    out.legend = document.querySelectorAll('#layers3d .legend span').length;
+    var pre = document.createElement('pre');
+    pre.id = 'probe';
+    pre.textContent = JSON.stringify(out);
+    document.body.appendChild(pre);
+  }
+  if (radios.length > 1) radios[radios.length - 1].click();
+  finish();
 })();
 </script>"#;
 
@@ -148,8 +161,8 @@ fn drawn_fraction(png: &Path, rect: [f64; 4]) -> f64 {
 }
 
 /// Checks the report in Chromium; returns its height (px) at [`WINDOW`]'s
-/// width.
-fn check_in_browser(report: &Path) -> f64 {
+/// width and what the probe measured.
+fn check_in_browser(report: &Path) -> (f64, serde_json::Value) {
     let dir = tempfile::tempdir().unwrap();
     let p = probe(report, dir.path());
     let errors = p["errors"].as_array().unwrap();
@@ -174,35 +187,85 @@ fn check_in_browser(report: &Path) -> f64 {
         "only {:.2} % of the 3-D canvas drawn after load",
         100.0 * f
     );
-    p["height"].as_f64().unwrap()
+    (p["height"].as_f64().unwrap(), p)
+}
+
+/// Checks a report of `views` views in Chromium, its height included.
+fn check_report(report: &Path, views: usize) {
+    let (height, p) = check_in_browser(report);
+    eprintln!(
+        "{}: {height} px tall at {} px wide",
+        report.display(),
+        WINDOW.0
+    );
+    assert!(
+        height <= MAX_HEIGHT,
+        "the report is {height} px tall at {} px wide (≤ {MAX_HEIGHT} wanted)",
+        WINDOW.0
+    );
+    // Several views: the points can be coloured by the view that measured
+    // them, with one named swatch per view.
+    if views > 1 {
+        assert_eq!(p["colourings"], 2, "{p}");
+        assert_eq!(
+            p["recoloured"], true,
+            "colouring by view changed nothing: {p}"
+        );
+        assert_eq!(p["legend"].as_u64(), Some(views as u64), "{p}");
+    }
 }
 
 #[test]
 #[cfg_attr(not(chromium), ignore = "needs Chromium (apt-get install chromium)")]
 fn the_spoon_report_works_in_chromium() {
     let s = crate::scan::scanned("spoon-structured-light", "spoon");
-    let height = check_in_browser(&s.out.join("report.html"));
-    eprintln!("spoon report: {height} px tall at {} px wide", WINDOW.0);
-}
-
-/// The page-height goal at 1400 px wide. Not met yet: about 4,200 px for
-/// the spoon's four views (4,450 before the explanations were folded).
-#[test]
-#[ignore = "the spoon's report is about 4,200 px tall; the goal is 4,000"]
-fn the_spoon_report_is_a_few_screens_long() {
-    let s = crate::scan::scanned("spoon-structured-light", "spoon");
-    let height = check_in_browser(&s.out.join("report.html"));
-    assert!(
-        height <= MAX_HEIGHT,
-        "the report is {height} px tall at {} px wide (≤ {MAX_HEIGHT} wanted)",
-        WINDOW.0
-    );
+    check_report(&s.out.join("report.html"), 4);
 }
 
 #[test]
 #[cfg_attr(not(chromium), ignore = "needs Chromium (apt-get install chromium)")]
 fn the_banana_report_works_in_chromium() {
     let s = crate::scan::scanned("banana-shadow-sweep", "banana");
-    let height = check_in_browser(&s.out.join("report.html"));
-    eprintln!("banana report: {height} px tall at {} px wide", WINDOW.0);
+    check_report(&s.out.join("report.html"), 4);
+}
+
+/// The six-view turntable scene (a box and a sphere) with the superquadric
+/// hierarchy, whose recognition tree is the widest: at 320×240 its pictures
+/// show at the report's thumbnail size as at any larger size.
+#[test]
+#[cfg_attr(not(chromium), ignore = "needs Chromium (apt-get install chromium)")]
+fn the_six_view_turntable_report_works_in_chromium() {
+    use crate::util::{ok, s};
+    let dir = tempfile::tempdir().unwrap();
+    let syn = dir.path().join("syn");
+    ok(&[
+        "synth",
+        "turntable",
+        "--preset",
+        "turntable-6",
+        "--out",
+        s(&syn),
+        "--size",
+        "320x240",
+    ]);
+    let views: Vec<std::path::PathBuf> = (0..6).map(|i| syn.join(format!("view_{i:02}"))).collect();
+    let out = dir.path().join("out");
+    let calib = views[0].join("rig.calib.json");
+    let tt = syn.join("turntable.json");
+    let mut a: Vec<&str> = vec!["scan"];
+    a.extend(views.iter().map(|v| s(v)));
+    a.extend([
+        "--calib",
+        s(&calib),
+        "--hierarchy",
+        "superquadric",
+        "--poses",
+        s(&tt),
+        "--max-fit-points",
+        "600",
+        "-o",
+        s(&out),
+    ]);
+    ok(&a);
+    check_report(&out.join("report.html"), 6);
 }

@@ -4,11 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::util::{fails, ok};
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
+use crate::util::{fails, ok, s};
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))

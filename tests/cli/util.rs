@@ -18,6 +18,11 @@ pub fn run(args: &[&str]) -> Output {
 }
 
 /// Asserts a successful run and returns stdout.
+/// A path as an argument (the tests' temporary paths are UTF-8).
+pub fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
 pub fn ok(args: &[&str]) -> String {
     let out = run(args);
     assert!(
