@@ -23,7 +23,8 @@ pub struct ModelFile {
     pub version: u32,
     /// Name of the hierarchy (its full description is inside `model`).
     pub hierarchy: String,
-    /// The chosen node: the slots that are curves.
+    /// The chosen node: its refined slots (curves, and freed globals as
+    /// `name (global)`).
     pub node: Vec<String>,
     /// Length unit of the model's coordinates, if known (e.g. "mm").
     #[serde(default)]
@@ -39,14 +40,52 @@ pub struct ModelFile {
     pub tree: Vec<RecognitionNode>,
 }
 
+/// A node's name as every output writes it: its refined slots (curves,
+/// and freed globals as `name (global)`) joined by " + ", or "root".
+pub fn node_label(names: &[String]) -> String {
+    if names.is_empty() {
+        "root".into()
+    } else {
+        names.join(" + ")
+    }
+}
+
+/// The chosen node and the final model's parameter count in words, the
+/// same in the fit summary, `model show`, the scan's output and report.
+/// The refinement stage after recognition may add control points, so the
+/// final count can exceed the chosen node's in the tree; it is then said.
+pub fn node_in_words(names: &[String], parameters: usize, tree: &[RecognitionNode]) -> String {
+    let at_choice = tree
+        .iter()
+        .filter(|n| n.chosen)
+        .max_by_key(|n| n.level)
+        .map(|n| n.parameters);
+    let added = match at_choice {
+        Some(p) if p < parameters => format!(
+            " ({p} when chosen; the refinement stage added {} control values)",
+            parameters - p
+        ),
+        _ => String::new(),
+    };
+    format!("{}, {parameters} parameters{added}", node_label(names))
+}
+
 impl ModelFile {
+    /// [`node_in_words`] for this file (the node alone without a fit record).
+    pub fn node_in_words(&self) -> String {
+        match &self.stats {
+            Some(st) => node_in_words(&self.node, st.parameters, &self.tree),
+            None => node_label(&self.node),
+        }
+    }
+
     /// A file for a bare model (no fit record).
     pub fn from_model(model: GenerativeModel, units: Option<String>) -> ModelFile {
         ModelFile {
             format: MODEL_FORMAT.into(),
             version: MODEL_VERSION,
             hierarchy: model.hierarchy.name.clone(),
-            node: model.curve_names(),
+            node: model.node_names(),
             units,
             model,
             stats: None,
@@ -128,11 +167,7 @@ impl ModelFile {
             "hierarchy {} — {}\nnode: {}\n",
             m.hierarchy.name,
             m.hierarchy.description,
-            if self.node.is_empty() {
-                "root (no curves)".to_string()
-            } else {
-                self.node.join(" + ")
-            }
+            self.node_in_words()
         );
         if let Some(st) = &self.stats {
             s += &format!(
@@ -214,11 +249,7 @@ impl ModelFile {
                     "{}{} {} D={:.5}{floor}{complexity} C={:.5} params={} iterations={} {:.2}s\n",
                     "  ".repeat(depth + 1),
                     if n.chosen { "*" } else { "-" },
-                    if n.curves.is_empty() {
-                        "root".to_string()
-                    } else {
-                        n.curves.join("+")
-                    },
+                    node_label(&n.curves),
                     n.d,
                     n.cost,
                     n.parameters,
@@ -249,6 +280,44 @@ impl ModelFile {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    fn node(curves: &[&str], level: usize, parameters: usize, chosen: bool) -> RecognitionNode {
+        RecognitionNode {
+            parent: None,
+            curves: curves.iter().map(|c| c.to_string()).collect(),
+            level,
+            complexity: level as f64,
+            d: 0.0,
+            floor: 0.0,
+            cost: 0.0,
+            parameters,
+            iterations: 0,
+            evaluations: 0,
+            seconds: 0.0,
+            chosen,
+        }
+    }
+
+    #[test]
+    fn the_chosen_node_and_its_parameters_are_said_one_way() {
+        let tree = [
+            node(&[], 0, 9, true),
+            node(&["width"], 1, 17, true),
+            node(&["depth"], 1, 17, false),
+            node(&["width", "taper (global)"], 2, 18, true),
+        ];
+        let names = ["width".to_string(), "taper (global)".to_string()];
+        assert_eq!(node_label(&names), "width + taper (global)");
+        assert_eq!(node_label(&[]), "root");
+        assert_eq!(
+            node_in_words(&names, 21, &tree),
+            "width + taper (global), 21 parameters (18 when chosen; the refinement stage added 3 control values)"
+        );
+        assert_eq!(
+            node_in_words(&names, 18, &tree),
+            "width + taper (global), 18 parameters"
+        );
+    }
 
     #[test]
     fn model_file_roundtrips_to_the_same_mesh() {

@@ -596,14 +596,10 @@ pub fn run(a: DemoArgs) -> CliResult {
         crate::outln!("== {} ({} hierarchy) ==", case.name, case.hierarchy);
         let o = run_case(&case, &dir, true)?;
         crate::out!("{}", tree_text(&o.model));
-        let node = if o.model.node.is_empty() {
-            "root".to_string()
-        } else {
-            o.model.node.join(" + ")
-        };
         crate::outln!(
-            "chosen node: {node} (truth: {}); accuracy vs truth: {:.3} % of the major axis",
-            case.truth_node.join(" + "),
+            "chosen node: {} (truth: {}); accuracy vs truth: {:.3} % of the major axis",
+            o.model.node_in_words(),
+            genscan_fit::file::node_label(&case.truth_node),
             o.error_percent.unwrap_or(f64::NAN)
         );
         results.push((case, o));

@@ -192,12 +192,11 @@ pub fn run(a: ScanArgs) -> CliResult {
         log: true,
     };
     let o = pipeline::scan(&cfg)?;
-    let node = if o.model.node.is_empty() {
-        "root".to_string()
-    } else {
-        o.model.node.join(" + ")
-    };
-    crate::outln!("model: hierarchy {}, node {node}", o.model.hierarchy);
+    crate::outln!(
+        "model: hierarchy {}, node {}",
+        o.model.hierarchy,
+        o.model.node_in_words()
+    );
     if let Some(e) = o.error_percent {
         crate::outln!("accuracy vs truth: {e:.3} % of the major axis");
     }

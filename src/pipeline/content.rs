@@ -1,6 +1,7 @@
 //! The scan report's content: every figure, table and word of
 //! [`ScanReport`] from a finished scan's data.
 
+use genscan_fit::file::{node_in_words, node_label};
 use genscan_fit::recognise::FitResult;
 use genscan_fit::Sensor;
 use genscan_reconstruct::PointCloud;
@@ -123,11 +124,7 @@ pub(super) fn build_report(
         .enumerate()
         .map(|(i, n)| TreeNode {
             parent: n.parent,
-            label: if n.curves.is_empty() {
-                "root".into()
-            } else {
-                n.curves.join(" + ")
-            },
+            label: node_label(&n.curves),
             d: n.d,
             cost: n.cost,
             parameters: n.parameters,
@@ -223,17 +220,15 @@ pub(super) fn build_report(
         hi,
         percentile(&dist, 1.0)
     );
-    let node = if fit.model.curve_names().is_empty() {
-        "root".to_string()
-    } else {
-        fit.model.curve_names().join(" + ")
-    };
     let mut summary = vec![
         (
             "hierarchy".into(),
             format!("{} — {}", cfg.hierarchy.name, cfg.hierarchy.description),
         ),
-        ("chosen node".into(), node),
+        (
+            "chosen node".into(),
+            node_in_words(&fit.model.node_names(), fit.stats.parameters, &fit.tree),
+        ),
         (
             "fit D".into(),
             format!(
@@ -241,7 +236,6 @@ pub(super) fn build_report(
                 fit.stats.d, fit.stats.d_unit, fit.stats.cost
             ),
         ),
-        ("parameters".into(), fit.stats.parameters.to_string()),
         (
             "points".into(),
             format!(
@@ -259,21 +253,14 @@ pub(super) fn build_report(
                 placement_text(&cfg.placement, outcomes.len(), unit, &cfg.out)
             ),
         ),
+    ];
+    let mut headline = vec![
+        ("chosen node".into(), node_label(&fit.model.node_names())),
+        ("parameters".into(), fit.stats.parameters.to_string()),
         ("total time".into(), format!("{seconds:.1} s")),
     ];
     if let Some(t) = &cfg.truth {
-        let tn = t.curve_names();
-        summary.insert(
-            2,
-            (
-                "true node".into(),
-                if tn.is_empty() {
-                    "root".into()
-                } else {
-                    tn.join(" + ")
-                },
-            ),
-        );
+        summary.insert(2, ("true node".into(), node_label(&t.node_names())));
     }
     if let Some(e) = error {
         summary.insert(
@@ -281,6 +268,13 @@ pub(super) fn build_report(
             (
                 "accuracy vs truth".into(),
                 format!("{e:.3} % of the major axis (symmetric RMS distance between the true and the recovered surface)"),
+            ),
+        );
+        headline.insert(
+            1,
+            (
+                "accuracy vs truth".into(),
+                format!("{e:.3} % of the major axis"),
             ),
         );
     }
@@ -311,6 +305,7 @@ pub(super) fn build_report(
     }
     Ok(ScanReport {
         title: cfg.title.clone(),
+        headline,
         summary,
         captures: outcomes.iter().map(|o| o.section.clone()).collect(),
         cloud: vec![cloud_fig, seg_fig],

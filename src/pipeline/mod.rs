@@ -918,22 +918,17 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
         &mesh,
         PlyFormat::BinaryLittleEndian,
     )?;
-    let node = if mf.node.is_empty() {
-        "root".to_string()
-    } else {
-        mf.node.join(" + ")
-    };
     st.end(
         "fit",
         t0,
         format!(
-            "{} points ({}); node {node}; D = {:.4} {unit}; {} parameters",
+            "{} points ({}); node {}; D = {:.4} {unit}",
             pts.len(),
             voxel.map_or("all object points".to_string(), |v| format!(
                 "voxel grid {v:.2} {unit}"
             )),
+            mf.node_in_words(),
             fit.stats.d,
-            fit.stats.parameters
         ),
     );
 

@@ -62,6 +62,9 @@ pub struct TreeNode {
 #[derive(Debug, Clone)]
 pub struct ScanReport {
     pub title: String,
+    /// The few numbers shown large at the top: (what, short value).
+    pub headline: Vec<(String, String)>,
+    /// The summary table: (what, value in full).
     pub summary: Vec<(String, String)>,
     pub captures: Vec<CaptureSection>,
     pub cloud: Vec<Figure>,
@@ -281,22 +284,11 @@ pub fn to_html(r: &ScanReport) -> String {
     s += &format!("<h1>{}</h1>\n", esc(&r.title));
     // Headline numbers first: what a reader wants to know at a glance.
     s += "<div class=\"headline\">";
-    for (k, v) in r.summary.iter().filter(|(k, _)| {
-        k == "chosen node" || k == "accuracy vs truth" || k == "parameters" || k == "total time"
-    }) {
-        let short = v.split(" (").next().unwrap_or(v);
-        s += &format!("<div>{}<b>{}</b></div>", esc(k), esc(short));
+    for (k, v) in &r.headline {
+        s += &format!("<div>{}<b>{}</b></div>", esc(k), esc(v));
     }
     s += "</div>\n";
-    // The table holds the long forms; rows the headline already shows in
-    // full are left out.
-    let rest: Vec<(String, String)> = r
-        .summary
-        .iter()
-        .filter(|(k, _)| k != "parameters" && k != "total time")
-        .cloned()
-        .collect();
-    s += &table(&rest);
+    s += &table(&r.summary);
     s += "<p class=\"note\">Contents: <a href=\"#view\">3-D view</a> · <a href=\"#inputs\">inputs and decoding</a> · <a href=\"#cloud\">cloud and segmentation</a> · <a href=\"#tree\">recognition tree</a> · <a href=\"#model\">model and curves</a> · <a href=\"#distance\">fit quality</a> · <a href=\"#times\">timings and parameters</a></p>\n";
 
     if let Some(scene) = &r.scene {

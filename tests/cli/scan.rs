@@ -510,3 +510,24 @@ fn show_renders_model_ply_and_range_files() {
     ]);
     assert!(e.contains("rig.calib.json"), "{e}");
 }
+
+/// The chosen node and its parameter count read the same in the scan's
+/// output, `genscan model show` and the report (they once disagreed on the
+/// name and on the count that refinement raises).
+#[test]
+fn the_chosen_node_reads_the_same_in_the_output_model_show_and_the_report() {
+    let s = scanned("spoon-structured-light", "spoon");
+    let words = s.model.node_in_words();
+    assert!(words.starts_with("width + depth + bend, "), "{words}");
+    assert!(
+        s.stdout.contains(&format!("node {words}")),
+        "{words}\n{}",
+        s.stdout
+    );
+    let model = s.out.join("model.json");
+    let shown = ok(&["model", "show", model.to_str().unwrap()]);
+    assert!(shown.contains(&format!("node: {words}")), "{shown}");
+    assert!(shown.contains("* width + depth + bend D="), "{shown}");
+    let html = std::fs::read_to_string(s.out.join("report.html")).unwrap();
+    assert!(html.contains(&words), "the report does not say {words}");
+}
