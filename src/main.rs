@@ -62,8 +62,54 @@ enum Command {
     // (new subcommands go here, one line each, in pipeline order)
 }
 
+/// An argument error as one line, like every other error: the parser's
+/// first paragraph (the error and any list it gives) and its tips, without
+/// the usage block. Help and version requests print as usual.
+fn parse_args() -> Cli {
+    use clap::error::ErrorKind;
+    let e = match Cli::try_parse() {
+        Ok(cli) => return cli,
+        Err(e) => e,
+    };
+    if matches!(
+        e.kind(),
+        ErrorKind::DisplayHelp
+            | ErrorKind::DisplayVersion
+            | ErrorKind::DisplayHelpOnMissingArgumentOrSubcommand
+    ) {
+        e.exit();
+    }
+    eprintln!("genscan: error: {}", one_line(&e.render().to_string()));
+    std::process::exit(2);
+}
+
+/// Clap's rendered error folded into one line.
+fn one_line(rendered: &str) -> String {
+    let mut paragraphs = rendered.split("\n\n").map(str::trim).filter(|p| !p.is_empty());
+    let first = paragraphs.next().unwrap_or("invalid arguments");
+    let mut lines = first.lines().map(str::trim);
+    let mut msg = lines
+        .next()
+        .unwrap_or_default()
+        .trim_start_matches("error:")
+        .trim()
+        .to_string();
+    let rest: Vec<&str> = lines.filter(|l| !l.is_empty()).collect();
+    if !rest.is_empty() {
+        msg = format!("{msg} {}", rest.join(", "));
+    }
+    for p in paragraphs {
+        for l in p.lines().map(str::trim) {
+            if let Some(tip) = l.strip_prefix("tip:") {
+                msg = format!("{msg}; {}", tip.trim());
+            }
+        }
+    }
+    format!("{msg} (see --help)")
+}
+
 fn main() {
-    let cli = Cli::parse();
+    let cli = parse_args();
     cli::set_verbose(cli.verbose);
     let result = match cli.command {
         Command::Calib(c) => cli::calib::run(c),

@@ -56,13 +56,16 @@ where
         tmp.as_file().set_permissions(m.permissions())?;
     }
     tmp.as_file().sync_all()?;
-    tmp.persist(&target).map_err(|e| e.error)?;
-    Ok(())
+    // A pending output set keeps the file for its commit.
+    match crate::outputs::stage(&target, tmp.into_temp_path()) {
+        Ok(()) => Ok(()),
+        Err(now) => now.persist(&target).map_err(|e| e.error),
+    }
 }
 
 /// The file a write to `path` should replace: `path` itself, or the final
 /// target of the symbolic links it names (which need not exist yet).
-fn through_links(path: &Path) -> std::io::Result<PathBuf> {
+pub(crate) fn through_links(path: &Path) -> std::io::Result<PathBuf> {
     let mut p = path.to_path_buf();
     // A bounded walk, as the system's own path resolution (40 links).
     for _ in 0..40 {

@@ -9,6 +9,9 @@ pub enum AcquireError {
         #[source]
         source: std::io::Error,
     },
+    /// An output path refused before any work, or an output that is an input.
+    #[error("{path}: {reason}")]
+    Output { path: PathBuf, reason: String },
     #[error("{path}: cannot decode image: {message}")]
     Image { path: PathBuf, message: String },
     #[error("{path}: malformed manifest: {message}")]

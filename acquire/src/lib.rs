@@ -11,14 +11,18 @@
 
 mod atomic;
 pub mod capture;
+mod exr_header;
 mod error;
 pub mod frames;
 pub mod graycode;
 pub mod manifest;
+pub mod outputs;
 pub mod shadow;
 
 pub use atomic::write_atomic_with;
+pub use outputs::{OutputSet, PendingOutputs};
 pub use capture::Capture;
+pub use exr_header::{check_exr_size, sort_exr_attributes, MAX_EXR_PIXELS};
 pub use error::AcquireError;
 pub use frames::{list_images, load_frame, Frame};
 pub use graycode::{

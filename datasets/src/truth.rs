@@ -166,7 +166,9 @@ impl Truth {
                 path: path.to_path_buf(),
                 message: format!("EXR encoding failed: {e}"),
             })?;
-        crate::sensor::write_atomic(path, &buf.into_inner())
+        let mut bytes = buf.into_inner();
+        genscan_acquire::sort_exr_attributes(&mut bytes);
+        crate::sensor::write_atomic(path, &bytes)
     }
 
     /// Reads `truth.exr` from a capture folder (or a path to the file).

@@ -222,6 +222,9 @@ pub struct RecognitionNode {
     pub parameters: usize,
     pub iterations: usize,
     pub evaluations: usize,
+    /// Wall-clock time: shown in summaries but never written to a model
+    /// file, so the same fit gives the same bytes from run to run.
+    #[serde(skip_serializing, default)]
     pub seconds: f64,
     /// On the chosen path.
     pub chosen: bool,
@@ -231,6 +234,9 @@ pub struct RecognitionNode {
 #[derive(Clone, Debug, Serialize, Deserialize, PartialEq)]
 pub struct StageStats {
     pub stage: String,
+    /// Wall-clock time: shown in summaries but never written to a model
+    /// file, so the same fit gives the same bytes from run to run.
+    #[serde(skip_serializing, default)]
     pub seconds: f64,
     pub iterations: usize,
     pub evaluations: usize,
@@ -251,6 +257,9 @@ pub struct FitStats {
     pub parameters: usize,
     pub iterations: usize,
     pub evaluations: usize,
+    /// Wall-clock time: shown in summaries but never written to a model
+    /// file, so the same fit gives the same bytes from run to run.
+    #[serde(skip_serializing, default)]
     pub seconds: f64,
     /// The input's units per unit of the normalised frame (major axis / 2).
     pub unit_scale: f64,
@@ -1035,7 +1044,9 @@ impl Fitter {
         // (the larger half always exceeds the pooled D² then).
         let em2 = phi_m / n_model.max(1) as f64 - fm2;
         let ed2 = phi_d / n_data.max(1) as f64 - fd2;
-        (d, f2.sqrt(), em2.max(ed2).clamp(0.0, d * d).sqrt())
+        // min/max rather than clamp: a non-finite D (a diverged model) must
+        // reach the caller's checks, not panic here.
+        (d, f2.sqrt(), em2.max(ed2).min(d * d).max(0.0).sqrt())
     }
 
     /// C of eq. 1 with the error e from [`Fitter::measure`] in place of D

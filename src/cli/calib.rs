@@ -90,19 +90,17 @@ pub fn run(c: CalibCommand) -> CliResult {
                 )
                 .into());
             }
-            if same_file(&input, &output) {
-                return Err(format!(
-                    "{}: refusing to overwrite the input; choose another output",
-                    output.display()
-                )
-                .into());
-            }
+            let pending = super::util::outputs(
+                &[("OUTPUT", &output, &["json", "yml", "yaml", "xml"])],
+                [input.as_path()],
+            )?;
             let opts = ImportOptions {
                 image_size,
                 projector_size,
             };
             let calib = read_calibration_with(&input, &opts)?;
             write_calibration_styled(&output, &calib, keys)?;
+            pending.commit()?;
             if !calib.views.is_empty() && !output_is_json(&output) {
                 eprintln!(
                     "note: {} per-view poses are not carried by OpenCV files and were left out",
@@ -124,13 +122,6 @@ fn is_opencv(p: &Path) -> bool {
 fn output_is_json(p: &Path) -> bool {
     p.extension()
         .is_some_and(|e| e.eq_ignore_ascii_case("json"))
-}
-
-fn same_file(a: &Path, b: &Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    }
 }
 
 fn describe_camera(s: &mut String, what: &str, c: &Camera) {

@@ -67,13 +67,9 @@ fn write_points(args: &ConvertArgs, cloud: PointCloud, triangles: Vec<[u32; 3]>)
 }
 
 pub fn run(args: ConvertArgs) -> CliResult {
-    if args.input.canonicalize().ok() == args.output.canonicalize().ok() && args.output.exists() {
-        return Err(format!(
-            "{}: output would overwrite the input",
-            args.output.display()
-        )
-        .into());
-    }
+    let mut inputs = vec![args.input.as_path()];
+    inputs.extend(args.calib.as_deref());
+    let pending = super::util::outputs(&[("OUTPUT", &args.output, &["exr", "ply", "glb"])], inputs)?;
     let (from_exr, to_exr) = (is_exr(&args.input), is_exr(&args.output));
     let count;
     match (from_exr, to_exr) {
@@ -120,6 +116,10 @@ pub fn run(args: ConvertArgs) -> CliResult {
             }
         }
     }
+    if count == 0 {
+        return Err(format!("{}: no valid points to convert", args.input.display()).into());
+    }
+    pending.commit()?;
     crate::outln!("{count} points -> {}", args.output.display());
     Ok(())
 }

@@ -149,21 +149,6 @@ pub fn decoder(a: &DecoderArgs) -> GrayCodeDecoder {
     }
 }
 
-/// Refuses to write over one of the capture's frames.
-pub fn check_not_input(out: &Path, frames: &FileFrames) -> Result<(), BoxError> {
-    let canon = |p: &Path| std::fs::canonicalize(p).ok();
-    if let Some(o) = canon(out) {
-        if frames.files.values().any(|f| canon(f).as_ref() == Some(&o)) {
-            return Err(format!(
-                "{}: is an input frame; refusing to overwrite it",
-                out.display()
-            )
-            .into());
-        }
-    }
-    Ok(())
-}
-
 /// Decodes, printing a summary line.
 pub fn decode_capture(
     input: &CaptureArgs,
@@ -197,22 +182,32 @@ pub fn decode_capture(
 }
 
 fn graycode(a: GraycodeArgs) -> CliResult {
-    let (layout, frames, codes) = decode_capture(&a.input, &a.decoder)?;
-    check_not_input(&a.output, &frames)?;
-    write_codes_exr(&a.output, &codes)?;
-    crate::outln!("wrote {}", a.output.display());
+    let (layout, frames) = open_graycode(&a.input)?;
+    let stem = a.output.with_extension("");
+    let png = |name: &str| PathBuf::from(format!("{}.{name}.png", stem.display()));
+    let mut pngs = Vec::new();
     if !a.no_png {
-        let stem = a.output.with_extension("");
-        let mut maps = vec![("col", &codes.column, layout.projector_width)];
-        if let Some(r) = &codes.row {
-            maps.push(("row", r, layout.projector_height));
+        pngs.push(("col", png("col")));
+        if layout.rows {
+            pngs.push(("row", png("row")));
         }
-        for (name, map, extent) in maps {
-            let p = PathBuf::from(format!("{}.{name}.png", stem.display()));
-            check_not_input(&p, &frames)?;
-            write_false_colour(&p, codes.width, codes.height, map, extent)?;
-            crate::outln!("wrote {}", p.display());
-        }
+    }
+    let mut outputs: Vec<super::util::Output> = vec![("-o", &a.output, &["exr"])];
+    outputs.extend(pngs.iter().map(|(_, p)| ("the PNG beside -o", p.as_path(), &[][..])));
+    let pending = super::util::outputs(&outputs, frames.files.values().map(|p| p.as_path()))?;
+    let (layout, _, codes) = decode_capture(&a.input, &a.decoder)?;
+    write_codes_exr(&a.output, &codes)?;
+    for (name, p) in &pngs {
+        let (map, extent) = match (*name, &codes.row) {
+            ("row", Some(r)) => (r, layout.projector_height),
+            _ => (&codes.column, layout.projector_width),
+        };
+        write_false_colour(p, codes.width, codes.height, map, extent)?;
+    }
+    pending.commit()?;
+    crate::outln!("wrote {}", a.output.display());
+    for (_, p) in &pngs {
+        crate::outln!("wrote {}", p.display());
     }
     Ok(())
 }

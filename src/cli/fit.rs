@@ -49,6 +49,37 @@ fn parse_sensor(s: &str) -> Result<[f64; 3], String> {
     }
 }
 
+/// The largest `--mesh-resolution`: 2048² vertices are about 100 MB.
+const MAX_MESH_RESOLUTION: usize = 2048;
+
+fn parse_mesh_resolution(s: &str) -> Result<usize, String> {
+    match s.trim().parse::<usize>() {
+        Ok(n) if (4..=MAX_MESH_RESOLUTION).contains(&n) => Ok(n),
+        _ => Err(format!(
+            "`{s}`: expected a whole number from 4 to {MAX_MESH_RESOLUTION}"
+        )),
+    }
+}
+
+/// Checks `fit`'s outputs and defers their writes to one commit.
+fn fit_outputs(a: &FitArgs) -> Result<genscan_acquire::PendingOutputs, genscan_acquire::AcquireError> {
+    let mut outputs: Vec<super::util::Output> = vec![("-o", &a.output, &["json"])];
+    if let Some(m) = &a.mesh {
+        outputs.push(("--mesh", m, &["ply", "obj", "glb"]));
+    }
+    let hierarchy = Path::new(&a.hierarchy);
+    let inputs = a.inputs.iter().map(PathBuf::as_path);
+    let inputs = inputs.chain(a.segmentation.as_deref());
+    super::util::outputs(&outputs, inputs.chain([hierarchy]))
+}
+
+/// Writes a model file through the shared atomic writer (so it joins the
+/// pending outputs), naming it in any error.
+fn write_model_json(path: &Path, json: &str) -> CliResult {
+    super::util::write_atomic(path, json.as_bytes())
+        .map_err(|e| format!("{}: {e}", path.display()).into())
+}
+
 #[derive(Args, Debug)]
 pub struct FitArgs {
     /// Point clouds (.ply) or range images (.exr), merged into one cloud.
@@ -78,8 +109,8 @@ pub struct FitArgs {
     /// one per line (index or name), instead of the split by initial guess.
     #[arg(long)]
     pub segmentation: Option<PathBuf>,
-    /// Tessellation of --mesh, u × v.
-    #[arg(long, default_value_t = 64)]
+    /// Tessellation of --mesh, u × v (4 to 2048).
+    #[arg(long, default_value_t = 64, value_parser = parse_mesh_resolution)]
     pub mesh_resolution: usize,
     /// Search of the hierarchy: greedy (the paper's), beam:K or exhaustive.
     #[arg(long, default_value = "greedy")]
@@ -184,6 +215,7 @@ pub fn check_cost_args(q: f64, global_level_weight: f64) -> CliResult {
 
 pub fn run_fit(a: FitArgs) -> CliResult {
     check_cost_args(a.q, a.global_level_weight)?;
+    let pending = fit_outputs(&a)?;
     let composite = genscan_fit::composite::CompositeHierarchy::is_composite(&a.hierarchy);
     if a.segmentation.is_some() && !composite {
         return Err(format!(
@@ -246,17 +278,21 @@ pub fn run_fit(a: FitArgs) -> CliResult {
         ..FitOptions::default()
     };
     let Some(hierarchy) = hierarchy else {
-        return run_composite(&a, &points, unit, options);
+        run_composite(&a, &points, unit, options)?;
+        pending.commit()?;
+        crate::outln!("wrote {}", a.output.display());
+        return Ok(());
     };
     let result = Fitter::new(options).fit_with_sensors(&points, &sensors, &hierarchy)?;
     let unit = unit.filter(|u| !u.is_empty());
     let file = ModelFile::from_fit(&result, unit.clone());
-    file.write(&a.output)?;
+    write_model_json(&a.output, &file.to_json())?;
     if let Some(mesh) = &a.mesh {
-        let n = a.mesh_resolution.max(4);
+        let n = a.mesh_resolution;
         let u = unit.as_deref().unwrap_or("mm");
         crate::pipeline::output::write_model_mesh(&result.model.tessellate(n, n), u, mesh)?;
     }
+    pending.commit()?;
     crate::out!("{}", file.describe());
     crate::outln!("wrote {}", a.output.display());
     Ok(())
@@ -285,14 +321,13 @@ fn run_composite(
     let fit = fitter.fit(points, &h, seg.as_deref())?;
     let unit = unit.filter(|u| !u.is_empty());
     let file = CompositeModelFile::from_fit(&fit, unit.clone());
-    file.write(&a.output)?;
+    write_model_json(&a.output, &file.to_json())?;
     if let Some(mesh) = &a.mesh {
-        let n = a.mesh_resolution.max(4);
+        let n = a.mesh_resolution;
         let u = unit.as_deref().unwrap_or("mm");
         crate::pipeline::output::write_model_mesh(&fit.model.tessellate(n, n), u, mesh)?;
     }
     crate::out!("{}", file.describe());
-    crate::outln!("wrote {}", a.output.display());
     Ok(())
 }
 

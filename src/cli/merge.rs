@@ -186,9 +186,18 @@ pub fn run(args: MergeArgs) -> CliResult {
     if paths.is_empty() {
         return Err("no scans to merge: give INPUTS or --poses/--conf".into());
     }
-    if paths.iter().any(|p| same_file(p, &args.output)) {
-        return Err(format!("{}: output would overwrite an input", args.output.display()).into());
+    let mut outputs: Vec<super::util::Output> = vec![("-o", &args.output, &["ply"])];
+    if let Some(p) = &args.poses_out {
+        outputs.push(("--poses-out", p, &[]));
     }
+    let listings = [args.poses.as_deref(), args.conf.as_deref()];
+    let pending = super::util::outputs(
+        &outputs,
+        paths
+            .iter()
+            .map(PathBuf::as_path)
+            .chain(listings.into_iter().flatten()),
+    )?;
     let mut views = Vec::with_capacity(paths.len());
     for p in &paths {
         let v = load_view_as(p, args.unit.as_deref())?;
@@ -247,6 +256,7 @@ pub fn run(args: MergeArgs) -> CliResult {
             .collect();
         write_poses(out, &listed, &merged.cloud.unit)?;
     }
+    pending.commit()?;
     crate::outln!(
         "merged {} scans into {} points -> {}",
         views.len(),

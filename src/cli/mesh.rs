@@ -44,6 +44,10 @@ pub struct MeshArgs {
 }
 
 pub fn run(args: MeshArgs) -> CliResult {
+    let pending = super::util::outputs(
+        &[("-o", &args.output, &["ply", "obj", "glb"])],
+        [args.input.as_path()],
+    )?;
     let mut range = load_range(&args.input)?;
     if let Some(c) = args.min_confidence {
         filter_confidence(&mut range, c);
@@ -71,6 +75,7 @@ pub fn run(args: MeshArgs) -> CliResult {
         .mesh(&range)
         .map_err(|e| format!("{}: {e}", args.input.display()))?;
     write_mesh(&args.output, &mesh, args.format)?;
+    pending.commit()?;
     crate::outln!(
         "{} vertices, {} triangles -> {}",
         mesh.vertices.len(),

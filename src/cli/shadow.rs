@@ -129,22 +129,37 @@ pub(crate) fn regions_of(m: &ShadowManifest) -> Vec<ShadowRegion> {
         .collect()
 }
 
-fn check_not_input(out: &Path, sc: &ShadowCapture) -> Result<(), BoxError> {
-    let canon = |p: &Path| std::fs::canonicalize(p).ok();
-    if let Some(o) = canon(out) {
-        if sc.files.iter().any(|f| canon(f).as_ref() == Some(&o))
-            || canon(&sc.capture.manifest_path) == Some(o)
-        {
-            return Err(format!("{}: refusing to overwrite an input file", out.display()).into());
-        }
-    }
-    Ok(())
+/// Checks a shadow command's outputs against the capture's files and
+/// defers their writes to one commit.
+fn shadow_outputs(
+    outputs: &[super::util::Output],
+    sc: &ShadowCapture,
+    more_inputs: &[&Path],
+) -> Result<genscan_acquire::PendingOutputs, BoxError> {
+    let inputs = sc.files.iter().map(PathBuf::as_path);
+    let inputs = inputs.chain([sc.capture.manifest_path.as_path()]);
+    Ok(super::util::outputs(
+        outputs,
+        inputs.chain(more_inputs.iter().copied()),
+    )?)
 }
 
 /// `genscan decode shadow`.
 pub fn decode(a: ShadowDecodeArgs) -> CliResult {
     let sc = open_shadow(&a.capture)?;
-    check_not_input(&a.output, &sc)?;
+    let stem = a.output.with_extension("");
+    let tp = PathBuf::from(format!("{}-time.png", stem.display()));
+    let cp = PathBuf::from(format!("{}-contrast.png", stem.display()));
+    let mut outputs: Vec<super::util::Output> = vec![("-o", &a.output, &["exr"])];
+    if !a.no_png {
+        outputs.push(("the PNG beside -o", &tp, &[]));
+        outputs.push(("the PNG beside -o", &cp, &[]));
+    }
+    if let Some(p) = &a.edges {
+        outputs.push(("--edges", p, &[]));
+    }
+    let calib_input: Vec<&Path> = a.calib.as_deref().into_iter().collect();
+    let pending = shadow_outputs(&outputs, &sc, &calib_input)?;
     let decoder = ShadowDecoder {
         contrast_threshold: a
             .contrast_threshold
@@ -181,18 +196,20 @@ pub fn decode(a: ShadowDecodeArgs) -> CliResult {
         out.times.width * out.times.height
     );
     print_regions(&out.regions);
-    crate::outln!("wrote {}", a.output.display());
     if !a.no_png {
-        let stem = a.output.with_extension("");
-        let tp = PathBuf::from(format!("{}-time.png", stem.display()));
-        let cp = PathBuf::from(format!("{}-contrast.png", stem.display()));
         write_time_png(&tp, &out.times)?;
         write_contrast_png(&cp, &out.times, decoder.contrast_threshold)?;
-        crate::outln!("wrote {} and {}", tp.display(), cp.display());
     }
     if let Some(p) = &a.edges {
         let json = serde_json::to_vec_pretty(&out.regions)?;
         super::util::write_atomic(p, &json).map_err(|e| format!("{}: {e}", p.display()))?;
+    }
+    pending.commit()?;
+    crate::outln!("wrote {}", a.output.display());
+    if !a.no_png {
+        crate::outln!("wrote {} and {}", tp.display(), cp.display());
+    }
+    if let Some(p) = &a.edges {
         crate::outln!("wrote {}", p.display());
     }
     Ok(())
@@ -263,7 +280,16 @@ pub fn triangulate(
     opts: &ShadowTriangulateArgs,
 ) -> CliResult {
     let sc = open_shadow(capture)?;
-    check_not_input(output, &sc)?;
+    let mut outputs: Vec<super::util::Output> = vec![("-o", output, &["exr"])];
+    if let Some(p) = ply {
+        outputs.push(("--ply", p, &["ply"]));
+    }
+    if let Some(p) = &opts.preview {
+        outputs.push(("--preview", p, &["png"]));
+    }
+    let mut inputs = vec![calib_path];
+    inputs.extend(opts.fiducials.as_deref());
+    let pending = shadow_outputs(&outputs, &sc, &inputs)?;
     let (calib, fits) = calibration_with_fiducials(calib_path, &sc, opts.fiducials.as_deref())?;
     for f in &fits {
         let n = f.plane.normal;
@@ -301,7 +327,13 @@ pub fn triangulate(
         )
         .into());
     }
-    finish_outputs(output, ply, opts, &sc, &scan)
+    finish_outputs(output, ply, opts, &scan)?;
+    pending.commit()?;
+    crate::outln!("wrote {}", output.display());
+    for p in ply.iter().chain(opts.preview.as_deref().iter()) {
+        crate::outln!("wrote {}", p.display());
+    }
+    Ok(())
 }
 
 /// The shadow scanner a capture's manifest and the options describe (clip
@@ -356,24 +388,18 @@ fn finish_outputs(
     output: &Path,
     ply: Option<&Path>,
     opts: &ShadowTriangulateArgs,
-    sc: &ShadowCapture,
     scan: &ShadowScan,
 ) -> CliResult {
     genscan_reconstruct::io::write_range_exr(output, &scan.range)?;
-    crate::outln!("wrote {}", output.display());
     if let Some(p) = ply {
-        check_not_input(p, sc)?;
         genscan_reconstruct::io::write_ply(
             p,
             &scan.range.to_cloud(),
             genscan_reconstruct::io::PlyFormat::BinaryLittleEndian,
         )?;
-        crate::outln!("wrote {}", p.display());
     }
     if let Some(p) = &opts.preview {
-        check_not_input(p, sc)?;
         write_preview_png(p, &scan.range)?;
-        crate::outln!("wrote {}", p.display());
     }
     Ok(())
 }

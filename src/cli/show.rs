@@ -48,9 +48,7 @@ pub fn run(a: ShowArgs) -> CliResult {
     if !a.file.is_file() {
         return Err(format!("{}: no such file", a.file.display()).into());
     }
-    if ext(&a.output) != "png" {
-        return Err(format!("{}: the output must be a .png file", a.output.display()).into());
-    }
+    let pending = super::util::outputs(&[("-o", &a.output, &["png"])], [a.file.as_path()])?;
     let (w, h) = a.size;
     // Azimuth = elevation = 0: from where the camera that took the data
     // stood (genscan's files are in its frame), turned to frame the object.
@@ -113,6 +111,7 @@ pub fn run(a: ShowArgs) -> CliResult {
     };
     super::util::write_atomic(&a.output, &render::png_bytes(&img))
         .map_err(|e| format!("{}: {e}", a.output.display()))?;
+    pending.commit()?;
     crate::outln!("rendered {what} → {}", a.output.display());
     Ok(())
 }

@@ -90,7 +90,14 @@ fn graycode(a: TriangulateArgs) -> CliResult {
     use genscan_reconstruct::ProcamTriangulator;
 
     let (layout, frames) = super::decode::open_graycode(&a.input)?;
-    super::decode::check_not_input(&a.output, &frames)?;
+    let mut outputs: Vec<super::util::Output> = vec![("-o", &a.output, &["exr"])];
+    if let Some(p) = &a.ply {
+        outputs.push(("--ply", p, &["ply"]));
+    }
+    let pending = super::util::outputs(
+        &outputs,
+        frames.files.values().map(|p| p.as_path()).chain([a.calib.as_path()]),
+    )?;
     // The image size fills in calibrations that lack it (OpenCV procam
     // files often do); the projector's size comes from the capture.
     let first = frames
@@ -167,10 +174,12 @@ fn graycode(a: TriangulateArgs) -> CliResult {
         .into());
     }
     write_range_exr(&a.output, &range)?;
+    if let Some(p) = &a.ply {
+        write_ply(p, &range.to_cloud(), PlyFormat::BinaryLittleEndian)?;
+    }
+    pending.commit()?;
     crate::outln!("wrote {}", a.output.display());
     if let Some(p) = &a.ply {
-        super::decode::check_not_input(p, &frames)?;
-        write_ply(p, &range.to_cloud(), PlyFormat::BinaryLittleEndian)?;
         crate::outln!("wrote {}", p.display());
     }
     Ok(())

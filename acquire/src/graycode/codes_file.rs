@@ -67,13 +67,18 @@ pub fn read_codes_exr(path: &Path) -> std::result::Result<CodeMaps, AcquireError
         path: path.to_path_buf(),
         message,
     };
+    let bytes = std::fs::read(path).map_err(|source| AcquireError::Io {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    crate::check_exr_size(&bytes).map_err(bad)?;
     let image = read()
         .no_deep_data()
         .largest_resolution_level()
         .all_channels()
         .first_valid_layer()
         .all_attributes()
-        .from_file(path)
+        .from_buffered(std::io::Cursor::new(bytes))
         .map_err(|e| bad(e.to_string()))?;
     let layer = &image.layer_data;
     let (w, h) = (layer.size.0, layer.size.1);

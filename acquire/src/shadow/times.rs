@@ -12,7 +12,7 @@ use std::path::Path;
 
 use exr::prelude::{
     AnyChannel, AnyChannels, AttributeValue, Encoding, FlatSamples, Image, Layer, LayerAttributes,
-    ReadChannels, ReadLayers, SmallVec, Text, WritableImage,
+    LineOrder, ReadChannels, ReadLayers, SmallVec, Text, WritableImage,
 };
 
 use crate::AcquireError;
@@ -116,7 +116,11 @@ pub fn write_times_exr(path: &Path, t: &ShadowTimes) -> Result<(), AcquireError>
     let layer = Layer::new(
         (t.width as usize, t.height as usize),
         attrs,
-        Encoding::SMALL_LOSSLESS,
+        // Chunks in file order whatever the thread count.
+        Encoding {
+            line_order: LineOrder::Increasing,
+            ..Encoding::SMALL_LOSSLESS
+        },
         AnyChannels::sort(list),
     );
     let mut buf = Cursor::new(Vec::new());
@@ -124,7 +128,9 @@ pub fn write_times_exr(path: &Path, t: &ShadowTimes) -> Result<(), AcquireError>
         .write()
         .to_buffered(&mut buf)
         .map_err(|e| bad(path, format!("EXR encoding failed: {e}")))?;
-    crate::atomic::write_atomic(path, buf.get_ref())
+    let mut bytes = buf.into_inner();
+    crate::sort_exr_attributes(&mut bytes);
+    crate::atomic::write_atomic(path, &bytes)
 }
 
 /// Reads a file written by [`write_times_exr`].
@@ -133,6 +139,7 @@ pub fn read_times_exr(path: &Path) -> Result<ShadowTimes, AcquireError> {
         path: path.to_path_buf(),
         source,
     })?;
+    crate::check_exr_size(&bytes).map_err(|m| bad(path, m))?;
     let image = exr::prelude::read()
         .no_deep_data()
         .largest_resolution_level()

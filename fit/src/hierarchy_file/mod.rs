@@ -409,6 +409,13 @@ enum Kind {
     Planar,
 }
 
+/// The largest root value a hierarchy file may give: models are fitted at
+/// unit size (the data's major axis spans [−1, 1]), so anything near this is
+/// a typing error, and far larger values overflow the error of fit.
+const MAX_ROOT_VALUE: f64 = 1e6;
+/// The largest `spread` factor (a multiple of the data's RMS spread).
+const MAX_SPREAD_FACTOR: f64 = 1e3;
+
 #[derive(Deserialize)]
 #[serde(rename_all = "snake_case")]
 enum Root {
@@ -549,17 +556,21 @@ fn compile(doc: &FileDoc, loc: &Locator) -> Result<Hierarchy, FitError> {
             )
         })?;
         let global = match root.get_ref() {
-            Root::Fixed(x) | Root::Value(x) if !x.is_finite() => {
-                return Err(loc.error(root.span(), &format!("{key}.root"), "must be finite"))
+            Root::Fixed(x) | Root::Value(x) if !(x.abs() <= MAX_ROOT_VALUE) => {
+                return Err(loc.error(
+                    root.span(),
+                    &format!("{key}.root"),
+                    format!("must be a finite number within ±{MAX_ROOT_VALUE:e} (the data spans [−1, 1])"),
+                ))
             }
             Root::Fixed(x) => GlobalForm::Fixed(*x),
             Root::Value(x) => GlobalForm::Free(GlobalInit::Value(*x)),
             Root::Spread { axes, factor } => {
-                if axes.is_empty() || !(factor.is_finite() && *factor > 0.0) {
+                if axes.is_empty() || !(*factor > 0.0 && *factor <= MAX_SPREAD_FACTOR) {
                     return Err(loc.error(
                         root.span(),
                         &format!("{key}.root.spread"),
-                        "needs at least one axis and a finite factor > 0",
+                        format!("needs at least one axis and a factor in (0, {MAX_SPREAD_FACTOR}]"),
                     ));
                 }
                 GlobalForm::Free(GlobalInit::Spread {

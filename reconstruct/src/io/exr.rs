@@ -86,7 +86,12 @@ pub fn write_range_exr(path: impl AsRef<Path>, image: &RangeImage) -> Result<(),
     let layer = Layer::new(
         (w, h),
         attrs,
-        Encoding::SMALL_LOSSLESS,
+        // Increasing line order: chunks in file order whatever the number of
+        // threads compressing them (the default lets them land as they finish).
+        Encoding {
+            line_order: LineOrder::Increasing,
+            ..Encoding::SMALL_LOSSLESS
+        },
         AnyChannels::sort(list),
     );
     let mut buf = Cursor::new(Vec::new());
@@ -94,7 +99,8 @@ pub fn write_range_exr(path: impl AsRef<Path>, image: &RangeImage) -> Result<(),
         .write()
         .to_buffered(&mut buf)
         .map_err(|e| format_err(path, format!("EXR encoding failed: {e}")))?;
-    let bytes = buf.into_inner();
+    let mut bytes = buf.into_inner();
+    genscan_acquire::sort_exr_attributes(&mut bytes);
     write_atomic(path, |w| w.write_all(&bytes))
 }
 
@@ -105,6 +111,7 @@ pub fn write_range_exr(path: impl AsRef<Path>, image: &RangeImage) -> Result<(),
 pub fn read_range_exr(path: impl AsRef<Path>) -> Result<RangeImage, ReconstructError> {
     let path = path.as_ref();
     let bytes = read_all(path)?;
+    genscan_acquire::check_exr_size(&bytes).map_err(|m| format_err(path, m))?;
     let image = read()
         .no_deep_data()
         .largest_resolution_level()

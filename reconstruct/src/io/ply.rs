@@ -264,6 +264,7 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header, ReconstructError> {
         }
     }
     let format = format.ok_or_else(|| format_err(path, "PLY header has no format line"))?;
+    check_counts(path, format, &elements, bytes.len().saturating_sub(pos))?;
     Ok(Header {
         format,
         elements,
@@ -272,6 +273,43 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header, ReconstructError> {
         num_rows,
         body_start: pos,
     })
+}
+
+/// Refuses element counts the body is too short to hold, before anything
+/// is allocated for them: each entry takes at least its scalars' and list
+/// counts' bytes (binary) or one character and a separator per property
+/// (ASCII), so a header claiming billions of vertices over a few KB is an
+/// error, not an allocation.
+fn check_counts(
+    path: &Path,
+    format: PlyFormat,
+    elements: &[Element],
+    body_len: usize,
+) -> Result<(), ReconstructError> {
+    let mut needed: u128 = 0;
+    for el in elements {
+        let per_entry: u128 = el
+            .props
+            .iter()
+            .map(|p| match (format, &p.kind) {
+                (PlyFormat::Ascii, _) => 2,
+                (_, PropKind::Scalar(t)) | (_, PropKind::List { count: t, .. }) => t.size() as u128,
+            })
+            .sum();
+        needed += per_entry * el.count as u128;
+        // The last ASCII value needs no separator after it.
+        if needed.saturating_sub(1) > body_len as u128 {
+            return Err(format_err(
+                path,
+                format!(
+                    "the header declares {} {} entries, which need at least {needed} bytes, but \
+                     the data holds {body_len} (truncated file or wrong element count)",
+                    el.count, el.name
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Pulls values out of the body in the file's encoding.
@@ -331,8 +369,8 @@ impl Body<'_> {
     fn skip(&mut self, ty: Scalar, n: usize) -> Result<(), String> {
         match self {
             Body::Binary { bytes, pos, .. } => {
-                let need = ty.size() * n;
-                if *pos + need > bytes.len() {
+                let need = ty.size().saturating_mul(n);
+                if pos.saturating_add(need) > bytes.len() {
                     return Err(format!(
                         "truncated binary body: needs byte {} but the body has {}",
                         *pos + need,
