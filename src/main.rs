@@ -85,7 +85,10 @@ fn parse_args() -> Cli {
 
 /// Clap's rendered error folded into one line.
 fn one_line(rendered: &str) -> String {
-    let mut paragraphs = rendered.split("\n\n").map(str::trim).filter(|p| !p.is_empty());
+    let mut paragraphs = rendered
+        .split("\n\n")
+        .map(str::trim)
+        .filter(|p| !p.is_empty());
     let first = paragraphs.next().unwrap_or("invalid arguments");
     let mut lines = first.lines().map(str::trim);
     let mut msg = lines
@@ -130,7 +133,15 @@ fn main() {
         // (and their dispatch here)
     };
     if let Err(e) = result {
-        eprintln!("genscan: error: {e}");
+        // One line whatever the message: a parser's excerpt or a list
+        // folds onto it.
+        let text = e.to_string();
+        let lines: Vec<&str> = text
+            .lines()
+            .map(str::trim)
+            .filter(|l| !l.is_empty())
+            .collect();
+        eprintln!("genscan: error: {}", lines.join("; "));
         std::process::exit(2);
     }
 }

@@ -46,7 +46,7 @@ where
         // Created with 0666 the umask applies, as for any new file.
         builder.permissions(std::fs::Permissions::from_mode(0o666));
     }
-    let mut tmp = builder.tempfile_in(dir)?;
+    let mut tmp = builder.tempfile_in(dir).map_err(without_temp_path)?;
     {
         let mut w = BufWriter::new(tmp.as_file_mut());
         write(&mut w)?;
@@ -60,6 +60,15 @@ where
     match crate::outputs::stage(&target, tmp.into_temp_path()) {
         Ok(()) => Ok(()),
         Err(now) => now.persist(&target).map_err(|e| e.error),
+    }
+}
+
+/// The error of creating a temporary file without the temporary name
+/// `tempfile` adds to it: callers name the real output instead.
+fn without_temp_path(e: std::io::Error) -> std::io::Error {
+    match e.raw_os_error() {
+        Some(code) => std::io::Error::from_raw_os_error(code),
+        None => std::io::Error::new(e.kind(), e.kind().to_string()),
     }
 }
 

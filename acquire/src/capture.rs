@@ -136,6 +136,7 @@ impl Capture {
         } else {
             crate::FileFrames::in_name_order(&layout, &self.dir)?
         };
+        refuse_repeated_files(&self.manifest_path, &frames)?;
         for p in frames.files.values() {
             if !p.is_file() {
                 return Err(AcquireError::Manifest {
@@ -145,6 +146,44 @@ impl Capture {
             }
         }
         Ok((layout, frames))
+    }
+}
+
+/// Refuses a frame list that names one file for two roles (so another frame
+/// is missing while the capture still decodes, badly), naming both roles.
+fn refuse_repeated_files(manifest: &Path, frames: &crate::FileFrames) -> Result<(), AcquireError> {
+    let mut by_file: Vec<(&PathBuf, crate::FrameRole)> =
+        frames.files.iter().map(|(r, p)| (p, *r)).collect();
+    let role = |r: crate::FrameRole| crate::graycode::describe_role(r);
+    by_file.sort_by(|a, b| a.0.cmp(b.0).then_with(|| role(a.1).cmp(&role(b.1))));
+    for pair in by_file.windows(2) {
+        if pair[0].0 == pair[1].0 {
+            return Err(AcquireError::Manifest {
+                path: manifest.to_path_buf(),
+                message: format!(
+                    "{} is listed twice, as the {} and the {} frame; each frame needs its own file",
+                    pair[0].0.display(),
+                    role(pair[0].1),
+                    role(pair[1].1)
+                ),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// A TOML parse error of `text` on one line: `line L, column C: reason`
+/// (the parser's own message spans several lines with a source excerpt).
+pub fn toml_error_line(text: &str, e: &toml::de::Error) -> String {
+    let reason = e.message().trim().replace('\n', "; ");
+    match e.span() {
+        Some(span) => {
+            let before = &text[..span.start.min(text.len())];
+            let line = before.matches('\n').count() + 1;
+            let column = before.chars().rev().take_while(|&c| c != '\n').count() + 1;
+            format!("line {line}, column {column}: {reason}")
+        }
+        None => reason,
     }
 }
 
@@ -161,7 +200,7 @@ pub fn read_manifest(path: &Path) -> Result<CaptureManifest, AcquireError> {
     let m: CaptureManifest = if path.extension().is_some_and(|e| e == "json") {
         serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?
     } else {
-        toml::from_str(&text).map_err(|e| bad(e.to_string()))?
+        toml::from_str(&text).map_err(|e| bad(toml_error_line(&text, &e)))?
     };
     if m.format != MANIFEST_FORMAT || m.version != MANIFEST_VERSION {
         return Err(AcquireError::UnsupportedVersion {

@@ -167,7 +167,10 @@ mod tests {
     }
 
     fn window(w: i32, h: i32) -> Vec<u8> {
-        [0, 0, w - 1, h - 1].iter().flat_map(|v| v.to_le_bytes()).collect()
+        [0, 0, w - 1, h - 1]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect()
     }
 
     #[test]

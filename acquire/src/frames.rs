@@ -26,14 +26,49 @@ impl Frame {
 /// Image file extensions recognised in capture folders.
 pub const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "tif", "tiff"];
 
+/// The most pixels a frame may have (8192 × 8192): its luminance alone
+/// takes 256 MB.
+pub const MAX_FRAME_PIXELS: u64 = 1 << 26;
+
+/// Opens an image file, reading its header first: an image larger than
+/// [`MAX_FRAME_PIXELS`] is refused before anything is decoded, and the
+/// decoder's own limits bound what a damaged file can make it allocate.
+pub fn open_image(path: &Path) -> Result<DynamicImage, AcquireError> {
+    let bad = |message: String| AcquireError::Image {
+        path: path.to_path_buf(),
+        message,
+    };
+    type Reader = image::ImageReader<std::io::BufReader<std::fs::File>>;
+    let reader = || -> Result<Reader, AcquireError> {
+        image::ImageReader::open(path)
+            .and_then(|r| r.with_guessed_format())
+            .map_err(|source| AcquireError::Io {
+                path: path.to_path_buf(),
+                source,
+            })
+    };
+    let (w, h) = reader()?
+        .into_dimensions()
+        .map_err(|e| bad(e.to_string()))?;
+    if w as u64 * h as u64 > MAX_FRAME_PIXELS {
+        return Err(bad(format!(
+            "the image is {w}x{h} pixels; at most {MAX_FRAME_PIXELS} (8192x8192) are read"
+        )));
+    }
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(w);
+    limits.max_image_height = Some(h);
+    // Room for the widest pixel type (RGBA, 32-bit float) and a copy.
+    limits.max_alloc = Some(2 * 16 * MAX_FRAME_PIXELS);
+    let mut r = reader()?;
+    r.limits(limits);
+    r.decode().map_err(|e| bad(e.to_string()))
+}
+
 /// Loads an image as luminance (Rec. 601 weights for RGB, as OpenCV's
 /// `cvtColor(…, COLOR_BGR2GRAY)`), scaled to 0..=1.
 pub fn load_frame(path: &Path) -> Result<Frame, AcquireError> {
-    let img = image::open(path).map_err(|e| AcquireError::Image {
-        path: path.to_path_buf(),
-        message: e.to_string(),
-    })?;
-    Ok(frame_from_image(&img))
+    Ok(frame_from_image(&open_image(path)?))
 }
 
 /// Converts a decoded image to a [`Frame`].

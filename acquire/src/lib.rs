@@ -11,8 +11,8 @@
 
 mod atomic;
 pub mod capture;
-mod exr_header;
 mod error;
+mod exr_header;
 pub mod frames;
 pub mod graycode;
 pub mod manifest;
@@ -20,13 +20,13 @@ pub mod outputs;
 pub mod shadow;
 
 pub use atomic::write_atomic_with;
-pub use outputs::{OutputSet, PendingOutputs};
-pub use capture::Capture;
-pub use exr_header::{check_exr_size, sort_exr_attributes, MAX_EXR_PIXELS};
+pub use capture::{toml_error_line, Capture};
 pub use error::AcquireError;
-pub use frames::{list_images, load_frame, Frame};
+pub use exr_header::{check_exr_size, sort_exr_attributes, MAX_EXR_PIXELS};
+pub use frames::{list_images, load_frame, open_image, Frame};
 pub use graycode::{
     Axis, CodeMaps, FileFrames, FrameRole, FrameSource, GrayCodeDecoder, GrayCodeLayout,
     LayoutOrder, MemoryFrames,
 };
 pub use manifest::{CaptureKind, CaptureManifest, GrayCodeManifest, ShadowManifest};
+pub use outputs::{OutputSet, PendingOutputs};

@@ -119,10 +119,7 @@ impl OutputSet {
             let parent = target.parent().unwrap_or(Path::new("."));
             return Err(refuse(
                 path,
-                format!(
-                    "{what}: the folder {} does not exist",
-                    parent.display()
-                ),
+                format!("{what}: the folder {} does not exist", parent.display()),
             ));
         };
         if self.files.iter().any(|(_, r)| *r == resolved) {
@@ -181,10 +178,7 @@ impl PendingOutputs {
     /// folders, so each is atomic; the set as a whole is committed only
     /// after every output was written.
     pub fn commit(self) -> Result<(), AcquireError> {
-        let staged = deferred()
-            .take()
-            .map(|d| d.staged)
-            .unwrap_or_default();
+        let staged = deferred().take().map(|d| d.staged).unwrap_or_default();
         for s in staged {
             s.file.persist(&s.target).map_err(|e| AcquireError::Io {
                 path: s.target.clone(),
@@ -206,10 +200,7 @@ impl Drop for PendingOutputs {
 /// Called by the atomic writer with a finished temporary file: keeps it
 /// for the pending set when `target` is one of its outputs, or hands it
 /// back to be renamed now.
-pub(crate) fn stage(
-    target: &Path,
-    file: tempfile::TempPath,
-) -> Result<(), tempfile::TempPath> {
+pub(crate) fn stage(target: &Path, file: tempfile::TempPath) -> Result<(), tempfile::TempPath> {
     let Some(resolved) = resolve(target) else {
         return Err(file);
     };
@@ -276,7 +267,10 @@ mod tests {
             .file(&dir.path().join("missing/x.ply"), "--ply", &["ply"])
             .unwrap_err()
             .to_string();
-        assert!(e.contains("missing/x.ply") && e.contains("does not exist"), "{e}");
+        assert!(
+            e.contains("missing/x.ply") && e.contains("does not exist"),
+            "{e}"
+        );
         let e = set.file(dir.path(), "-o", &[]).unwrap_err().to_string();
         assert!(e.contains("is a folder"), "{e}");
         let e = set

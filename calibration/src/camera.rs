@@ -78,6 +78,15 @@ pub struct Camera {
     pub distortion: Distortion,
 }
 
+/// The longest focal length accepted, in multiples of the image's longer
+/// side (a field of view of about 0.06°).
+const MAX_FOCAL_PER_SIDE: f64 = 1000.0;
+/// How far the principal point may lie from the origin, in image sides.
+const MAX_CENTRE_OFFSET: f64 = 10.0;
+/// The largest distortion coefficient accepted (OpenCV's models stay within
+/// a few units; the rational model's can reach the hundreds).
+const MAX_DISTORTION: f64 = 1e4;
+
 impl Camera {
     pub fn new(width: u32, height: u32, fx: f64, fy: f64, cx: f64, cy: f64) -> Self {
         Self {
@@ -104,9 +113,10 @@ impl Camera {
         )
     }
 
-    /// Checks that every number is finite, focal lengths are positive and the
-    /// size is non-zero. `what` names the camera in the message ("camera",
-    /// "projector").
+    /// Checks that every number is finite, focal lengths are positive, the
+    /// size is non-zero, and focal lengths, principal point and distortion
+    /// are within physical reach. `what` names the camera in the message
+    /// ("camera", "projector").
     pub fn validate(&self, what: &str) -> Result<(), CalibError> {
         let bad = |message: String| CalibError::InvalidModel {
             what: what.to_string(),
@@ -140,6 +150,30 @@ impl Camera {
                 "focal lengths must be positive (fx = {}, fy = {})",
                 self.fx, self.fy
             )));
+        }
+        // Beyond these no lens and sensor agree with the image size: the
+        // value is a typing or unit error, and would overflow ray arithmetic.
+        let side = self.width.max(self.height) as f64;
+        let limit = MAX_FOCAL_PER_SIDE * side;
+        if self.fx > limit || self.fy > limit {
+            return Err(bad(format!(
+                "focal lengths fx = {:e}, fy = {:e} exceed {MAX_FOCAL_PER_SIDE} × the image's longer side ({limit} px)",
+                self.fx, self.fy
+            )));
+        }
+        let offset = MAX_CENTRE_OFFSET * side;
+        if self.cx.abs() > offset || self.cy.abs() > offset || self.skew.abs() > limit {
+            return Err(bad(format!(
+                "principal point ({}, {}) or skew {} is far outside the {}x{} image",
+                self.cx, self.cy, self.skew, self.width, self.height
+            )));
+        }
+        for (name, v) in &nums[5..] {
+            if v.abs() > MAX_DISTORTION {
+                return Err(bad(format!(
+                    "distortion coefficient {name} = {v} is beyond ±{MAX_DISTORTION:e}"
+                )));
+            }
         }
         Ok(())
     }

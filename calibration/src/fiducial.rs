@@ -105,7 +105,7 @@ pub fn read_fiducials(path: &Path) -> Result<FiducialSet, CalibError> {
         toml::from_str(&text).map_err(|e| CalibError::Parse {
             path: path.to_path_buf(),
             format: "fiducial TOML",
-            message: e.to_string(),
+            message: genscan_acquire::toml_error_line(&text, &e),
         })?
     };
     if set.rectangles.is_empty() {

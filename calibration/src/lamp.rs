@@ -63,7 +63,7 @@ pub fn read_pencil_file(path: &Path) -> Result<PencilFile, CalibError> {
     let f: PencilFile = toml::from_str(&text).map_err(|e| CalibError::Parse {
         path: path.to_path_buf(),
         format: "genscan pencil TOML",
-        message: e.to_string().replace('\n', " "),
+        message: genscan_acquire::toml_error_line(&text, &e),
     })?;
     let bad = |field: String, message: String| CalibError::Field {
         path: path.to_path_buf(),

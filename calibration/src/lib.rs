@@ -84,7 +84,7 @@ pub use file::{
 };
 pub use plane::Plane;
 pub use pose::Pose;
-pub use rig::{Calibration, CalibrationView, Lamp, Projector, ReferencePlane};
+pub use rig::{metres_per_unit, Calibration, CalibrationView, Lamp, Projector, ReferencePlane};
 
 /// A folder of the shared real data (`../shared/data` beside the project).
 /// Tests that call it carry

@@ -87,6 +87,15 @@ impl Calibration {
     /// Checks every model invariant: finite numbers, positive focal
     /// lengths, sizes > 0, rotations orthonormal with det +1 within 1e-6.
     pub fn validate(&self) -> Result<(), CalibError> {
+        if metres_per_unit(&self.unit).is_none() {
+            return Err(CalibError::InvalidModel {
+                what: "unit".into(),
+                message: format!(
+                    "{:?} is not a length unit genscan knows (m, cm, mm, um, in, ft)",
+                    self.unit
+                ),
+            });
+        }
         self.camera.validate("camera")?;
         if let Some(p) = &self.projector {
             p.intrinsics.validate("projector")?;
@@ -114,6 +123,20 @@ impl Calibration {
         }
         Ok(())
     }
+}
+
+/// Metres per unit for the length units genscan files state; `None` for
+/// a unit it does not know.
+pub fn metres_per_unit(unit: &str) -> Option<f64> {
+    Some(match unit {
+        "m" => 1.0,
+        "cm" => 0.01,
+        "mm" => 0.001,
+        "um" | "µm" => 1e-6,
+        "in" => 0.0254,
+        "ft" => 0.3048,
+        _ => return None,
+    })
 }
 
 fn check_pose(p: &Pose, what: &str) -> Result<(), CalibError> {

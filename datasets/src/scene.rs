@@ -609,7 +609,7 @@ impl Scene {
         let mut s: Scene = if path.extension().is_some_and(|e| e == "json") {
             serde_json::from_str(&text).map_err(|e| bad(e.to_string()))?
         } else {
-            toml::from_str(&text).map_err(|e| bad(e.to_string()))?
+            toml::from_str(&text).map_err(|e| bad(genscan_acquire::toml_error_line(&text, &e)))?
         };
         if s.format != SCENE_FORMAT || s.version != SCENE_VERSION {
             return Err(DatasetError::UnsupportedVersion {

@@ -103,6 +103,12 @@ impl ModelFile {
         }
         let mut f: ModelFile = serde_json::from_value(v).map_err(|e| err(e.to_string()))?;
         f.model.validate().map_err(|e| err(e.to_string()))?;
+        if f.hierarchy != f.model.hierarchy.name {
+            return Err(err(format!(
+                "names the hierarchy `{}`, but its model is of `{}`",
+                f.hierarchy, f.model.hierarchy.name
+            )));
+        }
         Ok(f)
     }
 

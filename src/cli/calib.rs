@@ -91,7 +91,11 @@ pub fn run(c: CalibCommand) -> CliResult {
                 .into());
             }
             let pending = super::util::outputs(
-                &[("OUTPUT", &output, &["json", "yml", "yaml", "xml"])],
+                &[(
+                    "OUTPUT",
+                    &output,
+                    genscan_calibration::file::CALIBRATION_EXTENSIONS,
+                )],
                 [input.as_path()],
             )?;
             let opts = ImportOptions {

@@ -50,13 +50,25 @@ fn is_glb(p: &std::path::Path) -> bool {
     p.extension().is_some_and(|e| e.eq_ignore_ascii_case("glb"))
 }
 
-/// Writes a cloud or mesh to the PLY or GLB output.
+/// Writes a cloud or mesh to the PLY or GLB output (refusing, in the
+/// input's name, what neither can hold).
 fn write_points(args: &ConvertArgs, cloud: PointCloud, triangles: Vec<[u32; 3]>) -> CliResult {
+    let finite = |p: &nalgebra::Point3<f64>| p.coords.iter().all(|v| v.is_finite());
+    if !cloud.points.iter().any(finite) {
+        return Err(format!("{}: no valid points to convert", args.input.display()).into());
+    }
     let mesh = TriangleMesh {
         vertices: cloud,
         triangles,
     };
     if is_glb(&args.output) {
+        if let Some(i) = mesh.vertices.points.iter().position(|p| !finite(p)) {
+            return Err(format!(
+                "{}: vertex {i} is not finite; a GLB file needs finite coordinates",
+                args.input.display()
+            )
+            .into());
+        }
         write_glb(&args.output, &mesh, args.frame)?;
     } else if mesh.triangles.is_empty() {
         write_ply(&args.output, &mesh.vertices, args.format)?;
@@ -69,7 +81,8 @@ fn write_points(args: &ConvertArgs, cloud: PointCloud, triangles: Vec<[u32; 3]>)
 pub fn run(args: ConvertArgs) -> CliResult {
     let mut inputs = vec![args.input.as_path()];
     inputs.extend(args.calib.as_deref());
-    let pending = super::util::outputs(&[("OUTPUT", &args.output, &["exr", "ply", "glb"])], inputs)?;
+    let pending =
+        super::util::outputs(&[("OUTPUT", &args.output, &["exr", "ply", "glb"])], inputs)?;
     let (from_exr, to_exr) = (is_exr(&args.input), is_exr(&args.output));
     let count;
     match (from_exr, to_exr) {

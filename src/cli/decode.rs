@@ -193,7 +193,10 @@ fn graycode(a: GraycodeArgs) -> CliResult {
         }
     }
     let mut outputs: Vec<super::util::Output> = vec![("-o", &a.output, &["exr"])];
-    outputs.extend(pngs.iter().map(|(_, p)| ("the PNG beside -o", p.as_path(), &[][..])));
+    outputs.extend(
+        pngs.iter()
+            .map(|(_, p)| ("the PNG beside -o", p.as_path(), &[][..])),
+    );
     let pending = super::util::outputs(&outputs, frames.files.values().map(|p| p.as_path()))?;
     let (layout, _, codes) = decode_capture(&a.input, &a.decoder)?;
     write_codes_exr(&a.output, &codes)?;

@@ -62,10 +62,12 @@ fn parse_mesh_resolution(s: &str) -> Result<usize, String> {
 }
 
 /// Checks `fit`'s outputs and defers their writes to one commit.
-fn fit_outputs(a: &FitArgs) -> Result<genscan_acquire::PendingOutputs, genscan_acquire::AcquireError> {
+fn fit_outputs(
+    a: &FitArgs,
+) -> Result<genscan_acquire::PendingOutputs, genscan_acquire::AcquireError> {
     let mut outputs: Vec<super::util::Output> = vec![("-o", &a.output, &["json"])];
     if let Some(m) = &a.mesh {
-        outputs.push(("--mesh", m, &["ply", "obj", "glb"]));
+        outputs.push(("--mesh", m, genscan_reconstruct::io::MESH_FILE_EXTENSIONS));
     }
     let hierarchy = Path::new(&a.hierarchy);
     let inputs = a.inputs.iter().map(PathBuf::as_path);

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use clap::{Args, ValueEnum};
 use genscan_reconstruct::filters::{filter_confidence, DiscontinuityFilter};
-use genscan_reconstruct::io::{write_mesh, PlyFormat};
+use genscan_reconstruct::io::{write_mesh, PlyFormat, MESH_FILE_EXTENSIONS};
 use genscan_reconstruct::merge::load_range;
 use genscan_reconstruct::meshing::{MeshMethod, RangeMesher};
 
@@ -45,7 +45,7 @@ pub struct MeshArgs {
 
 pub fn run(args: MeshArgs) -> CliResult {
     let pending = super::util::outputs(
-        &[("-o", &args.output, &["ply", "obj", "glb"])],
+        &[("-o", &args.output, MESH_FILE_EXTENSIONS)],
         [args.input.as_path()],
     )?;
     let mut range = load_range(&args.input)?;

@@ -68,8 +68,8 @@ pub fn run(a: ShowArgs) -> CliResult {
         "ply" => {
             let mesh = genscan_reconstruct::io::read_ply_mesh(&a.file)?;
             let pts = &mesh.vertices.points;
-            if pts.is_empty() {
-                return Err(format!("{}: the PLY file has no vertices", a.file.display()).into());
+            if !pts.iter().any(|p| p.coords.iter().all(|v| v.is_finite())) {
+                return Err(format!("{}: the PLY file has no finite vertices", a.file.display()).into());
             }
             if mesh.triangles.is_empty() {
                 what = format!("cloud of {} points", pts.len());

@@ -96,7 +96,11 @@ fn graycode(a: TriangulateArgs) -> CliResult {
     }
     let pending = super::util::outputs(
         &outputs,
-        frames.files.values().map(|p| p.as_path()).chain([a.calib.as_path()]),
+        frames
+            .files
+            .values()
+            .map(|p| p.as_path())
+            .chain([a.calib.as_path()]),
     )?;
     // The image size fills in calibrations that lack it (OpenCV procam
     // files often do); the projector's size comes from the capture.

@@ -4,11 +4,13 @@
 mod browser;
 mod calib;
 mod calibrate;
+mod damaged;
 mod demo;
 mod files;
 mod fit;
 mod graycode;
 mod merge;
+mod outputs;
 mod scan;
 mod shadow;
 mod show;

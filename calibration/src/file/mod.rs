@@ -34,6 +34,9 @@ pub enum FileKind {
     Bouguet,
 }
 
+/// The extensions [`FileKind::from_path`] knows, lower case.
+pub const CALIBRATION_EXTENSIONS: &[&str] = &["json", "yml", "yaml", "xml", "m"];
+
 impl FileKind {
     /// The kind a file name implies, by extension (case-insensitive).
     pub fn from_path(path: &Path) -> Result<Self, CalibError> {

@@ -227,6 +227,17 @@ pub fn read_range_exr(path: impl AsRef<Path>) -> Result<RangeImage, ReconstructE
         u32::try_from(w).map_err(|_| format_err(path, "image too wide"))?,
         u32::try_from(h).map_err(|_| format_err(path, "image too tall"))?,
     );
+    if let Some(c) = &camera {
+        if (c.width, c.height) != (width, height) {
+            return Err(format_err(
+                path,
+                format!(
+                    "header attribute camera is {}x{} but the image is {width}x{height}",
+                    c.width, c.height
+                ),
+            ));
+        }
+    }
     Ok(RangeImage {
         width,
         height,

@@ -43,19 +43,7 @@ impl std::str::FromStr for GlbFrame {
     }
 }
 
-/// Metres per unit for the length units genscan files state; `None` for
-/// a unit it does not know (written unscaled).
-pub fn metres_per_unit(unit: &str) -> Option<f64> {
-    Some(match unit {
-        "m" => 1.0,
-        "cm" => 0.01,
-        "mm" => 0.001,
-        "um" | "µm" => 1e-6,
-        "in" => 0.0254,
-        "ft" => 0.3048,
-        _ => return None,
-    })
-}
+pub use genscan_calibration::metres_per_unit;
 
 /// Writes a triangle mesh (or, without triangles, its vertices as a
 /// cloud) as GLB, atomically.

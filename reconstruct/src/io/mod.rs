@@ -39,6 +39,8 @@ use crate::{ReconstructError, TriangleMesh};
 
 /// Mesh files genscan writes, by extension.
 pub const MESH_EXTENSIONS: &str = ".ply, .obj or .glb";
+/// The extensions [`write_mesh`] writes, lower case.
+pub const MESH_FILE_EXTENSIONS: &[&str] = &["ply", "obj", "glb"];
 
 /// Writes a mesh as PLY (`ply_format`), OBJ or GLB (OpenCV camera frame)
 /// by the file's extension.
