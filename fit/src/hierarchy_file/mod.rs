@@ -556,14 +556,15 @@ fn compile(doc: &FileDoc, loc: &Locator) -> Result<Hierarchy, FitError> {
             )
         })?;
         let global = match root.get_ref() {
-            Root::Fixed(x) | Root::Value(x) if !(x.abs() <= MAX_ROOT_VALUE) => return Err(loc
-                .error(
-                root.span(),
-                &format!("{key}.root"),
-                format!(
+            Root::Fixed(x) | Root::Value(x) if !(x.abs() <= MAX_ROOT_VALUE) => {
+                return Err(loc.error(
+                    root.span(),
+                    &format!("{key}.root"),
+                    format!(
                     "must be a finite number within ±{MAX_ROOT_VALUE:e} (the data spans [−1, 1])"
                 ),
-            )),
+                ))
+            }
             Root::Fixed(x) => GlobalForm::Fixed(*x),
             Root::Value(x) => GlobalForm::Free(GlobalInit::Value(*x)),
             Root::Spread { axes, factor } => {
