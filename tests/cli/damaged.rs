@@ -89,9 +89,12 @@ fn capture_with(dir: &Path, damaged: &Path) -> (PathBuf, String) {
     (cap, name)
 }
 
+/// A command's arguments and the outputs it names.
+type Run = (Vec<String>, Vec<PathBuf>);
+
 /// The commands that read `file` of `kind`, with their output paths; and
 /// the name the error must carry.
-fn commands(kind: &str, file: &Path, dir: &Path) -> (Vec<(Vec<String>, Vec<PathBuf>)>, String) {
+fn commands(kind: &str, file: &Path, dir: &Path) -> (Vec<Run>, String) {
     let f = file.to_string_lossy().into_owned();
     let name = file.file_name().unwrap().to_string_lossy().into_owned();
     let out = |n: &str| dir.join(n);
