@@ -46,7 +46,7 @@ where
         // Created with 0666 the umask applies, as for any new file.
         builder.permissions(std::fs::Permissions::from_mode(0o666));
     }
-    let mut tmp = builder.tempfile_in(dir)?;
+    let mut tmp = builder.tempfile_in(dir).map_err(without_temp_path)?;
     {
         let mut w = BufWriter::new(tmp.as_file_mut());
         write(&mut w)?;
@@ -56,13 +56,25 @@ where
         tmp.as_file().set_permissions(m.permissions())?;
     }
     tmp.as_file().sync_all()?;
-    tmp.persist(&target).map_err(|e| e.error)?;
-    Ok(())
+    // A pending output set keeps the file for its commit.
+    match crate::outputs::stage(&target, tmp.into_temp_path()) {
+        Ok(()) => Ok(()),
+        Err(now) => now.persist(&target).map_err(|e| e.error),
+    }
+}
+
+/// The error of creating a temporary file without the temporary name
+/// `tempfile` adds to it: callers name the real output instead.
+fn without_temp_path(e: std::io::Error) -> std::io::Error {
+    match e.raw_os_error() {
+        Some(code) => std::io::Error::from_raw_os_error(code),
+        None => std::io::Error::new(e.kind(), e.kind().to_string()),
+    }
 }
 
 /// The file a write to `path` should replace: `path` itself, or the final
 /// target of the symbolic links it names (which need not exist yet).
-fn through_links(path: &Path) -> std::io::Result<PathBuf> {
+pub(crate) fn through_links(path: &Path) -> std::io::Result<PathBuf> {
     let mut p = path.to_path_buf();
     // A bounded walk, as the system's own path resolution (40 links).
     for _ in 0..40 {
