@@ -28,19 +28,75 @@ pub const IMAGE_EXTENSIONS: &[&str] = &["png", "jpg", "jpeg", "tif", "tiff"];
 
 /// Loads an image as luminance (Rec. 601 weights for RGB, as OpenCV's
 /// `cvtColor(…, COLOR_BGR2GRAY)`), scaled to 0..=1.
+///
+/// JPEG frames are decoded straight to their Y channel: JFIF's Y is the
+/// same Rec. 601 weighting of the encoded RGB, so this is the luminance
+/// without the colour conversion and chroma upsampling (most of a colour
+/// JPEG's decode time) and without an RGB image in between.
 pub fn load_frame(path: &Path) -> Result<Frame, AcquireError> {
-    let img = image::open(path).map_err(|e| AcquireError::Image {
+    let image_err = |message: String| AcquireError::Image {
         path: path.to_path_buf(),
-        message: e.to_string(),
+        message,
+    };
+    let bytes = std::fs::read(path).map_err(|source| AcquireError::Io {
+        path: path.to_path_buf(),
+        source,
     })?;
+    if bytes.starts_with(&[0xFF, 0xD8]) {
+        if let Some(f) = jpeg_luma(&bytes).map_err(image_err)? {
+            return Ok(f);
+        }
+    }
+    let img = image::load_from_memory(&bytes).map_err(|e| image_err(e.to_string()))?;
     Ok(frame_from_image(&img))
+}
+
+/// A JPEG's Y channel as a frame; `None` when the JPEG holds no Y channel
+/// (CMYK, or RGB without the YCbCr transform), left to the general path.
+fn jpeg_luma(bytes: &[u8]) -> Result<Option<Frame>, String> {
+    use zune_core::bytestream::ZCursor;
+    use zune_core::colorspace::ColorSpace;
+    use zune_core::options::DecoderOptions;
+    let options = DecoderOptions::default()
+        .set_strict_mode(false)
+        .set_max_width(usize::MAX)
+        .set_max_height(usize::MAX)
+        .jpeg_set_out_colorspace(ColorSpace::Luma);
+    let mut dec = zune_jpeg::JpegDecoder::new_with_options(ZCursor::new(bytes), options);
+    dec.decode_headers().map_err(|e| e.to_string())?;
+    if !matches!(
+        dec.input_colorspace(),
+        Some(ColorSpace::YCbCr | ColorSpace::Luma)
+    ) {
+        return Ok(None);
+    }
+    let (w, h) = dec.dimensions().ok_or("no image size in the JPEG header")?;
+    let y = dec.decode().map_err(|e| e.to_string())?;
+    if y.len() != w * h {
+        return Err(format!(
+            "decoded {} luma samples for a {w}x{h} image",
+            y.len()
+        ));
+    }
+    Ok(Some(Frame {
+        width: w as u32,
+        height: h as u32,
+        bit_depth: 8,
+        data: unit_scale_8(&y),
+    }))
+}
+
+/// 8-bit samples on the 0..=1 scale (a table: the very values `v / 255`).
+fn unit_scale_8(v: &[u8]) -> Vec<f32> {
+    let table: [f32; 256] = std::array::from_fn(|i| i as f32 / 255.0);
+    v.iter().map(|&b| table[b as usize]).collect()
 }
 
 /// Converts a decoded image to a [`Frame`].
 pub fn frame_from_image(img: &DynamicImage) -> Frame {
     let (width, height) = (img.width(), img.height());
     let (bit_depth, data) = match img {
-        DynamicImage::ImageLuma8(g) => (8, g.as_raw().iter().map(|&v| v as f32 / 255.0).collect()),
+        DynamicImage::ImageLuma8(g) => (8, unit_scale_8(g.as_raw())),
         DynamicImage::ImageLuma16(g) => {
             (16, g.as_raw().iter().map(|&v| v as f32 / 65535.0).collect())
         }

@@ -112,12 +112,12 @@ fn write_truth_previews(dir: &Path, truth: &Truth) -> Result<(), DatasetError> {
     )
 }
 
-/// Image names for n frames: `{prefix}00.png` … with at least two digits.
-fn names(prefix: &str, n: usize, first: usize, min_digits: usize) -> Vec<String> {
+/// Image names for n frames: `{prefix}00.{ext}` … with at least two digits.
+fn names(prefix: &str, n: usize, first: usize, min_digits: usize, ext: &str) -> Vec<String> {
     let digits = ((n + first).max(1) as f64).log10().floor() as usize + 1;
     let digits = digits.max(min_digits);
     (0..n)
-        .map(|i| format!("{prefix}{:0digits$}.png", i + first))
+        .map(|i| format!("{prefix}{:0digits$}.{ext}", i + first))
         .collect()
 }
 
@@ -157,7 +157,7 @@ pub fn write_graycode_folder(
     make_dir(dir)?;
     let layout = graycode_layout(scene)?;
     let roles = layout.frames();
-    let files = names("graycode_", roles.len(), 0, 2);
+    let files = names("graycode_", roles.len(), 0, 2, sensor.extension());
     let (w, h, bits) = (sensor.width, sensor.height, sensor.bit_depth);
     let mut preview: Option<Vec<u16>> = None;
     render_graycode(
@@ -166,7 +166,7 @@ pub fn write_graycode_folder(
         scene.camera.supersampling,
         &layout,
         |i, role, values| {
-            sensor.write_png(&dir.join(&files[i]), &values)?;
+            sensor.write_frame(&dir.join(&files[i]), &values)?;
             // The white frame if there is one, else the first pattern.
             if role == FrameRole::White || preview.is_none() {
                 preview = Some(values);
@@ -338,7 +338,7 @@ pub fn render_shadow_capture(scene: &Scene, dir: &Path) -> Result<RenderSummary,
         }
     };
     let n = stick.frames as usize;
-    let files = names("", n, 1, 6);
+    let files = names("", n, 1, 6, sensor.extension());
     let (w, h, bits) = (sensor.width, sensor.height, sensor.bit_depth);
     let pv = dir.join("preview");
     make_dir(&pv)?;
@@ -348,7 +348,7 @@ pub fn render_shadow_capture(scene: &Scene, dir: &Path) -> Result<RenderSummary,
         scene.camera.supersampling,
         &sweep,
         |i, values| {
-            sensor.write_png(&dir.join(&files[i]), &values)?;
+            sensor.write_frame(&dir.join(&files[i]), &values)?;
             if i == n / 2 {
                 write_grey_preview(&pv.join("middle.png"), w, h, bits, &values)?;
             }
@@ -601,7 +601,13 @@ pub fn render_checkerboard_views(scene: &Scene, dir: &Path) -> Result<RenderSumm
     make_dir(dir)?;
     let pv = dir.join("preview");
     make_dir(&pv)?;
-    let files = names("view_", poses.len(), 0, 2);
+    let files = names(
+        "view_",
+        poses.len(),
+        0,
+        2,
+        Sensor::from_spec(&scene.camera, 0).extension(),
+    );
     let corners = board_corner_points(scene);
     let mut views = Vec::new();
     let mut calib = base.calibration(false);
@@ -612,7 +618,7 @@ pub fn render_checkerboard_views(scene: &Scene, dir: &Path) -> Result<RenderSumm
         world.add(board_object(b.corners, b.square, t_world_board));
         let sensor = Sensor::from_spec(&scene.camera, mix64(scene.seed ^ (i as u64 + 1)));
         let values = render_still(&world, &sensor, scene.camera.supersampling, 0);
-        sensor.write_png(&dir.join(&files[i]), &values)?;
+        sensor.write_frame(&dir.join(&files[i]), &values)?;
         if i == 0 {
             write_grey_preview(
                 &pv.join("view_00.png"),
@@ -760,7 +766,13 @@ pub fn render_pencil_shots(scene: &Scene, dir: &Path) -> Result<RenderSummary, D
     let pv = dir.join("preview");
     make_dir(&pv)?;
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(mix64(scene.seed ^ 0x9E4C11));
-    let files = names("shot_", spec.shots as usize, 0, 2);
+    let files = names(
+        "shot_",
+        spec.shots as usize,
+        0,
+        2,
+        Sensor::from_spec(&scene.camera, 0).extension(),
+    );
     let cam = &base.camera;
     let to_px = |p: &Point3<f64>| {
         cam.project(&base.cam_pose.apply(p)).ok().filter(|px| {
@@ -829,7 +841,7 @@ pub fn render_pencil_shots(scene: &Scene, dir: &Path) -> Result<RenderSummary, D
         let i = shots.len();
         let sensor = Sensor::from_spec(&scene.camera, mix64(scene.seed ^ (i as u64 + 1)));
         let values = render_still(&world, &sensor, scene.camera.supersampling, 0);
-        sensor.write_png(&dir.join(&files[i]), &values)?;
+        sensor.write_frame(&dir.join(&files[i]), &values)?;
         if i == 0 {
             write_grey_preview(
                 &pv.join("shot_00.png"),

@@ -80,6 +80,7 @@ fn webcam(eye: [f64; 3], target: [f64; 3]) -> CameraSpec {
         shot_noise: 0.008,
         blur: 0.4,
         supersampling: 2,
+        jpeg_quality: None,
     }
 }
 

@@ -141,6 +141,10 @@ pub struct CameraSpec {
     /// n: n×n stratified rays per pixel.
     #[serde(default = "two")]
     pub supersampling: u32,
+    /// Write frames as baseline JPEG of this quality (1–100) instead of
+    /// PNG, as many industrial and consumer cameras store them (8-bit only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jpeg_quality: Option<u8>,
 }
 
 /// The projector: intrinsics, placement and optics.
@@ -664,6 +668,18 @@ impl Scene {
                 "camera.bit_depth",
                 format!("{} must be 8 or 16", c.bit_depth),
             ));
+        }
+        if let Some(q) = c.jpeg_quality {
+            if !(1..=100).contains(&q) || c.bit_depth != 8 {
+                return Err(DatasetError::invalid(
+                    "camera.jpeg_quality",
+                    format!(
+                        "{q} with {}-bit frames: JPEG frames need a quality in 1..=100 \
+                         and bit_depth = 8",
+                        c.bit_depth
+                    ),
+                ));
+            }
         }
         positive("camera.exposure", c.exposure)?;
         in_range("camera.gamma", c.gamma, 0.1, 10.0)?;

@@ -67,6 +67,8 @@ pub struct Sensor {
     pub shot_noise: f64,
     pub blur: f64,
     pub seed: u64,
+    /// JPEG quality when frames are stored as JPEG, `None` for PNG.
+    pub jpeg_quality: Option<u8>,
 }
 
 impl Sensor {
@@ -81,6 +83,7 @@ impl Sensor {
             shot_noise: c.shot_noise,
             blur: c.blur,
             seed,
+            jpeg_quality: c.jpeg_quality,
         }
     }
 
@@ -128,10 +131,45 @@ impl Sensor {
         out
     }
 
-    /// Writes stored values as an 8- or 16-bit grey PNG, atomically.
-    pub fn write_png(&self, path: &Path, values: &[u16]) -> Result<(), DatasetError> {
-        write_grey_png(path, self.width, self.height, self.bit_depth, values)
+    /// The file extension of this sensor's frames: `png` or `jpg`.
+    pub fn extension(&self) -> &'static str {
+        if self.jpeg_quality.is_some() {
+            "jpg"
+        } else {
+            "png"
+        }
     }
+
+    /// Writes stored values as a grey image in the sensor's format (8- or
+    /// 16-bit PNG, or 8-bit JPEG), atomically.
+    pub fn write_frame(&self, path: &Path, values: &[u16]) -> Result<(), DatasetError> {
+        match self.jpeg_quality {
+            Some(q) => write_grey_jpeg(path, self.width, self.height, q, values),
+            None => write_grey_png(path, self.width, self.height, self.bit_depth, values),
+        }
+    }
+}
+
+/// Writes 8-bit grey values as a baseline JPEG of quality `quality`
+/// through a temporary file in the same folder.
+pub fn write_grey_jpeg(
+    path: &Path,
+    width: u32,
+    height: u32,
+    quality: u8,
+    values: &[u16],
+) -> Result<(), DatasetError> {
+    use image::codecs::jpeg::JpegEncoder;
+    use image::{ExtendedColorType, ImageEncoder};
+    let bytes: Vec<u8> = values.iter().map(|&v| v.min(255) as u8).collect();
+    let mut buf = Vec::with_capacity(values.len() / 4);
+    JpegEncoder::new_with_quality(&mut buf, quality)
+        .write_image(&bytes, width, height, ExtendedColorType::L8)
+        .map_err(|e| DatasetError::Encode {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
+    write_atomic(path, &buf)
 }
 
 /// Writes an 8- or 16-bit grey PNG (fast compression) through a temporary

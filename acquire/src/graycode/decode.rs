@@ -503,9 +503,12 @@ impl GrayCodeDecoder {
             });
         }
 
-        // Integer codes, then (optionally) sub-pixel values.
+        // Integer codes, then (optionally) sub-pixel values. Pixels with
+        // more uncertain bits than allowed keep their best guess as a
+        // tentative code when sub-pixel refinement can confirm it.
         let max_unc = self.max_uncertain_bits;
-        let codes: Vec<Vec<i32>> = axes
+        let confirm = self.subpixel.is_some();
+        let (codes, tentative): (Vec<Vec<i32>>, Vec<Vec<i32>>) = axes
             .iter()
             .enumerate()
             .map(|(ai, &axis)| {
@@ -515,15 +518,19 @@ impl GrayCodeDecoder {
                     .zip(contrast.par_iter())
                     .map(|(a, &c)| {
                         let v = layout.decode(axis, a.gray);
-                        if c >= thr && a.uncertain as u32 <= max_unc && (0..extent).contains(&v) {
-                            v as i32
+                        if c < thr || !(0..extent).contains(&v) {
+                            (-1, -1)
+                        } else if a.uncertain as u32 <= max_unc {
+                            (v as i32, -1)
+                        } else if confirm {
+                            (-1, v as i32)
                         } else {
-                            -1
+                            (-1, -1)
                         }
                     })
-                    .collect()
+                    .unzip()
             })
-            .collect();
+            .unzip();
         let warnings = frame_warnings(layout, &axes, &codes, &stats, |r| src.label(r));
         let uncertain: Vec<u32> = (0..n_pixels)
             .into_par_iter()
@@ -535,7 +542,15 @@ impl GrayCodeDecoder {
         let mut refined = [0usize; 2];
         for (ai, &axis) in axes.iter().enumerate() {
             let (m, r) = match &self.subpixel {
-                Some(s) => s.refine(layout, axis, width, height, &codes[ai], &kept[ai]),
+                Some(s) => s.refine(
+                    layout,
+                    axis,
+                    width,
+                    height,
+                    &codes[ai],
+                    &tentative[ai],
+                    &kept[ai],
+                ),
                 None => (
                     codes[ai]
                         .par_iter()

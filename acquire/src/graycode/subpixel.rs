@@ -48,12 +48,20 @@ pub struct SubpixelRefinement {
     /// Anchors farther than this from the first fit (projector pixels) are
     /// dropped before the second.
     pub max_residual: f32,
-    /// How far outside its own code interval [c − ½, c + ½] a refined value
-    /// may fall (projector pixels). Where the fit around a pixel disagrees
-    /// with its own code by more, the pixel is rejected: it is a mixed pixel
-    /// at a depth edge or holds a wrong bit (such spikes survive every later
-    /// stage, so dropping them is better than keeping them).
+    /// How far outside its own code interval [c − ½, c + ½] (widened by
+    /// `code_slack` whole codes) a refined value may fall, in projector
+    /// pixels. Where the fit around a pixel disagrees with its own code by
+    /// more, the pixel is rejected: it is a mixed pixel at a depth edge or
+    /// holds a wrong coarse bit (such spikes survive every later stage, so
+    /// dropping them is better than keeping them).
     pub tolerance: f32,
+    /// Whole codes a pixel's own integer code may be off from the fit
+    /// around it and still take the fit's value. A Gray code's neighbours
+    /// differ in one bit, and near a stripe edge that bit's pattern and
+    /// inverse are nearly equal, so noise picks either value: the code is
+    /// then one off, which its neighbours' stripe edges settle. 1 admits
+    /// that; 0 rejects such pixels (pinholes in smooth surfaces).
+    pub code_slack: f32,
     /// Fewest anchors for a fit.
     pub min_anchors: u32,
     /// Largest RMS residual of the final fit (projector pixels): a window
@@ -78,6 +86,7 @@ impl Default for SubpixelRefinement {
             max_radius: 8,
             max_residual: 0.5,
             tolerance: 0.25,
+            code_slack: 1.0,
             min_anchors: 4,
             max_rms: 0.2,
             quadratic: true,
@@ -142,6 +151,12 @@ impl SubpixelRefinement {
                 return bad(format!("sub-pixel {n} = {v} must be positive"));
             }
         }
+        if !self.code_slack.is_finite() || !(0.0..=4.0).contains(&self.code_slack) {
+            return bad(format!(
+                "sub-pixel code slack {} must be within 0..=4 codes",
+                self.code_slack
+            ));
+        }
         if !self.max_gradient.is_finite() || self.max_gradient <= 0.0 {
             return bad(format!(
                 "sub-pixel max gradient {} must be positive",
@@ -155,12 +170,16 @@ impl SubpixelRefinement {
     }
 
     /// Refines one axis. `codes` holds the integer codes (−1 where not
-    /// decoded); `diffs` the kept pattern − inverse differences by bit.
+    /// decoded); `tentative` the best-guess codes of pixels with too many
+    /// uncertain bits to be decoded alone (−1 elsewhere), which give no
+    /// anchors and keep a value only where their neighbours' stripe edges
+    /// confirm it; `diffs` the kept pattern − inverse differences by bit.
     /// Returns the map (NaN where not decoded) and how many pixels got a
     /// sub-pixel value.
     ///
     /// Every pixel's value depends only on its own window, so rows are
     /// refined in parallel and the result is the same for any thread count.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn refine(
         &self,
         layout: &GrayCodeLayout,
@@ -168,6 +187,7 @@ impl SubpixelRefinement {
         width: u32,
         height: u32,
         codes: &[i32],
+        tentative: &[i32],
         diffs: &[(u32, Vec<f32>)],
     ) -> (Vec<f32>, usize) {
         let (w, h) = (width as usize, height as usize);
@@ -247,13 +267,18 @@ impl SubpixelRefinement {
                 |pts, (y, out)| {
                     let mut refined = 0;
                     for (x, o) in out.iter_mut().enumerate() {
-                        let c = codes[y * w + x];
-                        if c < 0 {
-                            continue;
+                        let (c, t) = (codes[y * w + x], tentative[y * w + x]);
+                        if c >= 0 {
+                            let (v, ok) = self.refine_pixel(&anchors, w, h, x, y, c, pts);
+                            *o = v;
+                            refined += ok as usize;
+                        } else if t >= 0 {
+                            let (v, ok) = self.refine_pixel(&anchors, w, h, x, y, t, pts);
+                            if ok {
+                                *o = v;
+                                refined += 1;
+                            }
                         }
-                        let (v, ok) = self.refine_pixel(&anchors, w, h, x, y, c, pts);
-                        *o = v;
-                        refined += ok as usize;
                     }
                     refined
                 },
@@ -361,11 +386,20 @@ impl SubpixelRefinement {
         } else {
             (sol[1].hypot(sol[2]) as f32).max(1.0)
         };
-        if (v - code).abs() <= 0.5 * g + self.tolerance && rms <= (self.max_rms * g) as f64 {
+        if self.consistent(v, code, g, rms) {
             Fit::Value(v)
         } else {
             Fit::Inconsistent
         }
+    }
+}
+
+impl SubpixelRefinement {
+    /// Whether a fit of value `v`, code gradient `g` (at least 1) and RMS
+    /// residual `rms` confirms a pixel's integer code.
+    fn consistent(&self, v: f32, code: f32, g: f32, rms: f64) -> bool {
+        (v - code).abs() <= self.code_slack + 0.5 * g + self.tolerance
+            && rms <= (self.max_rms * g) as f64
     }
 }
 

@@ -441,27 +441,31 @@ fn stripes_finer_than_pixels_still_decode() {
     assert!(rms <= 0.5, "RMS {rms} projector pixels");
 }
 
-/// The integer codes and the kept finest-bit differences of one axis, as
-/// the decoder hands them to the sub-pixel refinement.
-fn refine_inputs(
-    l: &GrayCodeLayout,
-    frames: &MemoryFrames,
-    axis: Axis,
-    bits: u32,
-) -> (Vec<i32>, Vec<(u32, Vec<f32>)>) {
-    let integer = GrayCodeDecoder {
-        subpixel: None,
-        ..Default::default()
-    }
-    .decode(l, frames)
-    .unwrap();
-    let map = match axis {
-        Axis::Column => integer.column,
-        Axis::Row => integer.row.unwrap(),
+/// The integer codes, the tentative codes (pixels with too many uncertain
+/// bits) and the kept finest-bit differences of one axis, as the decoder
+/// hands them to the sub-pixel refinement.
+fn refine_inputs(l: &GrayCodeLayout, frames: &MemoryFrames, axis: Axis, bits: u32) -> RefineInputs {
+    let integer = |max_uncertain_bits| {
+        let c = GrayCodeDecoder {
+            subpixel: None,
+            max_uncertain_bits,
+            ..Default::default()
+        }
+        .decode(l, frames)
+        .unwrap();
+        let map = match axis {
+            Axis::Column => c.column,
+            Axis::Row => c.row.unwrap(),
+        };
+        map.iter()
+            .map(|&c| if c.is_finite() { c as i32 } else { -1 })
+            .collect::<Vec<i32>>()
     };
-    let codes = map
+    let codes = integer(GrayCodeDecoder::default().max_uncertain_bits);
+    let tentative = integer(u32::MAX)
         .iter()
-        .map(|&c| if c.is_finite() { c as i32 } else { -1 })
+        .zip(&codes)
+        .map(|(&t, &c)| if c < 0 { t } else { -1 })
         .collect();
     let n = l.bits(axis);
     let diffs = (n - bits..n)
@@ -480,8 +484,10 @@ fn refine_inputs(
             (bit, d)
         })
         .collect();
-    (codes, diffs)
+    (codes, tentative, diffs)
 }
+
+type RefineInputs = (Vec<i32>, Vec<i32>, Vec<(u32, Vec<f32>)>);
 
 /// The optimised refinement reproduces the straightforward one (kept in
 /// `subpixel/reference.rs`) to the bit: smooth, noisy, finer-than-pixel
@@ -521,14 +527,15 @@ fn subpixel_refinement_matches_the_reference_bit_for_bit() {
             ..Default::default()
         },
     ];
+    let mut tentatives = 0;
     for (name, l, map, sigma) in &scenes {
         let mut frames = MemoryFrames::render(l, W, H, 2, map);
         add_noise(&mut frames, *sigma);
         for s in &settings {
             for axis in [Axis::Column, Axis::Row] {
-                let (codes, diffs) = refine_inputs(l, &frames, axis, s.bits);
-                let (fast, nf) = s.refine(l, axis, W, H, &codes, &diffs);
-                let (slow, ns) = s.refine_reference(l, axis, W, H, &codes, &diffs);
+                let (codes, tentative, diffs) = refine_inputs(l, &frames, axis, s.bits);
+                let (fast, nf) = s.refine(l, axis, W, H, &codes, &tentative, &diffs);
+                let (slow, ns) = s.refine_reference(l, axis, W, H, &codes, &tentative, &diffs);
                 assert_eq!(nf, ns, "{name} {axis:?}: refined counts");
                 let differ = fast
                     .iter()
@@ -541,10 +548,20 @@ fn subpixel_refinement_matches_the_reference_bit_for_bit() {
                     .zip(&codes)
                     .filter(|(v, &c)| c >= 0 && v.is_nan())
                     .count();
-                eprintln!("{name} {axis:?}: refined {nf}, rejected {rejected}, identical");
+                let confirmed = fast
+                    .iter()
+                    .zip(&tentative)
+                    .filter(|(v, &t)| t >= 0 && v.is_finite())
+                    .count();
+                tentatives += tentative.iter().filter(|&&t| t >= 0).count();
+                eprintln!(
+                    "{name} {axis:?}: refined {nf}, rejected {rejected}, tentative \
+                     confirmed {confirmed}, identical"
+                );
             }
         }
     }
+    assert!(tentatives > 0, "no scene exercised the tentative codes");
 }
 
 /// Measurement run (not a check): the optimised and the reference
@@ -589,13 +606,13 @@ fn subpixel_speed_against_the_reference() {
         std::hint::black_box(GrayCodeDecoder::default().decode(&l, &frames).unwrap());
         whole = whole.min(t.elapsed().as_secs_f64());
         whole_cpu += cpu() - c;
-        for (axis, (codes, diffs)) in &inputs {
+        for (axis, (codes, tentative, diffs)) in &inputs {
             let (t, c) = (std::time::Instant::now(), cpu());
-            let a = s.refine(&l, *axis, 1280, 1024, codes, diffs);
+            let a = s.refine(&l, *axis, 1280, 1024, codes, tentative, diffs);
             fast.push(t.elapsed().as_secs_f64());
             fast_cpu += cpu() - c;
             let (t, c) = (std::time::Instant::now(), cpu());
-            let b = s.refine_reference(&l, *axis, 1280, 1024, codes, diffs);
+            let b = s.refine_reference(&l, *axis, 1280, 1024, codes, tentative, diffs);
             slow.push(t.elapsed().as_secs_f64());
             slow_cpu += cpu() - c;
             assert_eq!(a.1, b.1);

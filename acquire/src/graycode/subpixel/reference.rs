@@ -22,6 +22,7 @@ impl SubpixelRefinement {
     /// decoded); `diffs` the kept pattern − inverse differences by bit.
     /// Returns the map (NaN where not decoded) and how many pixels got a
     /// sub-pixel value.
+    #[allow(clippy::too_many_arguments)]
     pub(crate) fn refine_reference(
         &self,
         layout: &GrayCodeLayout,
@@ -29,6 +30,7 @@ impl SubpixelRefinement {
         width: u32,
         height: u32,
         codes: &[i32],
+        tentative: &[i32],
         diffs: &[(u32, Vec<f32>)],
     ) -> (Vec<f32>, usize) {
         let (w, h) = (width as usize, height as usize);
@@ -70,7 +72,8 @@ impl SubpixelRefinement {
             .map_init(
                 || Vec::<(f32, f32, f32)>::with_capacity(256),
                 |pts, i| {
-                    let c = codes[i];
+                    let sure = codes[i] >= 0;
+                    let c = if sure { codes[i] } else { tentative[i] };
                     if c < 0 {
                         return (f32::NAN, false);
                     }
@@ -101,7 +104,7 @@ impl SubpixelRefinement {
                             Fit::None => {}
                         }
                         if r >= self.max_radius as i64 {
-                            return (c as f32, false);
+                            return (if sure { c as f32 } else { f32::NAN }, false);
                         }
                         r = (r * 2).min(self.max_radius as i64);
                     }
@@ -144,7 +147,7 @@ impl SubpixelRefinement {
         // value at its centre, and the anchors' camera-pixel-scale position
         // errors grow by g in projector pixels: both limits scale with g.
         let g = (sol[1].hypot(sol[2]) as f32).max(1.0);
-        if (v - code).abs() <= 0.5 * g + self.tolerance && rms <= (self.max_rms * g) as f64 {
+        if self.consistent(v, code, g, rms) {
             Fit::Value(v)
         } else {
             Fit::Inconsistent
