@@ -114,10 +114,15 @@ fn write_truth_previews(dir: &Path, truth: &Truth) -> Result<(), DatasetError> {
 
 /// Image names for n frames: `{prefix}00.png` … with at least two digits.
 fn names(prefix: &str, n: usize, first: usize, min_digits: usize) -> Vec<String> {
+    names_with(prefix, n, first, min_digits, "png")
+}
+
+/// Like [`names`] with the given file extension.
+fn names_with(prefix: &str, n: usize, first: usize, min_digits: usize, ext: &str) -> Vec<String> {
     let digits = ((n + first).max(1) as f64).log10().floor() as usize + 1;
     let digits = digits.max(min_digits);
     (0..n)
-        .map(|i| format!("{prefix}{:0digits$}.png", i + first))
+        .map(|i| format!("{prefix}{:0digits$}.{ext}", i + first))
         .collect()
 }
 
@@ -338,7 +343,7 @@ pub fn render_shadow_capture(scene: &Scene, dir: &Path) -> Result<RenderSummary,
         }
     };
     let n = stick.frames as usize;
-    let files = names("", n, 1, 6);
+    let files = names_with("", n, 1, 6, sensor.frame_extension());
     let (w, h, bits) = (sensor.width, sensor.height, sensor.bit_depth);
     let pv = dir.join("preview");
     make_dir(&pv)?;
@@ -348,7 +353,7 @@ pub fn render_shadow_capture(scene: &Scene, dir: &Path) -> Result<RenderSummary,
         scene.camera.supersampling,
         &sweep,
         |i, values| {
-            sensor.write_png(&dir.join(&files[i]), &values)?;
+            sensor.write_frame(&dir.join(&files[i]), &values)?;
             if i == n / 2 {
                 write_grey_preview(&pv.join("middle.png"), w, h, bits, &values)?;
             }

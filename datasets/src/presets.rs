@@ -38,6 +38,7 @@ pub const PRESETS: &[(&str, Kind)] = &[
     ("sphere-on-desk", Kind::Graycode),
     ("desk-lamp-shadow", Kind::Shadow),
     ("two-plane-shadow", Kind::Shadow),
+    ("phone-desk-lamp-shadow", Kind::Shadow),
     ("checkerboard-12-views", Kind::Checkerboard),
     ("checkerboard-coverage-24-views", Kind::Checkerboard),
     ("procam-board-5-views", Kind::ProcamBoard),
@@ -80,6 +81,8 @@ fn webcam(eye: [f64; 3], target: [f64; 3]) -> CameraSpec {
         shot_noise: 0.008,
         blur: 0.4,
         supersampling: 2,
+        jpeg_quality: None,
+        flicker: 0.0,
     }
 }
 
@@ -186,6 +189,65 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
                 frames: 120,
                 exposure: 0.9,
                 end_direction: None,
+                speed_variation: 0.0,
+            });
+            s.objects.push(object(
+                "sphere",
+                ShapeSpec::Sphere { radius: 50.0 },
+                [-60.0, 40.0, 50.0],
+                0.8,
+            ));
+            s.objects.push(object(
+                "cylinder",
+                ShapeSpec::Cylinder {
+                    radius: 30.0,
+                    height: 100.0,
+                },
+                [80.0, -20.0, 50.0],
+                0.75,
+            ));
+            s
+        }
+        "phone-desk-lamp-shadow" => {
+            // What a phone makes of a desk-lamp sweep: 1920×1080 JPEG
+            // frames, a real desk lamp (a disc 30 mm across, so a penumbra),
+            // a thin 3 mm stick swept by hand (uneven speed) and a slightly
+            // flickering exposure; noise and blur of a small sensor.
+            let mut cam = webcam([0.0, -430.0, 400.0], [0.0, 10.0, 0.0]);
+            cam.size = [1920, 1080];
+            cam.fov_deg = Some(62.0);
+            cam.distortion = Distortion {
+                k1: 0.05,
+                k2: -0.02,
+                p1: 0.0,
+                p2: 0.0,
+                k3: 0.0,
+            };
+            cam.read_noise = 0.004;
+            cam.shot_noise = 0.012;
+            cam.blur = 0.7;
+            cam.jpeg_quality = Some(90);
+            cam.flicker = 0.01;
+            cam.supersampling = 1;
+            let mut s = base(cam);
+            s.ambient = 0.08;
+            s.lamp = Some(LampSpec {
+                position: [-600.0, 0.0, 500.0],
+                radius: 15.0,
+                brightness: 0.85,
+                reference_distance: 780.0,
+                samples: 16,
+            });
+            s.stick = Some(StickSpec {
+                radius: 1.5,
+                length: 400.0,
+                direction: [0.0, 1.0, 0.0],
+                start: [-520.0, 0.0, 330.0],
+                end: [-320.0, 0.0, 330.0],
+                frames: 120,
+                exposure: 0.5,
+                end_direction: None,
+                speed_variation: 0.3,
             });
             s.objects.push(object(
                 "sphere",
@@ -237,6 +299,7 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
                 // the shadow planes do not all share one line and the lamp
                 // can be recovered from them.
                 end_direction: Some([-0.256, 0.227, 0.940]),
+                speed_variation: 0.0,
             });
             s.objects.push(object(
                 "sphere",

@@ -141,6 +141,16 @@ pub struct CameraSpec {
     /// n: n×n stratified rays per pixel.
     #[serde(default = "two")]
     pub supersampling: u32,
+    /// Frames stored as baseline JPEG of this quality (1–100, 8-bit only)
+    /// instead of PNG, as a phone or webcam writes them: block artefacts
+    /// and quantised detail a decoder must cope with.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub jpeg_quality: Option<u8>,
+    /// Frame-to-frame exposure flicker: each frame's gain is multiplied by
+    /// `1 + flicker · g`, g a standard normal number per frame (mains-lit
+    /// rooms, auto-exposure hunting). Zero for a steady exposure.
+    #[serde(default)]
+    pub flicker: f64,
 }
 
 /// The projector: intrinsics, placement and optics.
@@ -271,6 +281,15 @@ pub struct StickSpec {
     /// it moves (to first order).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub end_direction: Option<[f64; 3]>,
+    /// Uneven sweep speed, as a hand moves: the speed along the path is
+    /// `v · (1 + a · cos(2π t / P))`, `a` this relative amplitude (0–0.9)
+    /// and P a third of the sweep. Zero for a uniform sweep.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub speed_variation: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 fn exposure() -> f64 {
@@ -669,6 +688,18 @@ impl Scene {
         in_range("camera.gamma", c.gamma, 0.1, 10.0)?;
         in_range("camera.read_noise", c.read_noise, 0.0, 1.0)?;
         in_range("camera.shot_noise", c.shot_noise, 0.0, 1.0)?;
+        in_range("camera.flicker", c.flicker, 0.0, 0.5)?;
+        if let Some(q) = c.jpeg_quality {
+            if !(1..=100).contains(&q) || c.bit_depth != 8 {
+                return Err(DatasetError::invalid(
+                    "camera.jpeg_quality",
+                    format!(
+                        "{q} must be 1–100, with an 8-bit camera (bit_depth is {})",
+                        c.bit_depth
+                    ),
+                ));
+            }
+        }
         in_range("camera.blur", c.blur, 0.0, 50.0)?;
         if !(1..=8).contains(&c.supersampling) {
             return Err(DatasetError::invalid(
@@ -789,6 +820,7 @@ impl Scene {
             positive("stick.radius", s.radius)?;
             positive("stick.length", s.length)?;
             in_range("stick.exposure", s.exposure, 1e-3, 1.0)?;
+            in_range("stick.speed_variation", s.speed_variation, 0.0, 0.9)?;
             finite("stick.start", &s.start)?;
             finite("stick.end", &s.end)?;
             let d = Vector3::from(s.direction);

@@ -67,6 +67,10 @@ pub struct Sensor {
     pub shot_noise: f64,
     pub blur: f64,
     pub seed: u64,
+    /// Store frames as JPEG of this quality (see `CameraSpec::jpeg_quality`).
+    pub jpeg_quality: Option<u8>,
+    /// Relative σ of the per-frame exposure (see `CameraSpec::flicker`).
+    pub flicker: f64,
 }
 
 impl Sensor {
@@ -81,7 +85,29 @@ impl Sensor {
             shot_noise: c.shot_noise,
             blur: c.blur,
             seed,
+            jpeg_quality: c.jpeg_quality,
+            flicker: c.flicker,
         }
+    }
+
+    /// The file extension of stored frames: `jpg` or `png`.
+    pub fn frame_extension(&self) -> &'static str {
+        if self.jpeg_quality.is_some() {
+            "jpg"
+        } else {
+            "png"
+        }
+    }
+
+    /// The exposure of frame `frame`, with its flicker.
+    pub fn frame_exposure(&self, frame: u64) -> f64 {
+        if self.flicker == 0.0 {
+            return self.exposure;
+        }
+        // A key of its own (pixel u64::MAX) so it is independent of every
+        // pixel's noise.
+        let (g, _) = gaussian_pair(self.seed ^ 0xF11C, frame, u64::MAX);
+        self.exposure * (1.0 + self.flicker * g).max(0.0)
     }
 
     /// Turns an image of scene radiance into stored pixel values (0..=max
@@ -97,6 +123,7 @@ impl Sensor {
             );
         }
         let max = if self.bit_depth == 16 { 65535.0 } else { 255.0 };
+        let exposure = self.frame_exposure(frame);
         let inv_gamma = 1.0 / self.gamma;
         let w = self.width as usize;
         let mut out = vec![0u16; radiance.len()];
@@ -105,7 +132,7 @@ impl Sensor {
             .enumerate()
             .for_each(|(y, (row, src))| {
                 for (x, (o, &r)) in row.iter_mut().zip(src).enumerate() {
-                    let signal = (r as f64 * self.exposure).max(0.0);
+                    let signal = (r as f64 * exposure).max(0.0);
                     let pixel = (y * w + x) as u64;
                     let mut v = signal;
                     if self.read_noise > 0.0 || self.shot_noise > 0.0 {
@@ -131,6 +158,15 @@ impl Sensor {
     /// Writes stored values as an 8- or 16-bit grey PNG, atomically.
     pub fn write_png(&self, path: &Path, values: &[u16]) -> Result<(), DatasetError> {
         write_grey_png(path, self.width, self.height, self.bit_depth, values)
+    }
+
+    /// Writes a frame the way this camera stores it: JPEG when it has a
+    /// quality, else PNG (name the file with [`Sensor::frame_extension`]).
+    pub fn write_frame(&self, path: &Path, values: &[u16]) -> Result<(), DatasetError> {
+        match self.jpeg_quality {
+            Some(q) => write_grey_jpeg(path, self.width, self.height, q, values),
+            None => self.write_png(path, values),
+        }
     }
 }
 
@@ -163,6 +199,27 @@ pub fn write_grey_png(
                 .map_err(enc_err)?;
         }
     }
+    write_atomic(path, &buf)
+}
+
+/// Writes an 8-bit grey baseline JPEG of the given quality, atomically.
+pub fn write_grey_jpeg(
+    path: &Path,
+    width: u32,
+    height: u32,
+    quality: u8,
+    values: &[u16],
+) -> Result<(), DatasetError> {
+    use image::codecs::jpeg::JpegEncoder;
+    use image::{ExtendedColorType, ImageEncoder};
+    let bytes: Vec<u8> = values.iter().map(|&v| v.min(255) as u8).collect();
+    let mut buf = Vec::with_capacity(values.len() / 4);
+    JpegEncoder::new_with_quality(&mut buf, quality.clamp(1, 100))
+        .write_image(&bytes, width, height, ExtendedColorType::L8)
+        .map_err(|e| DatasetError::Encode {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })?;
     write_atomic(path, &buf)
 }
 
@@ -235,6 +292,48 @@ mod tests {
         write_grey_png(&p, 3, 2, 16, &values).unwrap();
         let img = image::open(&p).unwrap().into_luma16();
         assert_eq!(img.as_raw().as_slice(), &values);
+    }
+
+    #[test]
+    fn jpeg_frames_read_back_close_to_the_stored_values() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("f.jpg");
+        let (w, h) = (32u32, 24u32);
+        let values: Vec<u16> = (0..w * h).map(|i| (40 + (i % w) * 5) as u16).collect();
+        write_grey_jpeg(&p, w, h, 90, &values).unwrap();
+        let img = image::open(&p).unwrap().into_luma8();
+        let worst = img
+            .as_raw()
+            .iter()
+            .zip(&values)
+            .map(|(&a, &b)| (a as i32 - b as i32).abs())
+            .max()
+            .unwrap();
+        assert!(worst <= 6, "JPEG error {worst} codes");
+    }
+
+    #[test]
+    fn flicker_changes_the_exposure_per_frame_only() {
+        let mut s = Sensor {
+            width: 4,
+            height: 1,
+            exposure: 0.5,
+            bit_depth: 8,
+            gamma: 1.0,
+            read_noise: 0.0,
+            shot_noise: 0.0,
+            blur: 0.0,
+            seed: 1,
+            jpeg_quality: None,
+            flicker: 0.0,
+        };
+        assert_eq!(s.frame_exposure(3), 0.5);
+        s.flicker = 0.02;
+        let e: Vec<f64> = (0..200).map(|k| s.frame_exposure(k) / 0.5 - 1.0).collect();
+        let sd = (e.iter().map(|v| v * v).sum::<f64>() / e.len() as f64).sqrt();
+        assert!((sd - 0.02).abs() < 0.004, "flicker σ {sd}");
+        let v = s.expose(&mut [0.8; 4], 7);
+        assert!(v.iter().all(|&x| x == v[0]), "one gain for the whole frame");
     }
 
     #[test]

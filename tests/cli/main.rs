@@ -11,6 +11,7 @@ mod graycode;
 mod merge;
 mod scan;
 mod shadow;
+mod shadow_realistic;
 mod show;
 mod synth;
 mod util;

@@ -23,7 +23,7 @@ fn render(preset: &str, noise_free: bool, dir: &Path) {
     genscan_datasets::render_kind(Kind::Shadow, &scene, dir).unwrap();
 }
 
-fn open(dir: &Path) -> (Vec<PathBuf>, Vec<ShadowRegion>, Calibration, f64) {
+pub(crate) fn open(dir: &Path) -> (Vec<PathBuf>, Vec<ShadowRegion>, Calibration, f64) {
     let c = Capture::open(dir).unwrap();
     let m = c.manifest.shadow.clone().unwrap();
     let files = m.files.iter().map(|f| dir.join(f)).collect();
@@ -40,18 +40,18 @@ fn open(dir: &Path) -> (Vec<PathBuf>, Vec<ShadowRegion>, Calibration, f64) {
     (files, regions, calib, m.contrast_threshold)
 }
 
-struct Accuracy {
-    rms: f64,
+pub(crate) struct Accuracy {
+    pub(crate) rms: f64,
     /// RMS over the points within 5 mm of the truth (gross errors excluded).
-    rms_inliers: f64,
-    distance: f64,
-    far_fraction: f64,
-    coverage: f64,
-    points: usize,
+    pub(crate) rms_inliers: f64,
+    pub(crate) distance: f64,
+    pub(crate) far_fraction: f64,
+    pub(crate) coverage: f64,
+    pub(crate) points: usize,
 }
 
 /// The ids of the truth's objects other than the desk and the wall.
-fn object_ids(dir: &Path) -> Vec<u32> {
+pub(crate) fn object_ids(dir: &Path) -> Vec<u32> {
     let tj: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
     tj["objects"]
@@ -68,7 +68,7 @@ fn object_ids(dir: &Path) -> Vec<u32> {
 /// surface), and coverage of the pixels whose true shadow times lie inside
 /// the sweep. The camera–object distance is the mean distance of the
 /// objects' (sphere, cylinder) pixels.
-fn accuracy(scan: &ShadowScan, truth: &Truth, objects: &[u32]) -> Accuracy {
+pub(crate) fn accuracy(scan: &ShadowScan, truth: &Truth, objects: &[u32]) -> Accuracy {
     let r = &scan.range;
     let frames = scan.decoding.times.frames as f64;
     let (mut ss, mut n, mut far, mut ss_in) = (0.0, 0usize, 0usize, 0.0);
@@ -587,15 +587,7 @@ fn real_two_plane_sample_reconstructs_the_bust() {
             .filter_map(|(x, y)| r.get(x, y))
             .collect();
         assert!(pts.len() > 5000, "{name}: {} points", pts.len());
-        let n = pts.len() as f64;
-        let c = pts.iter().map(|p| p.coords).sum::<nalgebra::Vector3<f64>>() / n;
-        let mut m = nalgebra::Matrix3::zeros();
-        for p in &pts {
-            let d = p.coords - c;
-            m += d * d.transpose();
-        }
-        let ev = m.symmetric_eigen().eigenvalues;
-        let rms = (ev.min() / n).sqrt();
+        let rms = plane_rms(&pts);
         eprintln!(
             "{name} board: {} points, RMS {rms:.3} mm to its plane",
             pts.len()
@@ -639,4 +631,16 @@ fn true_lamp(dir: &Path) -> nalgebra::Point3<f64> {
         p[1].as_f64().unwrap(),
         p[2].as_f64().unwrap(),
     )
+}
+
+/// RMS distance of points to their best-fit (total least squares) plane.
+pub(crate) fn plane_rms(pts: &[nalgebra::Point3<f64>]) -> f64 {
+    let n = pts.len() as f64;
+    let c = pts.iter().map(|p| p.coords).sum::<nalgebra::Vector3<f64>>() / n;
+    let mut m = nalgebra::Matrix3::zeros();
+    for p in pts {
+        let d = p.coords - c;
+        m += d * d.transpose();
+    }
+    (m.symmetric_eigen().eigenvalues.min() / n).sqrt()
 }

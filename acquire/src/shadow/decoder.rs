@@ -5,8 +5,9 @@ use std::path::PathBuf;
 use rayon::prelude::*;
 
 use super::edges::{
-    best_crossing, locate, EdgeFinder, EdgeLine, Polarity, RegionEdges, RegionSpec, ScanOrder,
+    best_crossing, EdgeFinder, EdgeLine, Polarity, RegionEdges, RegionSpec, ScanOrder,
 };
+use super::spatial::{Spatial, Timing};
 use super::times::ShadowTimes;
 use crate::{load_frame, AcquireError, Frame};
 
@@ -61,7 +62,7 @@ impl Default for ShadowDecoder {
             edges: EdgeFinder::default(),
             prefetch: 4,
             spatial_times: true,
-            spatial_search: 8,
+            spatial_search: 24,
             second_dip: Some(0.15),
             second_dip_floor: 0.08,
             robust_levels: Some(0.25),
@@ -79,14 +80,36 @@ pub struct ShadowDecoding {
     pub ambiguous: usize,
 }
 
+/// Frames held in the last pass: the two around a crossing and one on
+/// each side of them.
+const HISTORY: usize = 4;
+const PENDING_ENTER: u8 = 1;
+const PENDING_LEAVE: u8 = 2;
+
+/// Per-pixel levels the last pass reads: Imin, Imax and the noise σ of
+/// the lit samples (NaN where unknown).
+struct PixelLevels<'a> {
+    imin: &'a [f32],
+    imax: &'a [f32],
+    noise: &'a [f32],
+}
+
 /// Per-pixel running state of pass 2.
 #[derive(Debug, Clone, Copy)]
 struct PixelState {
+    /// The previous sample minus Ishadow.
     prev: f32,
     t_enter: f32,
     drop_enter: f32,
     t_leave: f32,
     rise_leave: f32,
+    /// Predicted standard deviations (frames) of the two times.
+    sigma_enter: f32,
+    sigma_leave: f32,
+    /// Crossings found between the two newest frames, to be timed
+    /// spatially once the next frame is in: [`PENDING_ENTER`],
+    /// [`PENDING_LEAVE`].
+    pending: u8,
     /// Dip counting with hysteresis: the running extreme (maximum while
     /// rising, minimum while falling), the direction, and the dips so far.
     extreme: f32,
@@ -105,6 +128,8 @@ struct Levels {
     // traffic); their rounding, ~1e-5 of a level over 1000 frames, is far
     // below the noise.
     lit_sum: f32,
+    /// Sum of squares of the lit samples, for their noise.
+    lit_sq: f32,
     dark_sum: f32,
     lit_n: u32,
     dark_n: u32,
@@ -120,6 +145,7 @@ impl Default for Levels {
     fn default() -> Self {
         Self {
             lit_sum: 0.0,
+            lit_sq: 0.0,
             dark_sum: 0.0,
             lit_n: 0,
             dark_n: 0,
@@ -158,6 +184,7 @@ impl Levels {
         let mid = 0.5 * (lo + hi);
         if v >= mid + band * c {
             self.lit_sum += v;
+            self.lit_sq += v * v;
             self.lit_n += 1;
         } else if v <= mid - band * c {
             self.dark_sum += v;
@@ -303,6 +330,10 @@ impl ShadowDecoder {
         // the clearly shadowed samples. Sums and counts per pixel, folded in
         // frame order: memory is independent of the sweep's length and the
         // result of the thread count.
+        // The noise σ of each pixel's lit samples, from the same pass (NaN
+        // without it or with fewer than three lit samples): it predicts how
+        // precise the pixel's times are.
+        let mut noise = vec![f32::NAN; imin.len()];
         if let Some(band) = self.robust_levels {
             let mut acc = vec![Levels::default(); imin.len()];
             for start in (0..n).step_by(chunk) {
@@ -317,14 +348,19 @@ impl ShadowDecoder {
             }
             imin.par_iter_mut()
                 .zip(imax.par_iter_mut())
-                .zip(acc.par_iter_mut())
-                .for_each(|((lo, hi), a)| {
+                .zip(acc.par_iter_mut().zip(noise.par_iter_mut()))
+                .for_each(|((lo, hi), (a, sd))| {
                     a.finish(*lo, *hi, band);
                     if a.dark_n > 0 {
                         *lo = a.dark_sum / a.dark_n as f32;
                     }
                     if a.lit_n > 0 {
-                        *hi = a.lit_sum / a.lit_n as f32;
+                        let m = a.lit_n as f32;
+                        *hi = a.lit_sum / m;
+                        if a.lit_n >= 3 {
+                            let var = (a.lit_sq - a.lit_sum * *hi) / (m - 1.0);
+                            *sd = var.max(0.0).sqrt();
+                        }
                     }
                 });
         }
@@ -354,6 +390,9 @@ impl ShadowDecoder {
                     drop_enter: 0.0,
                     t_leave: f32::NAN,
                     rise_leave: 0.0,
+                    sigma_enter: f32::NAN,
+                    sigma_leave: f32::NAN,
+                    pending: 0,
                     extreme: f32::NAN,
                     falling: false,
                     dips: 0,
@@ -364,65 +403,55 @@ impl ShadowDecoder {
         let mut cands: Vec<Vec<Candidates>> = vec![Vec::with_capacity(n); regions.len()];
         let h = height as usize;
         let (dip, dip_floor) = (self.second_dip, self.second_dip_floor);
-        let mut prev_frame: Option<Frame> = None;
+        let levels = PixelLevels {
+            imin: &imin,
+            imax: &imax,
+            noise: &noise,
+        };
+        // The last frames (oldest first, the newest last): a crossing found
+        // between the two newest is timed one frame later, when the frame
+        // after it can join the fit.
+        let mut hist: std::collections::VecDeque<Frame> = std::collections::VecDeque::new();
         for start in (0..n).step_by(chunk) {
             let frames = load_chunk(start)?;
             for (j, f) in frames.into_iter().enumerate() {
                 let k = start + j;
                 check(k, &f, &mut size)?;
-                let sp = self
-                    .spatial_times
-                    .then_some(())
-                    .and(prev_frame.as_ref())
-                    .map(|pf| Spatial {
-                        prev: &pf.data,
-                        cur: &f.data,
-                        imin: &imin,
-                        imax: &imax,
-                        w,
-                        h,
-                        thr,
-                        radius: self.spatial_search.max(1),
-                        half_window: self.edges.half_window,
-                    });
+                if hist.len() == HISTORY {
+                    hist.pop_front();
+                }
+                hist.push_back(f);
+                let refs: Vec<&[f32]> = hist.iter().map(|f| &f.data[..]).collect();
+                // The crossing between frames k−2 and k−1, with k−3 … k.
+                let sp = (self.spatial_times && refs.len() >= 3).then(|| Spatial {
+                    frames: &refs,
+                    before: refs.len() - 3,
+                    imin: &imin,
+                    imax: &imax,
+                    w,
+                    h,
+                    thr,
+                    radius: self.spatial_search.max(1),
+                    half_window: self.edges.half_window,
+                });
+                let f = hist.back().expect("just pushed");
                 state
                     .par_chunks_mut(w)
                     .zip(f.data.par_chunks(w))
                     .enumerate()
                     .for_each(|(y, (st, row))| {
-                        let base = y * w;
                         for (x, (s, &v)) in st.iter_mut().zip(row).enumerate() {
                             if s.prev.is_infinite() {
                                 continue; // below contrast: never decoded
                             }
-                            let i = base + x;
-                            let d = v - 0.5 * (imin[i] + imax[i]);
+                            let i = y * w + x;
+                            if let Some(sp) = &sp {
+                                s.resolve(sp, &levels, x, y, k as f32 - 2.0);
+                            }
                             if let Some(f) = dip {
                                 s.count_dips(v, (f * (imax[i] - imin[i])).max(dip_floor));
                             }
-                            if k > 0 {
-                                let p = s.prev;
-                                // Sub-frame crossing by linear interpolation
-                                // between frames k−1 and k (B&P 1998 §2.2).
-                                // Where the spatial edge positions are known on both
-                                // sides, they replace the two-sample interpolation.
-                                if p > 0.0 && d <= 0.0 && p - d > s.drop_enter {
-                                    s.drop_enter = p - d;
-                                    let f = sp
-                                        .as_ref()
-                                        .and_then(|sp| sp.fraction(x, y, 1.0))
-                                        .unwrap_or(p / (p - d));
-                                    s.t_enter = (k - 1) as f32 + f;
-                                } else if p < 0.0 && d >= 0.0 && d - p > s.rise_leave {
-                                    s.rise_leave = d - p;
-                                    let f = sp
-                                        .as_ref()
-                                        .and_then(|sp| sp.fraction(x, y, -1.0))
-                                        .unwrap_or(p / (p - d));
-                                    s.t_leave = (k - 1) as f32 + f;
-                                }
-                            }
-                            s.prev = d;
+                            s.detect(v, i, k, &levels, self.spatial_times);
                         }
                     });
                 let frame_cands: Vec<Candidates> = regions
@@ -430,27 +459,54 @@ impl ShadowDecoder {
                     .enumerate()
                     .map(|(ri, r)| {
                         let seed = (k as u64) << 8 | ri as u64;
-                        self.region_candidates(&f, &imin, &imax, r, map, seed)
+                        self.region_candidates(f, &imin, &imax, r, map, seed)
                     })
                     .collect();
                 for (c, fc) in cands.iter_mut().zip(frame_cands) {
                     c.push(fc);
                 }
-                prev_frame = Some(f);
             }
         }
-        drop(prev_frame);
+        // A crossing between the last two frames: timed without a frame after.
+        if self.spatial_times && hist.len() >= 2 {
+            let refs: Vec<&[f32]> = hist.iter().map(|f| &f.data[..]).collect();
+            let sp = Spatial {
+                frames: &refs,
+                before: refs.len() - 2,
+                imin: &imin,
+                imax: &imax,
+                w,
+                h,
+                thr,
+                radius: self.spatial_search.max(1),
+                half_window: self.edges.half_window,
+            };
+            state.par_chunks_mut(w).enumerate().for_each(|(y, st)| {
+                for (x, s) in st.iter_mut().enumerate() {
+                    if !s.prev.is_infinite() {
+                        s.resolve(&sp, &levels, x, y, (n - 2) as f32);
+                    }
+                }
+            });
+        }
+        drop(hist);
         let mut t_enter = Vec::with_capacity(state.len());
         let mut t_leave = Vec::with_capacity(state.len());
+        let mut sigma_enter = Vec::with_capacity(state.len());
+        let mut sigma_leave = Vec::with_capacity(state.len());
         let mut ambiguous = 0;
         for s in &state {
             if s.dips >= 2 && (s.t_enter.is_finite() || s.t_leave.is_finite()) {
                 ambiguous += 1;
                 t_enter.push(f32::NAN);
                 t_leave.push(f32::NAN);
+                sigma_enter.push(f32::NAN);
+                sigma_leave.push(f32::NAN);
             } else {
                 t_enter.push(s.t_enter);
                 t_leave.push(s.t_leave);
+                sigma_enter.push(s.sigma_enter);
+                sigma_leave.push(s.sigma_leave);
             }
         }
         drop(state);
@@ -463,6 +519,8 @@ impl ShadowDecoder {
             imax,
             t_enter,
             t_leave,
+            sigma_enter,
+            sigma_leave,
         };
         let regions = regions
             .iter()
@@ -537,103 +595,72 @@ impl ShadowDecoder {
     }
 }
 
-/// Spatio-temporal sub-frame timing. A pixel crossed between frames k−1
-/// and k lies between the edge's positions in those two frames; along the
-/// image axis closer to the edge normal, the edge is at offset `a < 0` (or
-/// `> 0`) from the pixel in frame k−1 and at `b` of the other sign in frame
-/// k, and for an edge moving uniformly the pixel was crossed at fraction
-/// `−a / (b − a)` of the interval. Both positions come from the same
-/// sub-pixel spatial interpolation as the reference-region lines, so the
-/// times and the shadow planes share one edge estimator (its biases
-/// cancel), and a fast shadow whose temporal ramp is shorter than a frame
-/// is still timed to a fraction of a frame.
-struct Spatial<'a> {
-    prev: &'a [f32],
-    cur: &'a [f32],
-    imin: &'a [f32],
-    imax: &'a [f32],
-    w: usize,
-    h: usize,
-    thr: f32,
-    radius: usize,
-    half_window: usize,
-}
-
-impl Spatial<'_> {
-    fn q(&self, data: &[f32], x: i64, y: i64) -> f32 {
-        if x < 0 || y < 0 || x >= self.w as i64 || y >= self.h as i64 {
-            return f32::NAN;
-        }
-        let i = y as usize * self.w + x as usize;
-        let c = self.imax[i] - self.imin[i];
-        if c < self.thr {
-            f32::NAN
-        } else {
-            (data[i] - self.imin[i]) / c - 0.5
-        }
-    }
-
-    /// The fraction of the frame interval at which pixel (x, y) was
-    /// crossed; `sign` +1 for the entering edge (lit → dark), −1 leaving.
-    fn fraction(&self, x: usize, y: usize, sign: f32) -> Option<f32> {
-        let (x, y) = (x as i64, y as i64);
-        let g = |dx: i64, dy: i64| {
-            let mut s = 0.0f32;
-            for d in [self.prev, self.cur] {
-                let v = (self.q(d, x + dx, y + dy) - self.q(d, x - dx, y - dy)).abs();
-                if v.is_finite() {
-                    s += v;
-                }
-            }
-            s
-        };
-        let (dx, dy) = if g(1, 0) >= g(0, 1) { (1, 0) } else { (0, 1) };
-        let r = self.radius as i64;
-        let profile = |data: &[f32]| -> Vec<f32> {
-            (-r..=r)
-                .map(|j| sign * self.q(data, x + j * dx, y + j * dy))
-                .collect()
-        };
-        let a = self.nearest_change(&profile(self.prev), true)?;
-        let b = self.nearest_change(&profile(self.cur), false)?;
-        if a * b >= 0.0 {
-            return None;
-        }
-        Some((-a / (b - a)).clamp(0.0, 1.0) as f32)
-    }
-
-    /// Offset from the profile's centre of the nearest sign change: from a
-    /// positive centre to a negative neighbour (`from_positive`) or the
-    /// reverse. `None` when the centre has the wrong sign, an invalid pixel
-    /// intervenes, or the nearest changes on both sides tie.
-    fn nearest_change(&self, p: &[f32], from_positive: bool) -> Option<f64> {
-        let c = self.radius;
-        let inside = |v: f32| if from_positive { v > 0.0 } else { v <= 0.0 };
-        if !(p[c].is_finite() && inside(p[c])) {
-            return None;
-        }
-        let (mut left, mut right) = (true, true);
-        for i in 1..=c {
-            let (l, r) = (p[c - i], p[c + i]);
-            left &= l.is_finite();
-            right &= r.is_finite();
-            let hit_l = left && !inside(l);
-            let hit_r = right && !inside(r);
-            match (hit_l, hit_r) {
-                (true, true) => return None,
-                (true, false) => return Some(locate(p, c - i, self.half_window) - c as f64),
-                (false, true) => return Some(locate(p, c + i - 1, self.half_window) - c as f64),
-                _ => {}
-            }
-            if !left && !right {
-                return None;
-            }
-        }
-        None
-    }
-}
-
 impl PixelState {
+    /// Looks for a crossing of Ishadow between the previous sample and
+    /// `v` (frame k): entering (falling through) or leaving (rising), the
+    /// largest step of each kind winning. The time is first the linear
+    /// interpolation of the two samples (B&P 1998 §2.2); with spatial
+    /// timing the crossing is marked to be re-timed from the edge's
+    /// positions once the next frame is in ([`PixelState::resolve`]).
+    fn detect(&mut self, v: f32, i: usize, k: usize, lv: &PixelLevels, spatial: bool) {
+        let d = v - 0.5 * (lv.imin[i] + lv.imax[i]);
+        let p = self.prev;
+        self.prev = d;
+        if k == 0 {
+            return;
+        }
+        // Noise of the interpolated time: σ·√((1−f)² + f²) / |step|.
+        let sigma = |f: f32| lv.noise[i] * ((1.0 - f).powi(2) + f * f).sqrt() / (p - d).abs();
+        if p > 0.0 && d <= 0.0 && p - d > self.drop_enter {
+            self.drop_enter = p - d;
+            let f = p / (p - d);
+            self.t_enter = (k - 1) as f32 + f;
+            self.sigma_enter = sigma(f);
+            if spatial {
+                self.pending |= PENDING_ENTER;
+            }
+        } else if p < 0.0 && d >= 0.0 && d - p > self.rise_leave {
+            self.rise_leave = d - p;
+            let f = p / (p - d);
+            self.t_leave = (k - 1) as f32 + f;
+            self.sigma_leave = sigma(f);
+            if spatial {
+                self.pending |= PENDING_LEAVE;
+            }
+        }
+    }
+
+    /// Re-times the pending crossings (between frames `t0` and `t0 + 1`)
+    /// from the spatial edge positions, where they are found.
+    fn resolve(&mut self, sp: &Spatial, lv: &PixelLevels, x: usize, y: usize, t0: f32) {
+        if self.pending == 0 {
+            return;
+        }
+        let i = y * sp.w + x;
+        let sq = lv.noise[i] / (lv.imax[i] - lv.imin[i]);
+        let apply = |t: &mut f32, sigma: &mut f32, tm: Option<Timing>| {
+            if let Some(tm) = tm {
+                *t = t0 + tm.fraction;
+                *sigma = tm.gain * sq;
+            }
+        };
+        if self.pending & PENDING_ENTER != 0 {
+            apply(
+                &mut self.t_enter,
+                &mut self.sigma_enter,
+                sp.timing(x, y, 1.0),
+            );
+        }
+        if self.pending & PENDING_LEAVE != 0 {
+            apply(
+                &mut self.t_leave,
+                &mut self.sigma_leave,
+                sp.timing(x, y, -1.0),
+            );
+        }
+        self.pending = 0;
+    }
+
     /// Zig-zag dip counter: a fall of more than `step` below the running
     /// maximum is a dip; a rise of more than `step` above the running
     /// minimum ends it. Noise smaller than `step` never counts.

@@ -84,10 +84,11 @@ pub struct EdgeFinder {
     pub min_inliers: usize,
     /// Smallest inlier fraction of the crossings for a line to count.
     pub min_inlier_fraction: f64,
-    /// Samples on each side of a crossing used to locate it: 1 is plain
-    /// linear interpolation between the two pixels that straddle the
-    /// threshold; 2 fits a line to the four nearest samples, which averages
-    /// noise along the edge profile.
+    /// Most samples on each side of a crossing used to locate it: 1 is
+    /// plain linear interpolation between the two pixels that straddle the
+    /// threshold; more fits a line to the edge's whole ramp up to this
+    /// reach (see `locate_fit`), which averages the noise of every sample
+    /// across the edge.
     pub half_window: usize,
     /// Smallest fraction of a region's scan lines whose crossings must agree
     /// with the line: a line seen over a short stretch only (the shadow just
@@ -108,7 +109,7 @@ impl Default for EdgeFinder {
             iterations: 96,
             min_inliers: 5,
             min_inlier_fraction: 0.5,
-            half_window: 2,
+            half_window: 6,
             min_scan_fraction: 0.5,
             min_span: 12,
         }
@@ -150,33 +151,46 @@ pub(crate) fn best_crossing(q: &[f32], polarity: Polarity, half_window: usize) -
 }
 
 /// Sub-pixel zero of the profile around the sign change between `i` and
-/// `i + 1`: least-squares line through up to `2·half_window` samples
-/// centred on the change (all finite and monotone with the change), else
-/// the two-sample interpolation.
+/// `i + 1` (see [`locate_fit`]).
 pub(crate) fn locate(q: &[f32], i: usize, half_window: usize) -> f64 {
+    locate_fit(q, i, half_window).0
+}
+
+/// Normalised values beyond this are on the plateaus, not the ramp.
+const RAMP_LIMIT: f64 = 0.45;
+
+/// Sub-pixel zero of the profile around the sign change between `i` and
+/// `i + 1`, and its noise gain: the zero's standard deviation is the gain
+/// times the σ of one normalised sample.
+///
+/// The zero is that of a least-squares line through the whole ramp around
+/// the change — every sample within `half_window` of it that lies between
+/// the plateaus (|q| ≤ 0.45) — else of the two straddling samples. A
+/// line over the ramp averages the noise of all its samples, so where the
+/// edge spans more pixels (a finer camera, a wider penumbra) it is located
+/// as precisely in scene units; a fixed handful of samples would give the
+/// same precision per pixel, hence worse in the scene. The samples are not
+/// required to be monotone: on a shallow ramp noise turns the odd sample
+/// back, and dropping the rest of the ramp there would waste it.
+pub(crate) fn locate_fit(q: &[f32], i: usize, half_window: usize) -> (f64, f64) {
     let (a, b) = (q[i] as f64, q[i + 1] as f64);
-    let two = i as f64 + a / (a - b);
+    let f = a / (a - b);
+    let two = (
+        i as f64 + f,
+        ((1.0 - f).powi(2) + f * f).sqrt() / (a - b).abs().max(1e-6),
+    );
     if half_window < 2 {
         return two;
     }
     let lo = i + 1 - half_window.min(i + 1);
     let hi = (i + half_window).min(q.len() - 1);
-    let sign = (b - a).signum();
-    // Keep the window on the ramp: stop where the profile flattens or turns.
+    let on_ramp = |v: f32| v.is_finite() && (v as f64).abs() <= RAMP_LIMIT;
     let mut l = i;
-    while l > lo {
-        let (p, c) = (q[l - 1] as f64, q[l] as f64);
-        if !p.is_finite() || (c - p) * sign <= 0.0 || p.abs() > 0.45 {
-            break;
-        }
+    while l > lo && on_ramp(q[l - 1]) {
         l -= 1;
     }
     let mut r = i + 1;
-    while r < hi {
-        let (c, n) = (q[r] as f64, q[r + 1] as f64);
-        if !n.is_finite() || (n - c) * sign <= 0.0 || n.abs() > 0.45 {
-            break;
-        }
+    while r < hi && on_ramp(q[r + 1]) {
         r += 1;
     }
     if r - l < 2 {
@@ -197,17 +211,21 @@ pub(crate) fn locate(q: &[f32], i: usize, half_window: usize) -> f64 {
         return two;
     }
     let slope = (m * sxy - sx * sy) / den;
-    if slope * sign <= 0.0 {
+    if slope * (b - a).signum() <= 0.0 {
         return two;
     }
     let icpt = (sy - slope * sx) / m;
     let z = -icpt / slope;
-    // The zero must stay between the straddling samples.
-    if (0.0..=1.0).contains(&z) {
-        i as f64 + z
-    } else {
-        two
+    // Noise on the samples moves the fitted zero off the straddling pair
+    // only by a fraction of a pixel; farther means the window caught
+    // something else than this edge.
+    if !(-0.5..=1.5).contains(&z) {
+        return two;
     }
+    let mean = sx / m;
+    let sxx_c = sxx - sx * mean;
+    let gain = (1.0 / m + (z - mean).powi(2) / sxx_c).sqrt() / slope.abs();
+    (i as f64 + z, gain)
 }
 
 /// Small deterministic generator for RANSAC samples (SplitMix64).

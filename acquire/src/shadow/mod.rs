@@ -13,10 +13,16 @@
 //! Frames are streamed two or three times ([`ShadowDecoder::decode`]):
 //! pass 1 gathers the extremes `Imin`/`Imax`; pass 2 (by default,
 //! [`ShadowDecoder::robust_levels`]) replaces them by the means of the
-//! clearly shadowed and clearly lit samples, which noise does not bias; the
-//! last pass finds the crossings and the edges. Memory holds a handful
-//! of per-pixel arrays and never grows with the number of frames (apart from
-//! the few numbers of each frame's fitted lines).
+//! clearly shadowed and clearly lit samples, which noise does not bias, and
+//! measures each pixel's noise from the spread of its lit samples; the
+//! last pass finds the crossings and the edges. A crossing is timed from
+//! the shadow edge's sub-pixel positions around the pixel in the frames
+//! before and after it (up to four frames, each position a line fit over
+//! the edge's whole ramp), which also predicts the time's standard
+//! deviation ([`ShadowTimes::sigma_enter`]). Memory holds a handful of
+//! per-pixel arrays and at most four frames plus the prefetched ones, and
+//! never grows with the number of frames (apart from the few numbers of
+//! each frame's fitted lines).
 //!
 //! ```
 //! use genscan_acquire::shadow::{ShadowDecoder, RegionSpec, ScanOrder};
@@ -50,6 +56,7 @@
 
 mod decoder;
 mod edges;
+mod spatial;
 mod times;
 
 pub use decoder::{ShadowDecoder, ShadowDecoding};

@@ -2,7 +2,9 @@
 //!
 //! The file holds float32 channels `t_enter`, `t_leave` (sub-frame times in
 //! frames, counted from the sweep's first frame; NaN where the pixel was
-//! never crossed), `imin`, `imax` and `contrast` (0–1 scale), and header
+//! never crossed), `sigma_enter`, `sigma_leave` (their predicted standard
+//! deviations in frames, NaN where unknown; absent from version-1 files),
+//! `imin`, `imax` and `contrast` (0–1 scale), and header
 //! attributes `format` = [`TIMES_EXR_FORMAT`], `times_version` (`version` is reserved by OpenEXR), `frames` (frames
 //! in the sweep) and `first_frame` (index of the sweep's first frame in the
 //! capture).
@@ -19,7 +21,7 @@ use crate::AcquireError;
 
 /// Value of the `format` header attribute of shadow-time files.
 pub const TIMES_EXR_FORMAT: &str = "genscan-shadow-times";
-const TIMES_EXR_VERSION: i32 = 1;
+const TIMES_EXR_VERSION: i32 = 2;
 
 /// Per-pixel results of a shadow sweep, row-major (`y · width + x`).
 #[derive(Debug, Clone, PartialEq)]
@@ -39,6 +41,11 @@ pub struct ShadowTimes {
     pub t_enter: Vec<f32>,
     /// Sub-frame time the shadow left (intensity rose through Ishadow).
     pub t_leave: Vec<f32>,
+    /// Predicted standard deviation (frames) of `t_enter` from the pixel's
+    /// noise and how its crossing was timed; NaN where unknown.
+    pub sigma_enter: Vec<f32>,
+    /// Predicted standard deviation (frames) of `t_leave`.
+    pub sigma_leave: Vec<f32>,
 }
 
 impl ShadowTimes {
@@ -77,9 +84,16 @@ fn bad(path: &Path, message: impl Into<String>) -> AcquireError {
 pub fn write_times_exr(path: &Path, t: &ShadowTimes) -> Result<(), AcquireError> {
     let n = t.width as usize * t.height as usize;
     if n == 0
-        || [&t.imin, &t.imax, &t.t_enter, &t.t_leave]
-            .iter()
-            .any(|c| c.len() != n)
+        || [
+            &t.imin,
+            &t.imax,
+            &t.t_enter,
+            &t.t_leave,
+            &t.sigma_enter,
+            &t.sigma_leave,
+        ]
+        .iter()
+        .any(|c| c.len() != n)
     {
         return Err(bad(
             path,
@@ -91,6 +105,8 @@ pub fn write_times_exr(path: &Path, t: &ShadowTimes) -> Result<(), AcquireError>
     for (name, data) in [
         ("t_enter", t.t_enter.clone()),
         ("t_leave", t.t_leave.clone()),
+        ("sigma_enter", t.sigma_enter.clone()),
+        ("sigma_leave", t.sigma_leave.clone()),
         ("imin", t.imin.clone()),
         ("imax", t.imax.clone()),
         ("contrast", contrast),
@@ -163,7 +179,8 @@ pub fn read_times_exr(path: &Path) -> Result<ShadowTimes, AcquireError> {
             )),
         }
     };
-    if int("times_version")? > TIMES_EXR_VERSION as usize {
+    let version = int("times_version")?;
+    if version > TIMES_EXR_VERSION as usize {
         return Err(bad(path, "shadow-times version is newer than this reader"));
     }
     let chan = |name: &str| -> Result<Vec<f32>, AcquireError> {
@@ -175,6 +192,15 @@ pub fn read_times_exr(path: &Path) -> Result<ShadowTimes, AcquireError> {
             .map(|c| c.sample_data.values_as_f32().collect())
             .ok_or_else(|| bad(path, format!("channel {name} is missing")))
     };
+    // Version 1 had no predicted deviations: unknown everywhere.
+    let n = layer.size.width() * layer.size.height();
+    let sigma = |name: &str| -> Result<Vec<f32>, AcquireError> {
+        if version < 2 {
+            Ok(vec![f32::NAN; n])
+        } else {
+            chan(name)
+        }
+    };
     Ok(ShadowTimes {
         width: layer.size.width() as u32,
         height: layer.size.height() as u32,
@@ -184,6 +210,8 @@ pub fn read_times_exr(path: &Path) -> Result<ShadowTimes, AcquireError> {
         imax: chan("imax")?,
         t_enter: chan("t_enter")?,
         t_leave: chan("t_leave")?,
+        sigma_enter: sigma("sigma_enter")?,
+        sigma_leave: sigma("sigma_leave")?,
     })
 }
 
@@ -204,6 +232,8 @@ mod tests {
             imax: vec![0.9, 0.8, 0.7, 0.5, 0.1, 1.0],
             t_enter: vec![1.25, f32::NAN, 3.5, 4.0, f32::NAN, 39.0],
             t_leave: vec![5.0, f32::NAN, f32::NAN, 8.5, 0.0, 1.0],
+            sigma_enter: vec![0.02, f32::NAN, 0.1, 0.05, f32::NAN, 0.3],
+            sigma_leave: vec![0.03, f32::NAN, f32::NAN, 0.05, 0.01, 0.2],
         };
         write_times_exr(&p, &t).unwrap();
         let r = read_times_exr(&p).unwrap();
@@ -212,6 +242,9 @@ mod tests {
             assert!(a == b || (a.is_nan() && b.is_nan()));
         }
         assert_eq!(r.imax, t.imax);
+        for (a, b) in r.sigma_leave.iter().zip(&t.sigma_leave) {
+            assert!(a == b || (a.is_nan() && b.is_nan()));
+        }
         assert_eq!(r.counts(), (4, 4, 5));
         let e = read_times_exr(&dir.path().join("none.exr"))
             .unwrap_err()

@@ -40,6 +40,9 @@ pub struct StickSweep {
     pub start: Point3<f64>,
     /// Displacement per frame.
     pub velocity: Vector3<f64>,
+    /// Relative amplitude of the speed's variation (see
+    /// `StickSpec::speed_variation`).
+    pub speed_variation: f64,
     pub radius: f64,
     pub half_length: f64,
     pub frames: u32,
@@ -71,6 +74,7 @@ impl StickSweep {
             turn_angle,
             start,
             velocity: (end - start) / (s.frames.max(2) - 1) as f64,
+            speed_variation: s.speed_variation,
             radius: s.radius,
             half_length: s.length / 2.0,
             frames: s.frames,
@@ -80,7 +84,25 @@ impl StickSweep {
 
     /// The axis centre at time t (frame units).
     pub fn centre(&self, t: f64) -> Point3<f64> {
-        self.start + self.velocity * t
+        self.start + self.velocity * self.progress(t)
+    }
+
+    /// How far along its path (in frames of the mean speed) the stick is at
+    /// time t: t itself for a uniform sweep, else the integral of the
+    /// varying speed `1 + a · cos(2π t / P)`, P a third of the sweep.
+    fn progress(&self, t: f64) -> f64 {
+        if self.speed_variation == 0.0 {
+            return t;
+        }
+        let period = (self.frames.max(2) - 1) as f64 / 3.0;
+        let w = 2.0 * std::f64::consts::PI / period;
+        t + self.speed_variation * (w * t).sin() / w
+    }
+
+    /// Whether the axis distance to a line is non-linear in time (a turning
+    /// stick or an uneven sweep): interval ends then need Newton steps.
+    fn nonlinear(&self) -> bool {
+        self.turn_angle != 0.0 || self.speed_variation != 0.0
     }
 
     /// The unit axis direction at time t.
@@ -145,7 +167,7 @@ impl StickSweep {
         }
         let mut tc = -d0 / d1;
         let (mut ta, mut tb) = ((self.radius - d0) / d1, (-self.radius - d0) / d1);
-        if self.turn_angle != 0.0 {
+        if self.nonlinear() {
             tc = self.solve(l, &rh, 0.0, tc)?;
             ta = self.solve(l, &rh, self.radius, ta)?;
             tb = self.solve(l, &rh, -self.radius, tb)?;
@@ -384,6 +406,7 @@ mod tests {
             exposure: 1.0,
             turn_axis: Vector3::z(),
             turn_angle: 0.0,
+            speed_variation: 0.0,
         };
         let l = Point3::new(0.0, 0.0, 200.0);
         let x = Point3::new(0.0, 10.0, 0.0);
@@ -408,6 +431,7 @@ mod tests {
             frames: 101,
             exposure: 0.9,
             end_direction: Some([-0.2, 0.1, 1.0]),
+            speed_variation: 0.0,
         };
         let sweep = StickSweep::from_spec(&spec);
         let l = Point3::new(0.0, -50.0, 400.0);

@@ -252,6 +252,15 @@ pub struct ShadowPlaneBuilder {
     /// Shadow planes farther than this from the estimated lamp are left out
     /// of its estimate (calibration units).
     pub lamp_inlier_distance: f64,
+    /// Temporal smoothing of the plane sequence: each frame's plane is
+    /// replaced by the value at that frame of a least-squares quadratic in
+    /// time through the planes of the frames within this many of it (0:
+    /// off). A stick moved smoothly sweeps planes that change smoothly, so
+    /// this averages the edge lines' noise over 2·n + 1 frames (a quadratic
+    /// over 7 frames keeps 58 % of one frame's noise) at the cost of a bias
+    /// of the order of the motion's third derivative. Planes through a
+    /// common lamp stay through it (the fit is linear in the planes).
+    pub smoothing_frames: usize,
 }
 
 impl Default for ShadowPlaneBuilder {
@@ -261,6 +270,7 @@ impl Default for ShadowPlaneBuilder {
             max_gap_frames: 3,
             min_lamp_plane_distance: 1.0,
             lamp_inlier_distance: 5.0,
+            smoothing_frames: 3,
         }
     }
 }
@@ -361,6 +371,7 @@ impl ShadowPlaneBuilder {
             let mut v: Vec<Option<Plane>> = (0..frames).map(|k| plane_of(k, enter)).collect();
             orient(&mut v);
             filled += self.fill_gaps(&mut v, regions, enter)?;
+            smooth(&mut v, self.smoothing_frames);
             sides.push(v);
         }
         let leave = sides.pop().unwrap_or_default();
@@ -424,6 +435,60 @@ impl ShadowPlaneBuilder {
             }
         }
         Ok(filled)
+    }
+}
+
+/// Replaces every plane by a local quadratic fit in time of the planes
+/// `(n, d)` within `half` frames (see
+/// [`ShadowPlaneBuilder::smoothing_frames`]); planes with fewer than four
+/// neighbours in reach, a missing neighbour inside it, stay as they are.
+fn smooth(v: &mut [Option<Plane>], half: usize) {
+    if half == 0 {
+        return;
+    }
+    let orig: Vec<Option<Plane>> = v.to_vec();
+    for (k, slot) in v.iter_mut().enumerate() {
+        if slot.is_none() {
+            continue;
+        }
+        let lo = k.saturating_sub(half);
+        let hi = (k + half).min(orig.len() - 1);
+        let near: Vec<(f64, nalgebra::Vector4<f64>)> = (lo..=hi)
+            .filter_map(|j| {
+                orig[j].map(|p| {
+                    (
+                        j as f64 - k as f64,
+                        nalgebra::Vector4::new(p.normal.x, p.normal.y, p.normal.z, p.offset),
+                    )
+                })
+            })
+            .collect();
+        if near.len() < 4 || near.len() < hi - lo + 1 {
+            continue;
+        }
+        // Least squares a + b·t + c·t², evaluated at t = 0: the value is
+        // the first row of (AᵀA)⁻¹ Aᵀ applied to the planes.
+        let mut ata = nalgebra::Matrix3::<f64>::zeros();
+        for (t, _) in &near {
+            let r = nalgebra::Vector3::new(1.0, *t, t * t);
+            ata += r * r.transpose();
+        }
+        let Some(inv) = ata.try_inverse() else {
+            continue;
+        };
+        let mut acc = nalgebra::Vector4::zeros();
+        for (t, p) in &near {
+            let wgt = (inv * nalgebra::Vector3::new(1.0, *t, t * t))[0];
+            acc += p * wgt;
+        }
+        let n = Vector3::new(acc[0], acc[1], acc[2]);
+        let len = n.norm();
+        if len > 1e-9 {
+            *slot = Some(Plane {
+                normal: n / len,
+                offset: acc[3] / len,
+            });
+        }
     }
 }
 

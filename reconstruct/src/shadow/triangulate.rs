@@ -49,6 +49,15 @@ pub struct ShadowTriangulator {
     /// Largest distance between the entering and the leaving estimate of a
     /// pixel (calibration units); farther apart, the pixel is rejected.
     pub max_enter_leave_distance: f64,
+    /// Agreement of the entering and leaving estimates against their
+    /// predicted spread: a pixel is rejected when they differ by more than
+    /// this many standard deviations of the difference, predicted from its
+    /// times' deviations and the planes' motion, plus the spread all
+    /// pixels share (the planes' own errors, estimated robustly from the
+    /// differences over the image). Needs the decoder's predicted
+    /// deviations; `None`, or where they are unknown, only the fixed
+    /// distance applies.
+    pub agreement_sigmas: Option<f64>,
     /// Whether a pixel with only one of the two estimates gets a point.
     pub accept_single: bool,
     /// Minimum contrast (0–1) for a pixel to be triangulated.
@@ -64,6 +73,7 @@ impl Default for ShadowTriangulator {
     fn default() -> Self {
         Self {
             max_enter_leave_distance: 2.0,
+            agreement_sigmas: Some(4.0),
             accept_single: true,
             contrast_threshold: 0.1,
             clip: None,
@@ -166,7 +176,7 @@ impl ShadowTriangulator {
             .map(crate::RangeLight::lamp);
         range.unit = unit.to_string();
         let mut lum = vec![0.0f32; range.len()];
-        let o = Point3::origin();
+        let shared = self.shared_spread(camera, times, planes);
         let stats = range
             .points
             .par_chunks_mut(w)
@@ -191,45 +201,16 @@ impl ShadowTriangulator {
                             continue;
                         }
                     }
-                    let Ok(ray) = camera.unproject(Point2::new(x as f64, y as f64)) else {
+                    let Some(e) = estimates(camera, times, planes, x, y) else {
                         continue;
                     };
-                    let hit = |t: f32, side: &[Option<genscan_calibration::Plane>]| {
-                        if !t.is_finite() {
-                            return None;
-                        }
-                        let p = plane_at(side, t as f64)?;
-                        let s = p.intersect_ray(&o, &ray).ok()?;
-                        (s > 0.0).then(|| o + ray * s)
-                    };
-                    let pe = hit(te, &planes.enter);
-                    let pl = hit(tl, &planes.leave);
-                    let (p, c) = match (pe, pl) {
-                        (Some(a), Some(b)) => {
-                            let d = (a - b).norm();
-                            if d > self.max_enter_leave_distance {
-                                st.disagree += 1;
-                                continue;
-                            }
-                            st.both += 1;
-                            (
-                                Point3::from((a.coords + b.coords) * 0.5),
-                                1.0 - 0.5 * (d / self.max_enter_leave_distance) as f32,
-                            )
-                        }
-                        (Some(a), None) | (None, Some(a)) if self.accept_single => {
-                            st.single += 1;
-                            (a, 0.5)
-                        }
-                        _ => {
-                            st.no_plane += 1;
-                            continue;
-                        }
+                    let Some((p, c, both)) = self.decide(&e, shared, &mut st) else {
+                        continue;
                     };
                     if let Some(cb) = &self.clip {
                         if !cb.contains(&p) {
                             st.clipped += 1;
-                            if pe.is_some() && pl.is_some() {
+                            if both {
                                 st.both -= 1;
                             } else {
                                 st.single -= 1;
@@ -253,6 +234,188 @@ impl ShadowTriangulator {
             });
         range.luminance = Some(lum);
         Ok((range, stats))
+    }
+}
+
+/// A pixel's entering and leaving points and their predicted standard
+/// deviations along the ray (calibration units; NaN where unknown).
+struct Estimates {
+    enter: Option<Point3<f64>>,
+    leave: Option<Point3<f64>>,
+    sigma_enter: f64,
+    sigma_leave: f64,
+}
+
+/// The camera ray's points at the pixel's two times, and their deviations:
+/// a time's σ (frames) times how far the point moves along the ray per
+/// frame of plane motion there.
+fn estimates(
+    camera: &Camera,
+    times: &ShadowTimes,
+    planes: &ShadowPlanes,
+    x: usize,
+    y: usize,
+) -> Option<Estimates> {
+    let i = y * times.width as usize + x;
+    let ray = camera.unproject(Point2::new(x as f64, y as f64)).ok()?;
+    let o = Point3::origin();
+    let hit = |t: f64, side: &[Option<genscan_calibration::Plane>]| {
+        if !t.is_finite() {
+            return None;
+        }
+        let p = plane_at(side, t)?;
+        let s = p.intersect_ray(&o, &ray).ok()?;
+        (s > 0.0).then(|| o + ray * s)
+    };
+    let with_sigma = |t: f32, sigma: f32, side: &[Option<genscan_calibration::Plane>]| {
+        let t = t as f64;
+        let p = hit(t, side)?;
+        let rate = match (hit(t - 0.5, side), hit(t + 0.5, side)) {
+            (Some(a), Some(b)) => (b - a).norm(),
+            (Some(a), None) | (None, Some(a)) => 2.0 * (p - a).norm(),
+            (None, None) => f64::NAN,
+        };
+        Some((p, sigma as f64 * rate))
+    };
+    let e = with_sigma(times.t_enter[i], times.sigma_enter[i], &planes.enter);
+    let l = with_sigma(times.t_leave[i], times.sigma_leave[i], &planes.leave);
+    Some(Estimates {
+        enter: e.map(|v| v.0),
+        leave: l.map(|v| v.0),
+        sigma_enter: e.map_or(f64::NAN, |v| v.1),
+        sigma_leave: l.map_or(f64::NAN, |v| v.1),
+    })
+}
+
+/// The spread of the entering−leaving differences that every pixel shares:
+/// their median (a bias between the two edges' planes) and the standard
+/// deviation beyond the pixels' own predicted noise (the planes' errors).
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct SharedSpread {
+    bias: f64,
+    sigma: f64,
+}
+
+/// Median of a non-empty slice (sorted in place).
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+impl ShadowTriangulator {
+    /// Estimates [`SharedSpread`] from every pixel with both estimates and
+    /// predicted deviations: the robust (MAD) spread of the signed
+    /// differences, less the median predicted noise. `None` when the
+    /// agreement test is off or fewer than 100 pixels qualify.
+    fn shared_spread(
+        &self,
+        camera: &Camera,
+        times: &ShadowTimes,
+        planes: &ShadowPlanes,
+    ) -> Option<SharedSpread> {
+        self.agreement_sigmas?;
+        let (w, h) = (times.width as usize, times.height as usize);
+        let cap = self.max_enter_leave_distance;
+        let pairs: Vec<(f64, f64)> = (0..h)
+            .into_par_iter()
+            .flat_map_iter(|y| {
+                (0..w).filter_map(move |x| {
+                    let i = y * w + x;
+                    if times.contrast(i) < self.contrast_threshold
+                        || !(times.t_enter[i].is_finite() && times.t_leave[i].is_finite())
+                    {
+                        return None;
+                    }
+                    let e = estimates(camera, times, planes, x, y)?;
+                    let (a, b) = (e.enter?, e.leave?);
+                    let noise = e.sigma_enter.powi(2) + e.sigma_leave.powi(2);
+                    // Signed along the ray: both points lie on it.
+                    let d = a.coords.norm() - b.coords.norm();
+                    (noise.is_finite() && d.abs() <= cap).then_some((d, noise))
+                })
+            })
+            .collect();
+        if pairs.len() < 100 {
+            return None;
+        }
+        let mut d: Vec<f64> = pairs.iter().map(|p| p.0).collect();
+        let bias = median(&mut d);
+        let mut dev: Vec<f64> = pairs.iter().map(|p| (p.0 - bias).abs()).collect();
+        let mad = 1.4826 * median(&mut dev);
+        let mut noise: Vec<f64> = pairs.iter().map(|p| p.1).collect();
+        let noise = median(&mut noise);
+        Some(SharedSpread {
+            bias,
+            sigma: (mad * mad - noise).max(0.0).sqrt(),
+        })
+    }
+
+    /// The pixel's point and confidence, and whether both edges gave it;
+    /// `None` (counted in `st`) when the estimates disagree or none exists.
+    ///
+    /// The confidence is `1 / (1 + σ / (0.001·r))`, σ the point's predicted
+    /// standard deviation and r its distance: ½ at 0.1 % of the distance.
+    /// Without predicted deviations it falls back to the agreement of the
+    /// two estimates (1 when equal, ½ at the largest distance) and ½ for a
+    /// single one.
+    fn decide(
+        &self,
+        e: &Estimates,
+        shared: Option<SharedSpread>,
+        st: &mut ShadowStats,
+    ) -> Option<(Point3<f64>, f32, bool)> {
+        let conf =
+            |p: &Point3<f64>, sigma: f64| (1.0 / (1.0 + sigma / (1e-3 * p.coords.norm()))) as f32;
+        match (e.enter, e.leave) {
+            (Some(a), Some(b)) => {
+                let d = (a - b).norm();
+                let noise = e.sigma_enter.powi(2) + e.sigma_leave.powi(2);
+                let spread = shared
+                    .filter(|_| noise.is_finite())
+                    .map(|s| (s, (noise + s.sigma * s.sigma).sqrt()));
+                let signed = a.coords.norm() - b.coords.norm();
+                let off = match (spread, self.agreement_sigmas) {
+                    (Some((s, sd)), Some(k)) => (signed - s.bias).abs() > k * sd,
+                    _ => false,
+                };
+                if d > self.max_enter_leave_distance || off {
+                    st.disagree += 1;
+                    return None;
+                }
+                st.both += 1;
+                let c = match spread {
+                    Some((s, _)) => {
+                        // Inverse-variance weights: the sharper edge counts
+                        // more. Each estimate also carries half the shared
+                        // spread's variance.
+                        let shared = 0.5 * s.sigma * s.sigma;
+                        let va = e.sigma_enter.powi(2) + shared;
+                        let vb = e.sigma_leave.powi(2) + shared;
+                        let wa = vb / (va + vb);
+                        let p = Point3::from(a.coords * wa + b.coords * (1.0 - wa));
+                        return Some((p, conf(&p, (va * vb / (va + vb)).sqrt()), true));
+                    }
+                    None => 1.0 - 0.5 * (d / self.max_enter_leave_distance) as f32,
+                };
+                Some((Point3::from((a.coords + b.coords) * 0.5), c, true))
+            }
+            (Some(a), None) | (None, Some(a)) if self.accept_single => {
+                st.single += 1;
+                let sigma = if e.enter.is_some() {
+                    e.sigma_enter
+                } else {
+                    e.sigma_leave
+                };
+                let shared = shared.map_or(f64::NAN, |s| s.sigma);
+                let sd = (sigma * sigma + 0.5 * shared * shared).sqrt();
+                let c = if sd.is_finite() { conf(&a, sd) } else { 0.5 };
+                Some((a, c, false))
+            }
+            _ => {
+                st.no_plane += 1;
+                None
+            }
+        }
     }
 }
 
