@@ -157,7 +157,7 @@ pub fn write_graycode_folder(
     make_dir(dir)?;
     let layout = graycode_layout(scene)?;
     let roles = layout.frames();
-    let files = names("graycode_", roles.len(), 0, 2, sensor.extension());
+    let files = names("graycode_", roles.len(), 0, 2, sensor.frame_extension());
     let (w, h, bits) = (sensor.width, sensor.height, sensor.bit_depth);
     let mut preview: Option<Vec<u16>> = None;
     render_graycode(
@@ -338,7 +338,7 @@ pub fn render_shadow_capture(scene: &Scene, dir: &Path) -> Result<RenderSummary,
         }
     };
     let n = stick.frames as usize;
-    let files = names("", n, 1, 6, sensor.extension());
+    let files = names("", n, 1, 6, sensor.frame_extension());
     let (w, h, bits) = (sensor.width, sensor.height, sensor.bit_depth);
     let pv = dir.join("preview");
     make_dir(&pv)?;
@@ -606,7 +606,7 @@ pub fn render_checkerboard_views(scene: &Scene, dir: &Path) -> Result<RenderSumm
         poses.len(),
         0,
         2,
-        Sensor::from_spec(&scene.camera, 0).extension(),
+        Sensor::from_spec(&scene.camera, 0).frame_extension(),
     );
     let corners = board_corner_points(scene);
     let mut views = Vec::new();
@@ -771,7 +771,7 @@ pub fn render_pencil_shots(scene: &Scene, dir: &Path) -> Result<RenderSummary, D
         spec.shots as usize,
         0,
         2,
-        Sensor::from_spec(&scene.camera, 0).extension(),
+        Sensor::from_spec(&scene.camera, 0).frame_extension(),
     );
     let cam = &base.camera;
     let to_px = |p: &Point3<f64>| {

@@ -13,6 +13,7 @@ mod merge;
 mod outputs;
 mod scan;
 mod shadow;
+mod shadow_realistic;
 mod show;
 mod synth;
 mod util;
