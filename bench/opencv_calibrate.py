@@ -7,12 +7,13 @@ images (run by hand; needs `pip install opencv-contrib-python-headless`).
         ../shared/data/shadow-two-plane-lowres/calib/*.jpg
 
 Prints RMS, fx, fy, cx, cy for both, their differences and the wall-time
-ratio. The refinement window follows genscan's default rule (0.3 × the
+and CPU-time ratios (on a shared machine the CPU time is the steadier one). The refinement window follows genscan's default rule (0.3 × the
 smallest corner spacing, clamped to 2..8 px half size) so both refine alike.
 """
 import argparse
 import json
 import os
+import resource
 import subprocess
 import tempfile
 import time
@@ -57,21 +58,23 @@ def main():
         rms, K, D, _, _ = cv2.calibrateCamera(objs, imgs, size, None, None, flags=flags)
         return rms, K, D, len(imgs)
 
-    best_cv = float("inf")
+    best_cv = cpu_cv = float("inf")
     for _ in range(a.repeat):
-        t = time.perf_counter()
+        t, c0 = time.perf_counter(), time.process_time()
         rms, K, D, n = run_opencv()
         best_cv = min(best_cv, time.perf_counter() - t)
+        cpu_cv = min(cpu_cv, time.process_time() - c0)
 
     out = os.path.join(tempfile.mkdtemp(), "cam.calib.json")
     cmd = [a.genscan, "calibrate", "camera", *a.images, "--board", a.board, "--square", str(a.square), "-o", out]
     if a.fix_k3:
         cmd.append("--fix-k3")
-    best_gs = float("inf")
+    best_gs = cpu_gs = float("inf")
     for _ in range(a.repeat):
-        t = time.perf_counter()
+        t, c0 = time.perf_counter(), children_cpu()
         subprocess.run(cmd, check=True, capture_output=True)
         best_gs = min(best_gs, time.perf_counter() - t)
+        cpu_gs = min(cpu_gs, children_cpu() - c0)
     g = json.load(open(out))
     c = g["camera"]
     print(f"views used: opencv {n}, genscan {len(g['views'])}")
@@ -90,6 +93,13 @@ def main():
         print(f"{name:8}{o:14.5f}{s:14.5f}{s - o:12.5f}{rel}")
     print(f"time: opencv {best_cv * 1000:.1f} ms, genscan {best_gs * 1000:.1f} ms (process, incl. image decoding), "
           f"ratio genscan/opencv {best_gs / best_cv:.2f}")
+    print(f"cpu time (user + system, all threads): opencv {cpu_cv * 1000:.1f} ms, genscan {cpu_gs * 1000:.1f} ms, "
+          f"ratio genscan/opencv {cpu_gs / cpu_cv:.2f}")
+
+
+def children_cpu():
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
 
 
 if __name__ == "__main__":

@@ -18,6 +18,7 @@ fn synthetic_views(n: usize) -> Vec<ViewObservation> {
         p1: 0.001,
         p2: -0.0005,
         k3: 0.0,
+        ..Default::default()
     });
     let board = BoardSpec::new(9, 6, 25.0).unwrap();
     let centre = Vector3::new(100.0, 62.5, 0.0);

@@ -2,12 +2,12 @@
 //! a start, then Levenberg–Marquardt over intrinsics, distortion and every
 //! view's pose, minimising the pixel reprojection error.
 
-use nalgebra::{DMatrix, Matrix3, Point2, Point3, Rotation3, Vector2, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Point2, Point3, Rotation3, Vector2, Vector3};
 
-use crate::lm::{numeric_jacobian, LeastSquares, LevenbergMarquardt};
+use crate::lm::{LeastSquares, LevenbergMarquardt};
 pub use crate::outliers::{Dropped, OutlierRejection};
 use crate::zhang::{focal_with_center, homography, intrinsics_closed_form, pose_from_homography};
-use crate::{CalibError, Calibration, CalibrationView, Camera, Distortion, Pose};
+use crate::{CalibError, Calibration, CalibrationView, Camera, Distortion, DistortionModel, Pose};
 
 /// A checkerboard's inner-corner grid: `cols × rows` corners, `square` apart
 /// (in the calibration's length unit).
@@ -61,11 +61,15 @@ pub struct ViewObservation {
 /// Settings for [`CameraCalibrator::calibrate`].
 #[derive(Debug, Clone, Copy)]
 pub struct CameraCalibrator {
-    /// Keep k3 at 0 (usual for narrow lenses; Bouguet's default).
+    /// The lens model fitted (OpenCV's default Brown–Conrady, its
+    /// `CALIB_RATIONAL_MODEL`, or `cv::fisheye`).
+    pub model: DistortionModel,
+    /// Keep k3 at 0 (usual for narrow lenses; Bouguet's default; for the
+    /// fisheye model its θ⁷ term, as `fisheye::CALIB_FIX_K3`).
     pub fix_k3: bool,
     /// Keep fy/fx at the start value's ratio... of 1 (square pixels).
     pub fix_aspect: bool,
-    /// Keep p1 = p2 = 0.
+    /// Keep p1 = p2 = 0 (the fisheye model has none).
     pub zero_tangential: bool,
     /// A view is flagged as an outlier when its RMS exceeds this many times
     /// the median view RMS.
@@ -80,6 +84,7 @@ pub struct CameraCalibrator {
 impl Default for CameraCalibrator {
     fn default() -> Self {
         Self {
+            model: DistortionModel::BrownConrady,
             fix_k3: false,
             fix_aspect: false,
             zero_tangential: false,
@@ -97,7 +102,9 @@ pub struct IntrinsicsStd {
     pub fy: f64,
     pub cx: f64,
     pub cy: f64,
-    pub distortion: [f64; 5],
+    /// In the order of the model's OpenCV distortion vector
+    /// ([`crate::DistortionModel::coefficient_names`]); unused slots 0.
+    pub distortion: [f64; 8],
 }
 
 /// The result of a camera calibration.
@@ -143,20 +150,26 @@ impl CameraCalibration {
     }
 }
 
-/// Intrinsic parameter indices in the full 9-vector.
+/// Intrinsics as one vector: fx, fy, cx, cy, then the model's OpenCV
+/// distortion vector (5, 8 or 4 numbers; the slots after it stay 0).
+pub(crate) const NQ: usize = 12;
+pub(crate) type Params = [f64; NQ];
 const FX: usize = 0;
 const FY: usize = 1;
-const K3: usize = 8;
 
-/// Full intrinsics [fx, fy, cx, cy, k1, k2, p1, p2, k3] → camera.
-pub(crate) fn camera_from_params(size: (u32, u32), q: &[f64]) -> Camera {
+/// Intrinsics `q` of `model` → camera.
+pub(crate) fn camera_from_params(size: (u32, u32), model: DistortionModel, q: &[f64]) -> Camera {
     Camera::new(size.0, size.1, q[0], q[1], q[2], q[3])
-        .with_distortion(Distortion::from_slice(&q[4..9]))
+        .with_distortion(Distortion::from_coefficients(model, &q[4..]))
 }
 
-pub(crate) fn params_from_camera(c: &Camera) -> [f64; 9] {
-    let d = c.distortion.as_array();
-    [c.fx, c.fy, c.cx, c.cy, d[0], d[1], d[2], d[3], d[4]]
+pub(crate) fn params_from_camera(c: &Camera) -> Params {
+    let mut q = [0.0; NQ];
+    q[..4].copy_from_slice(&[c.fx, c.fy, c.cx, c.cy]);
+    for (slot, v) in q[4..].iter_mut().zip(c.distortion.coefficients()) {
+        *slot = v;
+    }
+    q
 }
 
 /// Pose from 6 parameters (axis-angle, translation).
@@ -173,17 +186,18 @@ pub(crate) fn pose_to6(p: &Pose) -> [f64; 6] {
     [r.x, r.y, r.z, t.x, t.y, t.z]
 }
 
-/// Projects board points through `pose` and intrinsics `q` (full 9-vector),
-/// pushing (u − u_obs, v − v_obs). Points behind the camera get a large but
-/// finite residual so the solver backs away from them.
+/// Projects board points through `pose` and `cam` (its skew is taken as
+/// 0, as calibration fits none), pushing (u − u_obs, v − v_obs). Points
+/// behind the camera get a large but finite residual so the solver backs
+/// away from them.
 pub(crate) fn push_residuals(
-    q: &[f64],
+    cam: &Camera,
     pose: &Pose,
     obj: &[Point3<f64>],
     img: &[Point2<f64>],
     out: &mut Vec<f64>,
 ) {
-    let d = Distortion::from_slice(&q[4..9]);
+    let d = &cam.distortion;
     for (x, m) in obj.iter().zip(img) {
         let p = pose.apply(x);
         if p.z <= 1e-9 {
@@ -192,27 +206,43 @@ pub(crate) fn push_residuals(
             continue;
         }
         let n = d.apply(Vector2::new(p.x / p.z, p.y / p.z));
-        out.push(q[0] * n.x + q[2] - m.x);
-        out.push(q[1] * n.y + q[3] - m.y);
+        out.push(cam.fx * n.x + cam.cx - m.x);
+        out.push(cam.fy * n.y + cam.cy - m.y);
     }
 }
 
-/// Which of the 9 intrinsics the solver moves, and how fixed ones are tied.
+/// Which intrinsics the solver moves, and how fixed ones are tied.
 #[derive(Debug, Clone)]
 pub(crate) struct IntrinsicMask {
     free: Vec<usize>,
     aspect: Option<f64>,
-    base: [f64; 9],
+    base: Params,
+    model: DistortionModel,
+    size: (u32, u32),
 }
 
 impl IntrinsicMask {
-    pub fn new(cal: &CameraCalibrator, base: [f64; 9]) -> Self {
-        let mut free = vec![0, 1, 2, 3, 4, 5, 6, 7, 8];
-        if cal.fix_k3 {
-            free.retain(|&i| i != K3);
-        }
-        if cal.zero_tangential {
-            free.retain(|&i| i != 6 && i != 7);
+    /// The free intrinsics of `cal`'s model around `base` (a camera of
+    /// that model).
+    pub fn new(cal: &CameraCalibrator, base: &Camera) -> Self {
+        let model = cal.model;
+        let names = model.coefficient_names();
+        let fixed = |name: &str| {
+            (cal.fix_k3 && name == "k3") || (cal.zero_tangential && (name == "p1" || name == "p2"))
+        };
+        let mut free: Vec<usize> = (0..4).collect();
+        free.extend(
+            (0..names.len())
+                .filter(|&i| !fixed(names[i]))
+                .map(|i| 4 + i),
+        );
+        let mut base_cam = *base;
+        base_cam.distortion.model = model;
+        let mut base = params_from_camera(&base_cam);
+        for (i, name) in names.iter().enumerate() {
+            if fixed(name) {
+                base[4 + i] = 0.0;
+            }
         }
         let aspect = if cal.fix_aspect {
             free.retain(|&i| i != FY);
@@ -220,14 +250,20 @@ impl IntrinsicMask {
         } else {
             None
         };
-        Self { free, aspect, base }
+        Self {
+            free,
+            aspect,
+            base,
+            model,
+            size: (base_cam.width, base_cam.height),
+        }
     }
 
     pub fn len(&self) -> usize {
         self.free.len()
     }
 
-    pub fn expand(&self, p: &[f64]) -> [f64; 9] {
+    pub fn expand(&self, p: &[f64]) -> Params {
         let mut q = self.base;
         for (k, &i) in self.free.iter().enumerate() {
             q[i] = p[k];
@@ -238,20 +274,40 @@ impl IntrinsicMask {
         q
     }
 
-    pub fn pack(&self, q: &[f64; 9]) -> Vec<f64> {
+    /// The camera of free parameters `p`.
+    pub fn camera(&self, p: &[f64]) -> Camera {
+        camera_from_params(self.size, self.model, &self.expand(p))
+    }
+
+    pub fn pack(&self, q: &Params) -> Vec<f64> {
         self.free.iter().map(|&i| q[i]).collect()
     }
 
-    /// Standard deviations for the full 9-vector from those of the free ones.
-    pub fn expand_std(&self, s: &[f64]) -> [f64; 9] {
-        let mut out = [0.0; 9];
+    /// The free parameters of `cam`.
+    pub fn pack_camera(&self, cam: &Camera) -> Vec<f64> {
+        let mut c = *cam;
+        c.distortion.model = self.model;
+        self.pack(&params_from_camera(&c))
+    }
+
+    /// Standard deviations of all intrinsics from those of the free ones.
+    pub fn expand_std(&self, s: &[f64]) -> IntrinsicsStd {
+        let mut out = [0.0; NQ];
         for (k, &i) in self.free.iter().enumerate() {
             out[i] = s[k];
         }
         if let Some(a) = self.aspect {
             out[FY] = out[FX] * a;
         }
-        out
+        let mut distortion = [0.0; 8];
+        distortion.copy_from_slice(&out[4..]);
+        IntrinsicsStd {
+            fx: out[0],
+            fy: out[1],
+            cx: out[2],
+            cy: out[3],
+            distortion,
+        }
     }
 }
 
@@ -261,9 +317,15 @@ struct CameraProblem<'a> {
 }
 
 impl CameraProblem<'_> {
-    fn view_residuals(&self, q: &[f64; 9], p6: &[f64], v: usize, out: &mut Vec<f64>) {
+    fn view_residuals(&self, cam: &Camera, p6: &[f64], v: usize, out: &mut Vec<f64>) {
         let vw = &self.views[v];
-        push_residuals(q, &pose_from6(p6), &vw.object_points, &vw.image_points, out);
+        push_residuals(
+            cam,
+            &pose_from6(p6),
+            &vw.object_points,
+            &vw.image_points,
+            out,
+        );
     }
 }
 
@@ -274,41 +336,71 @@ impl LeastSquares for CameraProblem<'_> {
 
     fn residuals(&self, p: &[f64], out: &mut Vec<f64>) {
         out.clear();
-        let q = self.mask.expand(&p[..self.mask.len()]);
+        let cam = self.mask.camera(&p[..self.mask.len()]);
         let ni = self.mask.len();
         for v in 0..self.views.len() {
-            self.view_residuals(&q, &p[ni + 6 * v..ni + 6 * v + 6], v, out);
+            self.view_residuals(&cam, &p[ni + 6 * v..ni + 6 * v + 6], v, out);
         }
     }
 
-    /// Intrinsic columns touch every row; a view's pose columns only its own
-    /// rows, so differentiate those per view.
-    fn jacobian(&self, p: &[f64], r: &[f64]) -> DMatrix<f64> {
+    /// JᵀJ is block-arrow shaped: the intrinsics touch every row, a
+    /// view's pose only that view's rows. Each view's Jacobian (central
+    /// differences over the intrinsics and its 6 pose parameters, only on
+    /// its own points) is formed alone and its normal-equation blocks are
+    /// added in, never the mostly-zero full Jacobian.
+    fn normal_equations(&self, p: &[f64], r: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
         let ni = self.mask.len();
-        let mut j = numeric_jacobian(p, r.len(), |q, out| self.residuals(q, out), 0..ni);
-        let q = self.mask.expand(&p[..ni]);
+        let n = p.len();
+        let mut jtj = DMatrix::zeros(n, n);
+        let mut g = DVector::zeros(n);
         let mut row = 0;
-        let (mut rp, mut rm) = (Vec::new(), Vec::new());
+        let mut buf = Vec::new();
         for v in 0..self.views.len() {
             let m = 2 * self.views[v].object_points.len();
-            let mut p6: [f64; 6] = p[ni + 6 * v..ni + 6 * v + 6]
-                .try_into()
-                .expect("6 pose params");
-            for k in 0..6 {
-                let x = p6[k];
-                let h = crate::lm::step(x);
-                p6[k] = x + h;
-                rp.clear();
-                self.view_residuals(&q, &p6, v, &mut rp);
-                p6[k] = x - h;
-                rm.clear();
-                self.view_residuals(&q, &p6, v, &mut rm);
-                p6[k] = x;
-                for i in 0..m {
-                    j[(row + i, ni + 6 * v + k)] = (rp[i] - rm[i]) / (2.0 * h);
+            let jv = self.view_jacobian(p, v, &mut buf);
+            let rv = DVector::from_column_slice(&r[row..row + m]);
+            let a = jv.tr_mul(&jv);
+            let b = jv.tr_mul(&rv);
+            // Local column k maps to global column `at(k)`.
+            let at = |k: usize| if k < ni { k } else { ni + 6 * v + (k - ni) };
+            for c in 0..ni + 6 {
+                g[at(c)] += b[c];
+                for k in 0..ni + 6 {
+                    jtj[(at(k), at(c))] += a[(k, c)];
                 }
             }
             row += m;
+        }
+        (jtj, g)
+    }
+}
+
+impl CameraProblem<'_> {
+    /// View `v`'s rows of the Jacobian over the free intrinsics then its
+    /// 6 pose parameters.
+    fn view_jacobian(&self, p: &[f64], v: usize, buf: &mut Vec<f64>) -> DMatrix<f64> {
+        let ni = self.mask.len();
+        let m = 2 * self.views[v].object_points.len();
+        let mut j = DMatrix::zeros(m, ni + 6);
+        // The free intrinsics then the pose, as one local parameter vector.
+        let mut local: Vec<f64> = p[..ni].to_vec();
+        local.extend_from_slice(&p[ni + 6 * v..ni + 6 * v + 6]);
+        let mut minus = Vec::with_capacity(m);
+        let eval = |local: &[f64], out: &mut Vec<f64>| {
+            out.clear();
+            self.view_residuals(&self.mask.camera(&local[..ni]), &local[ni..], v, out);
+        };
+        for k in 0..ni + 6 {
+            let x = local[k];
+            let h = crate::lm::step(x);
+            local[k] = x + h;
+            eval(&local, buf);
+            local[k] = x - h;
+            eval(&local, &mut minus);
+            local[k] = x;
+            for i in 0..m {
+                j[(i, k)] = (buf[i] - minus[i]) / (2.0 * h);
+            }
         }
         j
     }
@@ -384,48 +476,17 @@ impl CameraCalibrator {
         views: &[ViewObservation],
         size: (u32, u32),
     ) -> Result<CameraCalibration, CalibError> {
-        if views.len() < 3 {
-            return Err(CalibError::InvalidModel {
-                what: "calibration".into(),
-                message: format!("needs at least 3 usable views, got {}", views.len()),
-            });
-        }
-        for v in views {
-            if v.object_points.len() != v.image_points.len() || v.object_points.len() < 4 {
-                return Err(CalibError::InvalidModel {
-                    what: format!("view `{}`", v.name),
-                    message: format!(
-                        "needs ≥ 4 matching points, has {} board and {} image points",
-                        v.object_points.len(),
-                        v.image_points.len()
-                    ),
-                });
-            }
-            if v.object_points.iter().any(|p| p.z != 0.0) {
-                return Err(CalibError::InvalidModel {
-                    what: format!("view `{}`", v.name),
-                    message: "board points must lie on z = 0".into(),
-                });
-            }
-        }
-        let (cam0, poses0) = initial_guess(views, size)?;
-        let mut base = params_from_camera(&cam0);
-        if self.fix_aspect {
-            // Square pixels unless told otherwise.
-            let f = 0.5 * (base[FX] + base[FY]);
-            base[FX] = f;
-            base[FY] = f;
-        }
-        let mask = IntrinsicMask::new(self, base);
+        check_views(views)?;
+        let (cam0, poses0) = self.start(views, size)?;
+        let mask = IntrinsicMask::new(self, &cam0);
         let problem = CameraProblem { mask: &mask, views };
-        let mut start = mask.pack(&base);
+        let mut start = mask.pack_camera(&cam0);
         for p in &poses0 {
             start.extend_from_slice(&pose_to6(p));
         }
         let rep = self.solver.solve(&problem, &start);
         let ni = mask.len();
-        let q = mask.expand(&rep.params[..ni]);
-        let camera = camera_from_params(size, &q);
+        let camera = mask.camera(&rep.params[..ni]);
         camera.validate("calibrated camera")?;
         let poses: Vec<Pose> = (0..views.len())
             .map(|v| pose_from6(&rep.params[ni + 6 * v..ni + 6 * v + 6]))
@@ -448,14 +509,7 @@ impl CameraCalibrator {
             residuals.push(res);
         }
         let rms = (total / count as f64).sqrt();
-        let sd = mask.expand_std(&rep.std_devs()[..ni]);
-        let std = IntrinsicsStd {
-            fx: sd[0],
-            fy: sd[1],
-            cx: sd[2],
-            cy: sd[3],
-            distortion: [sd[4], sd[5], sd[6], sd[7], sd[8]],
-        };
+        let std = mask.expand_std(&rep.std_devs()[..ni]);
         let outliers = outlier_views(&view_rms, self.outlier_factor);
         Ok(CameraCalibration {
             camera,
@@ -471,6 +525,109 @@ impl CameraCalibrator {
             residuals,
         })
     }
+
+    /// The camera and poses the solve starts from. Brown–Conrady and
+    /// rational: Zhang's closed form, no distortion (as OpenCV; the
+    /// Brown–Conrady optimum is no start for the rational model: there its
+    /// gradient almost vanishes, k4–k6 entering as the numerator's terms
+    /// do). Fisheye, whose undistorted model is not the pinhole Zhang
+    /// assumes: a Brown–Conrady solve with the same settings, its radial
+    /// curve refitted by the fisheye polynomial over the radii the views
+    /// cover.
+    fn start(
+        &self,
+        views: &[ViewObservation],
+        size: (u32, u32),
+    ) -> Result<(Camera, Vec<Pose>), CalibError> {
+        if self.model == DistortionModel::Fisheye {
+            let bc = CameraCalibrator {
+                model: DistortionModel::BrownConrady,
+                rejection: None,
+                ..*self
+            }
+            .solve(views, size)?;
+            let mut cam = bc.camera;
+            cam.distortion = fisheye_like(&bc.camera, views, self.fix_k3);
+            return Ok((cam, bc.poses));
+        }
+        let (mut cam0, poses0) = initial_guess(views, size)?;
+        if self.fix_aspect {
+            // Square pixels unless told otherwise.
+            let f = 0.5 * (cam0.fx + cam0.fy);
+            cam0.fx = f;
+            cam0.fy = f;
+        }
+        Ok((cam0, poses0))
+    }
+}
+
+/// At least 3 views, each of ≥ 4 matching points on z = 0.
+fn check_views(views: &[ViewObservation]) -> Result<(), CalibError> {
+    if views.len() < 3 {
+        return Err(CalibError::InvalidModel {
+            what: "calibration".into(),
+            message: format!("needs at least 3 usable views, got {}", views.len()),
+        });
+    }
+    for v in views {
+        if v.object_points.len() != v.image_points.len() || v.object_points.len() < 4 {
+            return Err(CalibError::InvalidModel {
+                what: format!("view `{}`", v.name),
+                message: format!(
+                    "needs ≥ 4 matching points, has {} board and {} image points",
+                    v.object_points.len(),
+                    v.image_points.len()
+                ),
+            });
+        }
+        if v.object_points.iter().any(|p| p.z != 0.0) {
+            return Err(CalibError::InvalidModel {
+                what: format!("view `{}`", v.name),
+                message: "board points must lie on z = 0".into(),
+            });
+        }
+    }
+    Ok(())
+}
+
+/// Fisheye coefficients whose radial curve θd(θ) matches `cam`'s
+/// (Brown–Conrady, tangential terms ignored) in the least-squares sense
+/// over the undistorted radii of the observed corners: with θ = atan r and
+/// r_d the Brown–Conrady distorted radius, θd = r_d and
+/// r_d − θ = k1 θ³ + k2 θ⁵ + k3 θ⁷ + k4 θ⁹ is linear in the k's.
+fn fisheye_like(cam: &Camera, views: &[ViewObservation], fix_k3: bool) -> Distortion {
+    let r_max = views
+        .iter()
+        .flat_map(|v| &v.image_points)
+        .filter_map(|p| cam.undistort(*p).ok())
+        .map(|n| n.norm())
+        .fold(0.0, f64::max)
+        .max(1e-3);
+    let d = cam.distortion;
+    let cols: Vec<usize> = (0..4).filter(|&i| !(fix_k3 && i == 2)).collect();
+    let n = cols.len();
+    let mut ata = nalgebra::DMatrix::<f64>::zeros(n, n);
+    let mut atb = nalgebra::DVector::<f64>::zeros(n);
+    for s in 1..=64 {
+        let r = r_max * s as f64 / 64.0;
+        let r2 = r * r;
+        let rd = r * (1.0 + r2 * (d.k1 + r2 * (d.k2 + r2 * d.k3)));
+        let theta = r.atan();
+        let row: Vec<f64> = cols.iter().map(|&i| theta.powi(2 * i as i32 + 3)).collect();
+        for a in 0..n {
+            atb[a] += row[a] * (rd - theta);
+            for b in 0..n {
+                ata[(a, b)] += row[a] * row[b];
+            }
+        }
+    }
+    let mut k = [0.0; 4];
+    if let Some(x) = ata.cholesky().map(|c| c.solve(&atb)) {
+        for (a, &i) in cols.iter().enumerate() {
+            k[i] = x[a];
+        }
+    }
+    Distortion::from_coefficients(DistortionModel::Fisheye, &k)
 }
 
 /// Views whose RMS exceeds `factor` × the median view RMS (and 0.1 px, so
@@ -518,6 +675,7 @@ pub(crate) mod tests {
             p1: 0.0012,
             p2: -0.0007,
             k3: 0.0,
+            ..Default::default()
         })
     }
 
@@ -677,6 +835,70 @@ pub(crate) mod tests {
         assert_eq!(r.camera.fx, r.camera.fy);
         assert_eq!(r.std.distortion[4], 0.0);
         assert!((r.camera.fx - 800.0).abs() < 2.0);
+    }
+
+    /// A wide-angle camera of each non-default model is recovered by
+    /// calibrating with that model (started from a Brown–Conrady solve).
+    #[test]
+    fn rational_and_fisheye_cameras_are_recovered() {
+        let board = BoardSpec::new(9, 6, 25.0).unwrap();
+        let poses = board_poses(&board, 12);
+        for (model, coeffs) in [
+            (DistortionModel::Fisheye, vec![0.03, -0.015, 0.004, -0.0005]),
+            (
+                DistortionModel::Rational,
+                vec![0.3, -0.05, 0.0008, -0.0004, 0.002, 0.55, -0.02, 0.005],
+            ),
+        ] {
+            let truth = Camera::new(640, 480, 330.0, 331.0, 321.0, 238.0)
+                .with_distortion(Distortion::from_coefficients(model, &coeffs));
+            let views = synth_views(&truth, &board, &poses, 0.05, 8);
+            let cal = CameraCalibrator {
+                model,
+                ..Default::default()
+            };
+            let r = cal.calibrate(&views, (640, 480)).unwrap();
+            let c = r.camera;
+            assert_eq!(c.distortion.model, model);
+            assert!(
+                (c.fx / truth.fx - 1.0).abs() < 0.003,
+                "{model:?}: fx {} vs {}",
+                c.fx,
+                truth.fx
+            );
+            assert!(
+                (c.fy / truth.fy - 1.0).abs() < 0.003,
+                "{model:?}: fy {}",
+                c.fy
+            );
+            assert!(
+                (c.cx - truth.cx).abs() < 1.0 && (c.cy - truth.cy).abs() < 1.0,
+                "{c:?}"
+            );
+            assert!(r.rms < 0.05 * 2f64.sqrt() * 1.1, "{model:?}: rms {}", r.rms);
+            // Both distort every direction well inside the cone the views
+            // cover alike (at its rim and outside, noise and the weakly
+            // pinned θ⁶, θ⁸ terms take over).
+            let reach = poses
+                .iter()
+                .flat_map(|p| board.object_points().into_iter().map(move |x| p.apply(&x)))
+                .map(|p| p.coords.xy().norm().atan2(p.z))
+                .fold(0.0, f64::max);
+            let mut worst: f64 = 0.0;
+            for t in 1..=8 {
+                for f in 0..16 {
+                    let (theta, phi) = (
+                        0.75 * reach * t as f64 / 8.0,
+                        f as f64 * std::f64::consts::FRAC_PI_8,
+                    );
+                    let x = Vector2::new(theta.tan() * phi.cos(), theta.tan() * phi.sin());
+                    // The distortion curves alone, in the truth's pixels.
+                    let e = (truth.distortion.apply(x) - c.distortion.apply(x)) * truth.fx;
+                    worst = worst.max(e.norm());
+                }
+            }
+            assert!(worst < 0.3, "{model:?}: projections differ by {worst} px");
+        }
     }
 
     #[test]

@@ -125,45 +125,24 @@ impl CheckerboardDetector {
     /// The board's corners (in board order, not yet canonical) from saddle
     /// points and grid growing; on failure what was seen instead, if
     /// anything worth saying.
+    ///
+    /// Large images are searched at half size first (the squares of a
+    /// board that fills a phone photo are 100+ px, while the test circles
+    /// reach 18 px; and a quarter of the pixels is a quarter of the
+    /// smoothing, the bulk of the work); the corners are refined at full
+    /// size afterwards. Images of 1000–2000 px whose board is not found at
+    /// half size (small, far boards) are searched again at full size.
     fn saddle_grid(&self, frame: &Frame, board: &BoardSpec) -> Result<Vec<Point2<f64>>, Miss> {
         let full = Plane::from_frame(frame);
-        // Large images are searched at half size (squares of a board that
-        // fills a phone photo are 100+ px; the circles reach 18 px), then
-        // refined at full size.
-        let (work, scale) = if full.width.max(full.height) > 2000 {
-            (full.half(), 2.0)
-        } else {
-            (full, 1.0)
-        };
-        let cands = SaddleFinder::default().find(&work);
-        let smooth = work.blur(1.5);
-        let grids = GridGrower::default().grids(&cands, &smooth);
-        let fits = |g: &&Grid| {
-            (g.width, g.height) == (board.cols, board.rows)
-                || (g.width, g.height) == (board.rows, board.cols)
-        };
-        let boards: Vec<&Grid> = grids.iter().filter(fits).collect();
-        match boards.as_slice() {
-            [] => Err(Miss::NotFound(
-                grids.first().map(|g| size_hint(board, g.width, g.height)),
-            )),
-            [g] => {
-                let at = |i: usize, j: usize| {
-                    let p = g.points[j * g.width + i];
-                    Point2::new(
-                        scale * p.x + 0.5 * (scale - 1.0),
-                        scale * p.y + 0.5 * (scale - 1.0),
-                    )
-                };
-                let transposed = g.width != board.cols;
-                Ok((0..board.rows)
-                    .flat_map(|r| {
-                        (0..board.cols).map(move |c| if transposed { at(r, c) } else { at(c, r) })
-                    })
-                    .collect())
-            }
-            more => Err(Miss::Several(more.len())),
+        let big = full.width.max(full.height);
+        if big < 1000 {
+            return search_plane(&full, board, 1.0);
         }
+        let half = search_plane(&full.half(), board, 2.0);
+        if big > 2000 || half.is_ok() {
+            return half;
+        }
+        search_plane(&full, board, 1.0)
     }
 
     /// The board's corners from the `calib-targets` detector (ChESS
@@ -221,6 +200,40 @@ impl CheckerboardDetector {
                 Some(Point2::new(c.position.x as f64, c.position.y as f64));
         }
         fill_missing(&grid, board).ok_or_else(|| gaps(n))
+    }
+}
+
+/// The saddle-point grid search on `work`, an image `scale` times smaller
+/// than the frame; corners are returned in frame pixels.
+fn search_plane(work: &Plane, board: &BoardSpec, scale: f64) -> Result<Vec<Point2<f64>>, Miss> {
+    let (cands, smooth) = SaddleFinder::default().find_smoothed(work);
+    let grids = GridGrower::default().grids(&cands, &smooth);
+    let fits = |g: &&Grid| {
+        (g.width, g.height) == (board.cols, board.rows)
+            || (g.width, g.height) == (board.rows, board.cols)
+    };
+    let boards: Vec<&Grid> = grids.iter().filter(fits).collect();
+    match boards.as_slice() {
+        [] => Err(Miss::NotFound(
+            grids.first().map(|g| size_hint(board, g.width, g.height)),
+        )),
+        [g] => {
+            // Pixel centres: half-size pixel i covers full-size 2i and 2i + 1.
+            let at = |i: usize, j: usize| {
+                let p = g.points[j * g.width + i];
+                Point2::new(
+                    scale * p.x + 0.5 * (scale - 1.0),
+                    scale * p.y + 0.5 * (scale - 1.0),
+                )
+            };
+            let transposed = g.width != board.cols;
+            Ok((0..board.rows)
+                .flat_map(|r| {
+                    (0..board.cols).map(move |c| if transposed { at(r, c) } else { at(c, r) })
+                })
+                .collect())
+        }
+        more => Err(Miss::Several(more.len())),
     }
 }
 

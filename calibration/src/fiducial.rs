@@ -335,6 +335,7 @@ mod tests {
             p1: 0.00451,
             p2: 0.00488,
             k3: 0.0,
+            ..Default::default()
         })
     }
 

@@ -77,7 +77,7 @@ mod saddle;
 pub mod views;
 pub mod zhang;
 
-pub use camera::{Camera, Distortion};
+pub use camera::{Camera, Distortion, DistortionModel};
 pub use error::CalibError;
 pub use file::{
     read_calibration, read_calibration_with, write_calibration, FileKind, ImportOptions,

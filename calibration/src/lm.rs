@@ -17,6 +17,16 @@ pub trait LeastSquares {
     fn jacobian(&self, p: &[f64], r: &[f64]) -> DMatrix<f64> {
         numeric_jacobian(p, r.len(), |q, out| self.residuals(q, out), 0..p.len())
     }
+    /// The normal equations' JᵀJ and Jᵀr at `p`. The default forms them
+    /// from [`LeastSquares::jacobian`]; problems whose Jacobian is mostly
+    /// zeros (each view's pose touches only its own rows) override it and
+    /// accumulate the non-zero blocks, which is what keeps a solve over
+    /// many views fast.
+    fn normal_equations(&self, p: &[f64], r: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
+        let j = self.jacobian(p, r);
+        let g = j.tr_mul(&DVector::from_column_slice(r));
+        (j.tr_mul(&j), g)
+    }
 }
 
 /// Central-difference Jacobian columns `cols` of `f` at `p`; the other
@@ -120,9 +130,7 @@ impl LevenbergMarquardt {
         let mut lambda = 0.0;
         let mut nu = 2.0;
         let mut iterations = 0;
-        let mut jac = problem.jacobian(&p, &r);
-        let mut jtj = jac.transpose() * &jac;
-        let mut g = jac.transpose() * DVector::from_column_slice(&r);
+        let (mut jtj, mut g) = problem.normal_equations(&p, &r);
         let mut trial = Vec::new();
         while iterations < self.max_iterations {
             iterations += 1;
@@ -163,9 +171,7 @@ impl LevenbergMarquardt {
                 cost = new_cost;
                 lambda *= (1.0f64 / 3.0).max(1.0 - (2.0 * rho - 1.0).powi(3));
                 nu = 2.0;
-                jac = problem.jacobian(&p, &r);
-                jtj = jac.transpose() * &jac;
-                g = jac.transpose() * DVector::from_column_slice(&r);
+                (jtj, g) = problem.normal_equations(&p, &r);
                 if rel < self.cost_tolerance || cost == 0.0 {
                     break;
                 }

@@ -23,7 +23,7 @@ pub struct BoardPlane {
 }
 
 struct PoseProblem<'a> {
-    q: [f64; 9],
+    q: Camera,
     obj: &'a [nalgebra::Point3<f64>],
     img: &'a [Point2<f64>],
 }
@@ -59,7 +59,7 @@ pub fn board_pose(
     let h = homography(&plane, &norm)?;
     let start = pose_from_homography(&Matrix3::identity(), &h)
         .ok_or_else(|| CalibError::Input("no board pose from its homography".into()))?;
-    let q = crate::camera_calib::params_from_camera(cam);
+    let q = *cam;
     let problem = PoseProblem { q, obj, img };
     let rep = LevenbergMarquardt::default().solve(&problem, &pose_to6(&start));
     let rms = (rep.sum_squares / obj.len() as f64).sqrt();

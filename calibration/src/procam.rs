@@ -13,8 +13,8 @@ use genscan_acquire::graycode::{
 use nalgebra::{Matrix3, Point2, Point3, Vector3};
 
 use crate::camera_calib::{
-    camera_from_params, params_from_camera, pose_from6, pose_to6, push_residuals,
-    CameraCalibration, CameraCalibrator, IntrinsicMask, IntrinsicsStd, ViewObservation,
+    pose_from6, pose_to6, push_residuals, CameraCalibration, CameraCalibrator, IntrinsicMask,
+    IntrinsicsStd, ViewObservation,
 };
 use crate::lm::{LeastSquares, LevenbergMarquardt};
 use crate::zhang::{apply_h, homography};
@@ -149,6 +149,13 @@ pub struct ProcamCalibration {
     /// `T_cam_board` per view.
     pub board_poses: Vec<Pose>,
     pub names: Vec<String>,
+    /// For each view of the result, its index among the views given: the
+    /// views both separate calibrations kept (with an
+    /// [`crate::camera_calib::OutlierRejection`] configured, what either
+    /// dropped — whole views and single corners, listed in
+    /// `camera_alone.dropped` and `projector_alone.dropped` — stays out of
+    /// the joint refinement too).
+    pub view_indices: Vec<usize>,
     pub rms_camera: f64,
     pub rms_projector: f64,
     /// Over the camera and projector points together.
@@ -190,19 +197,21 @@ impl ProcamCalibration {
     }
 }
 
+/// The joint refinement over the views and corners both separate
+/// calibrations kept: per view the camera's and the projector's
+/// correspondences.
 struct Joint<'a> {
     cam: &'a IntrinsicMask,
     proj: &'a IntrinsicMask,
-    views: &'a [ProcamView],
-    pobs: &'a [Vec<Point2<f64>>],
-    pobj: &'a [Vec<Point3<f64>>],
+    cam_views: &'a [ViewObservation],
+    proj_views: &'a [ViewObservation],
 }
 
 impl Joint<'_> {
-    fn split<'p>(&self, p: &'p [f64]) -> ([f64; 9], [f64; 9], Pose, &'p [f64]) {
+    fn split<'p>(&self, p: &'p [f64]) -> (Camera, Camera, Pose, &'p [f64]) {
         let (nc, np) = (self.cam.len(), self.proj.len());
-        let qc = self.cam.expand(&p[..nc]);
-        let qp = self.proj.expand(&p[nc..nc + np]);
+        let qc = self.cam.camera(&p[..nc]);
+        let qp = self.proj.camera(&p[nc..nc + np]);
         let t = pose_from6(&p[nc + np..nc + np + 6]);
         (qc, qp, t, &p[nc + np + 6..])
     }
@@ -210,17 +219,17 @@ impl Joint<'_> {
 
 impl LeastSquares for Joint<'_> {
     fn num_params(&self) -> usize {
-        self.cam.len() + self.proj.len() + 6 + 6 * self.views.len()
+        self.cam.len() + self.proj.len() + 6 + 6 * self.cam_views.len()
     }
 
     fn residuals(&self, p: &[f64], out: &mut Vec<f64>) {
         out.clear();
         let (qc, qp, t_pc, poses) = self.split(p);
-        for (v, view) in self.views.iter().enumerate() {
+        for (v, (cv, pv)) in self.cam_views.iter().zip(self.proj_views).enumerate() {
             let t_cb = pose_from6(&poses[6 * v..6 * v + 6]);
-            push_residuals(&qc, &t_cb, &view.object_points, &view.camera_points, out);
+            push_residuals(&qc, &t_cb, &cv.object_points, &cv.image_points, out);
             let t_pb = t_pc.compose(&t_cb);
-            push_residuals(&qp, &t_pb, &self.pobj[v], &self.pobs[v], out);
+            push_residuals(&qp, &t_pb, &pv.object_points, &pv.image_points, out);
         }
     }
 }
@@ -302,49 +311,57 @@ impl ProcamCalibrator {
         }
         let cam = self.camera.calibrate(&cam_views, camera_size)?;
         let proj = self.projector.calibrate(&proj_views, projector_size)?;
-        let rel: Vec<Pose> = cam
-            .poses
+        let kept = kept_views(&cam, &proj, views.len());
+        if kept.len() < 3 {
+            return Err(CalibError::Input(format!(
+                "after leaving out the outliers only {} board poses remain in both the camera and the projector calibration (need ≥ 3)",
+                kept.len()
+            )));
+        }
+        let pose_of = |r: &CameraCalibration, v: usize| {
+            let k = r
+                .view_indices
+                .iter()
+                .position(|&i| i == v)
+                .expect("kept view");
+            r.poses[k]
+        };
+        let rel: Vec<Pose> = kept
             .iter()
-            .zip(&proj.poses)
-            .map(|(c, p)| p.compose(&c.inverse()))
+            .map(|&v| pose_of(&proj, v).compose(&pose_of(&cam, v).inverse()))
             .collect();
         let t0 = mean_pose(&rel);
+        let joint_cam = without_dropped(&cam_views, &kept, &cam);
+        let joint_proj = without_dropped(&proj_views, &kept, &proj);
 
-        let cmask = IntrinsicMask::new(&self.camera, params_from_camera(&cam.camera));
-        let pmask = IntrinsicMask::new(&self.projector, params_from_camera(&proj.camera));
-        let pobs: Vec<Vec<Point2<f64>>> =
-            proj_views.iter().map(|v| v.image_points.clone()).collect();
-        let pobj: Vec<Vec<Point3<f64>>> =
-            proj_views.iter().map(|v| v.object_points.clone()).collect();
+        let cmask = IntrinsicMask::new(&self.camera, &cam.camera);
+        let pmask = IntrinsicMask::new(&self.projector, &proj.camera);
         let problem = Joint {
             cam: &cmask,
             proj: &pmask,
-            views,
-            pobs: &pobs,
-            pobj: &pobj,
+            cam_views: &joint_cam,
+            proj_views: &joint_proj,
         };
-        let mut start = cmask.pack(&params_from_camera(&cam.camera));
-        start.extend(pmask.pack(&params_from_camera(&proj.camera)));
+        let mut start = cmask.pack_camera(&cam.camera);
+        start.extend(pmask.pack_camera(&proj.camera));
         start.extend_from_slice(&pose_to6(&t0));
-        for p in &cam.poses {
-            start.extend_from_slice(&pose_to6(p));
+        for &v in &kept {
+            start.extend_from_slice(&pose_to6(&pose_of(&cam, v)));
         }
         let rep = self.solver.solve(&problem, &start);
-        let (qc, qp, pose, poses) = problem.split(&rep.params);
-        let camera = camera_from_params(camera_size, &qc);
-        let projector = camera_from_params(projector_size, &qp);
+        let (camera, projector, pose, poses) = problem.split(&rep.params);
         camera.validate("calibrated camera")?;
         projector.validate("calibrated projector")?;
-        let board_poses: Vec<Pose> = (0..views.len())
+        let board_poses: Vec<Pose> = (0..kept.len())
             .map(|v| pose_from6(&poses[6 * v..6 * v + 6]))
             .collect();
 
         let mut row = 0;
         let (mut rc, mut rp) = (Vec::new(), Vec::new());
         let (mut vrc, mut vrp) = (Vec::new(), Vec::new());
-        for (v, view) in views.iter().enumerate() {
-            let nc = 2 * view.camera_points.len();
-            let np = 2 * pidx[v].len();
+        for (cv, pv) in joint_cam.iter().zip(&joint_proj) {
+            let nc = 2 * cv.image_points.len();
+            let np = 2 * pv.image_points.len();
             let a = &rep.residuals[row..row + nc];
             let b = &rep.residuals[row + nc..row + nc + np];
             vrc.push(rms_of(a));
@@ -355,15 +372,8 @@ impl ProcamCalibrator {
         }
         let sd = rep.std_devs();
         let (nc, np) = (cmask.len(), pmask.len());
-        let to_std = |s: [f64; 9]| IntrinsicsStd {
-            fx: s[0],
-            fy: s[1],
-            cx: s[2],
-            cy: s[3],
-            distortion: [s[4], s[5], s[6], s[7], s[8]],
-        };
-        let std_camera = to_std(cmask.expand_std(&sd[..nc]));
-        let std_projector = to_std(pmask.expand_std(&sd[nc..nc + np]));
+        let std_camera: IntrinsicsStd = cmask.expand_std(&sd[..nc]);
+        let std_projector = pmask.expand_std(&sd[nc..nc + np]);
         // σ of T from the covariance of (rvec, t): t's own block.
         let std_translation = Vector3::new(sd[nc + np + 3], sd[nc + np + 4], sd[nc + np + 5]);
         Ok(ProcamCalibration {
@@ -371,7 +381,8 @@ impl ProcamCalibrator {
             projector,
             pose,
             board_poses,
-            names: views.iter().map(|v| v.name.clone()).collect(),
+            names: kept.iter().map(|&v| views[v].name.clone()).collect(),
+            view_indices: kept,
             rms_camera: rms_of(&rc),
             rms_projector: rms_of(&rp),
             rms: rms_of(&rep.residuals),
@@ -380,12 +391,45 @@ impl ProcamCalibrator {
             std_camera,
             std_projector,
             std_translation,
-            projector_corners: pidx.iter().map(Vec::len).collect(),
+            projector_corners: joint_proj.iter().map(|v| v.image_points.len()).collect(),
             iterations: rep.iterations,
             camera_alone: cam,
             projector_alone: proj,
         })
     }
+}
+
+/// The views (indices among `n` given) that neither calibration dropped.
+fn kept_views(cam: &CameraCalibration, proj: &CameraCalibration, n: usize) -> Vec<usize> {
+    (0..n)
+        .filter(|v| cam.view_indices.contains(v) && proj.view_indices.contains(v))
+        .collect()
+}
+
+/// `views[kept]` without the single corners `r`'s rejection dropped.
+fn without_dropped(
+    views: &[ViewObservation],
+    kept: &[usize],
+    r: &CameraCalibration,
+) -> Vec<ViewObservation> {
+    kept.iter()
+        .map(|&v| {
+            let gone: Vec<usize> = r
+                .dropped
+                .iter()
+                .filter(|d| d.view == v)
+                .filter_map(|d| d.corner)
+                .collect();
+            let view = &views[v];
+            let keep = |i: &usize| !gone.contains(i);
+            let idx: Vec<usize> = (0..view.image_points.len()).filter(keep).collect();
+            ViewObservation {
+                name: view.name.clone(),
+                object_points: idx.iter().map(|&i| view.object_points[i]).collect(),
+                image_points: idx.iter().map(|&i| view.image_points[i]).collect(),
+            }
+        })
+        .collect()
 }
 
 /// How well a given rig (camera, projector and `T_proj_cam`, all held
@@ -404,8 +448,8 @@ pub struct RigReprojection {
 }
 
 struct FixedRig<'a> {
-    qc: [f64; 9],
-    qp: [f64; 9],
+    qc: Camera,
+    qp: Camera,
     t_pc: Pose,
     view: &'a ProcamView,
 }
@@ -438,7 +482,7 @@ pub fn evaluate_rig(
     views: &[ProcamView],
     solver: &LevenbergMarquardt,
 ) -> Result<RigReprojection, CalibError> {
-    let (qc, qp) = (params_from_camera(camera), params_from_camera(projector));
+    let (qc, qp) = (*camera, *projector);
     let (mut rc, mut rp) = (Vec::new(), Vec::new());
     let mut board_poses = Vec::new();
     for v in views {

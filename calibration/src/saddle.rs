@@ -63,15 +63,28 @@ impl Plane {
         let k: Vec<f32> = k.iter().map(|v| v / s).collect();
         let (w, h) = (self.width as i64, self.height as i64);
         let mut tmp = vec![0.0f32; self.data.len()];
+        // Interior pixels as one multiply-add of a shifted row per tap (the
+        // same sums in the same order as per pixel, but vectorised); the
+        // `r` pixels at each end clamp their taps to the border.
+        let inner = (w - 2 * r).max(0) as usize;
         for y in 0..h {
             let row = &self.data[(y * w) as usize..((y + 1) * w) as usize];
-            for x in 0..w {
+            let dst = &mut tmp[(y * w) as usize..((y + 1) * w) as usize];
+            if inner > 0 {
+                for (t, kv) in k.iter().enumerate() {
+                    let src = &row[t..t + inner];
+                    for (d, s) in dst[r as usize..r as usize + inner].iter_mut().zip(src) {
+                        *d += kv * s;
+                    }
+                }
+            }
+            for x in (0..w).filter(|&x| inner == 0 || x < r || x >= w - r) {
                 let mut acc = 0.0;
                 for (t, kv) in k.iter().enumerate() {
                     let xx = (x + t as i64 - r).clamp(0, w - 1);
                     acc += kv * row[xx as usize];
                 }
-                tmp[(y * w + x) as usize] = acc;
+                dst[x as usize] = acc;
             }
         }
         let mut out = vec![0.0f32; self.data.len()];
@@ -120,16 +133,19 @@ pub fn saddle_response(smooth: &Plane, sigma: f64) -> Plane {
     let mut out = vec![0.0f32; w * h];
     let scale = (std::f64::consts::PI * sigma * sigma) as f32;
     for y in 1..h.saturating_sub(1) {
+        // Three rows as slices: the inner loop runs without bounds checks.
+        let up = &smooth.data[(y - 1) * w..y * w];
+        let mid = &smooth.data[y * w..(y + 1) * w];
+        let down = &smooth.data[(y + 1) * w..(y + 2) * w];
+        let dst = &mut out[y * w..(y + 1) * w];
         for x in 1..w.saturating_sub(1) {
-            let c = smooth.at(x, y);
-            let ixx = smooth.at(x + 1, y) - 2.0 * c + smooth.at(x - 1, y);
-            let iyy = smooth.at(x, y + 1) - 2.0 * c + smooth.at(x, y - 1);
-            let ixy = 0.25
-                * (smooth.at(x + 1, y + 1) - smooth.at(x - 1, y + 1) - smooth.at(x + 1, y - 1)
-                    + smooth.at(x - 1, y - 1));
+            let c = mid[x];
+            let ixx = mid[x + 1] - 2.0 * c + mid[x - 1];
+            let iyy = down[x] - 2.0 * c + up[x];
+            let ixy = 0.25 * (down[x + 1] - down[x - 1] - up[x + 1] + up[x - 1]);
             let d = ixy * ixy - ixx * iyy;
             if d > 0.0 {
-                out[y * w + x] = scale * d.sqrt();
+                dst[x] = scale * d.sqrt();
             }
         }
     }
@@ -141,7 +157,7 @@ pub fn saddle_response(smooth: &Plane, sigma: f64) -> Plane {
 }
 
 /// A saddle point that passed the circle test (strongest first in
-/// [`SaddleFinder::find`]'s list).
+/// [`SaddleFinder::find_smoothed`]'s list).
 #[derive(Debug, Clone, Copy)]
 pub struct Candidate {
     pub pos: Point2<f64>,
@@ -179,8 +195,10 @@ const RADII: [f64; 5] = [3.0, 5.0, 8.0, 12.0, 18.0];
 
 impl SaddleFinder {
     /// Candidates of the image: local maxima of the saddle response at
-    /// σ = 1.5 px and σ = 3 px, each passing the circle test.
-    pub fn find(&self, img: &Plane) -> Vec<Candidate> {
+    /// σ = 1.5 px and σ = 3 px, each passing the circle test; and the image
+    /// smoothed at σ = 1.5 px that the circle tests ran on (the grid
+    /// growing tests its corners on the same image).
+    pub fn find_smoothed(&self, img: &Plane) -> (Vec<Candidate>, Plane) {
         let fine = img.blur(1.5);
         let mut resp = saddle_response(&fine, 1.5);
         let coarse = saddle_response(&img.blur(3.0), 3.0);
@@ -188,13 +206,14 @@ impl SaddleFinder {
             *a = a.max(*b);
         }
         let peaks = self.peaks(&resp);
-        peaks
+        let candidates = peaks
             .into_iter()
             .filter_map(|(p, _)| {
                 let lines = ring_lines(&fine, p, self.min_ring_contrast)?;
                 Some(Candidate { pos: p, lines })
             })
-            .collect()
+            .collect();
+        (candidates, fine)
     }
 
     /// Local maxima (3 px radius) above the thresholds, strongest first,
@@ -383,7 +402,7 @@ mod tests {
     fn candidate_lines_follow_the_edges() {
         let a: f64 = 0.3;
         let img = corner(a);
-        let c = SaddleFinder::default().find(&img);
+        let c = SaddleFinder::default().find_smoothed(&img).0;
         assert_eq!(c.len(), 1, "{c:?}");
         assert!((c[0].pos - Point2::new(20.3, 19.6)).norm() < 0.6);
         let e = [
@@ -404,6 +423,6 @@ mod tests {
                 img.data[y * 40 + x] = if x < 20 { 0.1 } else { 0.9 };
             }
         }
-        assert!(SaddleFinder::default().find(&img).is_empty());
+        assert!(SaddleFinder::default().find_smoothed(&img).0.is_empty());
     }
 }

@@ -69,6 +69,7 @@ fn webcam(eye: [f64; 3], target: [f64; 3]) -> CameraSpec {
             p1: 0.0005,
             p2: -0.0003,
             k3: 0.0,
+            ..Default::default()
         },
         eye,
         target,
@@ -136,6 +137,7 @@ fn board_camera() -> CameraSpec {
         p1: 0.0005,
         p2: -0.0005,
         k3: 0.0,
+        ..Default::default()
     };
     c.blur = 0.6;
     c

@@ -7,7 +7,7 @@ use clap::Subcommand;
 use genscan_calibration::file::{
     read_calibration_with, write_calibration_styled, ImportOptions, KeyStyle,
 };
-use genscan_calibration::{Calibration, Camera};
+use genscan_calibration::{Calibration, Camera, DistortionModel};
 
 use super::util::parse_size;
 use super::CliResult;
@@ -158,11 +158,29 @@ fn describe_camera(s: &mut String, what: &str, c: &Camera) {
     if d.is_zero() {
         let _ = writeln!(s, "  distortion     none");
     } else {
-        let _ = writeln!(
-            s,
-            "  distortion     radial k1 = {:.6}, k2 = {:.6}, k3 = {:.6}; tangential p1 = {:.6}, p2 = {:.6}",
-            d.k1, d.k2, d.k3, d.p1, d.p2
-        );
+        match d.model {
+            DistortionModel::BrownConrady => {
+                let _ = writeln!(
+                    s,
+                    "  distortion     radial k1 = {:.6}, k2 = {:.6}, k3 = {:.6}; tangential p1 = {:.6}, p2 = {:.6}",
+                    d.k1, d.k2, d.k3, d.p1, d.p2
+                );
+            }
+            DistortionModel::Rational => {
+                let _ = writeln!(
+                    s,
+                    "  distortion     rational: numerator k1 = {:.6}, k2 = {:.6}, k3 = {:.6}; denominator k4 = {:.6}, k5 = {:.6}, k6 = {:.6}; tangential p1 = {:.6}, p2 = {:.6}",
+                    d.k1, d.k2, d.k3, d.k4, d.k5, d.k6, d.p1, d.p2
+                );
+            }
+            DistortionModel::Fisheye => {
+                let _ = writeln!(
+                    s,
+                    "  distortion     fisheye (equidistant): k1 = {:.6}, k2 = {:.6}, k3 = {:.6}, k4 = {:.6}",
+                    d.k1, d.k2, d.k3, d.k4
+                );
+            }
+        }
         // The displacement at the image corner says more than the coefficients.
         let corner = nalgebra::Point2::new(0.0, 0.0);
         if let Ok(n) = c.undistort(corner) {

@@ -7,11 +7,11 @@ use std::path::{Path, PathBuf};
 
 use clap::{Args, Subcommand};
 use genscan_calibration::camera_calib::{
-    BoardSpec, CameraCalibration, CameraCalibrator, OutlierRejection,
+    BoardSpec, CameraCalibration, CameraCalibrator, Dropped, IntrinsicsStd, OutlierRejection,
 };
 use genscan_calibration::checkerboard::CheckerboardDetector;
 use genscan_calibration::views::{detect_views, SkipReason};
-use genscan_calibration::{write_calibration, Camera, Pose};
+use genscan_calibration::{write_calibration, Camera, DistortionModel, Pose};
 use image::{Rgb, RgbImage};
 use nalgebra::Point2;
 
@@ -90,6 +90,11 @@ pub struct BoardArgs {
     /// Length unit of `--square` (stored in the file).
     #[arg(long, default_value = "mm")]
     pub unit: String,
+    /// Lens model: brown-conrady (k1 k2 p1 p2 k3, OpenCV's default),
+    /// rational (k1–k6 with p1 p2, OpenCV's CALIB_RATIONAL_MODEL) or
+    /// fisheye (equidistant k1–k4, cv::fisheye) for wide-angle lenses.
+    #[arg(long, default_value = "brown-conrady", value_parser = parse_model)]
+    pub model: DistortionModel,
     /// Keep k3 at zero (usual for ordinary lenses).
     #[arg(long)]
     pub fix_k3: bool,
@@ -103,8 +108,9 @@ pub struct BoardArgs {
     /// the corner spacing, 2..8).
     #[arg(long, value_name = "PX")]
     pub refine_window: Option<usize>,
-    /// Keep every corner and view: no outlier rejection (camera only; see
-    /// the summary's "dropped" lines for what it would leave out).
+    /// Keep every corner and view: no outlier rejection (see the summary's
+    /// "dropped" lines for what it would leave out; for procam, of the
+    /// camera's and the projector's points).
     #[arg(long)]
     pub keep_outliers: bool,
     /// Save a PNG per view with detected (green) and reprojected (red) corners.
@@ -120,9 +126,11 @@ impl BoardArgs {
 
     fn calibrator(&self) -> CameraCalibrator {
         CameraCalibrator {
+            model: self.model,
             fix_k3: self.fix_k3,
             fix_aspect: self.fix_aspect,
             zero_tangential: self.zero_tangential,
+            rejection: (!self.keep_outliers).then(OutlierRejection::default),
             ..Default::default()
         }
     }
@@ -133,6 +141,16 @@ impl BoardArgs {
             ..Default::default()
         }
     }
+}
+
+fn parse_model(s: &str) -> Result<DistortionModel, String> {
+    DistortionModel::from_name(s).ok_or_else(|| {
+        let names: Vec<&str> = DistortionModel::NAMES.iter().map(|(n, _)| *n).collect();
+        format!(
+            "unknown lens model `{s}`; expected one of {}",
+            names.join(", ")
+        )
+    })
 }
 
 #[derive(Args)]
@@ -461,12 +479,7 @@ fn procam(a: ProcamArgs) -> CliResult {
             "{what}: fx = {:.2} ± {:.2}, fy = {:.2} ± {:.2}, cx = {:.2} ± {:.2}, cy = {:.2} ± {:.2} px",
             c.fx, sd.fx, c.fy, sd.fy, c.cx, sd.cx, c.cy, sd.cy
         );
-        let d = c.distortion;
-        let _ = writeln!(
-            s,
-            "  k1 = {:.5} ± {:.5}, k2 = {:.5} ± {:.5}, p1 = {:.5}, p2 = {:.5}, k3 = {:.5}",
-            d.k1, sd.distortion[0], d.k2, sd.distortion[1], d.p1, d.p2, d.k3
-        );
+        let _ = writeln!(s, "  {}", distortion_line(c, sd));
     }
     let t = r.pose.translation;
     let _ = writeln!(
@@ -488,6 +501,12 @@ fn procam(a: ProcamArgs) -> CliResult {
             "  {:<24} camera RMS {:.4} px, projector RMS {:.4} px ({} corners in the projector)",
             n, r.view_rms_camera[i], r.view_rms_projector[i], r.projector_corners[i]
         );
+    }
+    for (what, alone) in [
+        ("camera", &r.camera_alone),
+        ("projector", &r.projector_alone),
+    ] {
+        write_dropped(&mut s, what, &alone.dropped);
     }
     for p in &skipped {
         let _ = writeln!(s, "skipped (board not found): {}", p.display());
@@ -556,11 +575,7 @@ fn camera(a: CameraArgs) -> CliResult {
         )
         .into());
     }
-    let cal = CameraCalibrator {
-        rejection: (!a.board.keep_outliers).then(OutlierRejection::default),
-        ..a.board.calibrator()
-    };
-    let r = cal.calibrate(&det.views, det.size)?;
+    let r = a.board.calibrator().calibrate(&det.views, det.size)?;
     crate::out!(
         "{}",
         summary(&r, &a.board, det.size, a.images.len(), &det.skipped)
@@ -635,18 +650,7 @@ pub fn summary(
         "  cx = {:.3} ± {:.3} px    cy = {:.3} ± {:.3} px",
         c.cx, sd.cx, c.cy, sd.cy
     );
-    let d = c.distortion.as_array();
-    let names = ["k1", "k2", "p1", "p2", "k3"];
-    let parts: Vec<String> = (0..5)
-        .map(|i| {
-            if sd.distortion[i] == 0.0 && d[i] == 0.0 {
-                format!("{} = 0 (fixed)", names[i])
-            } else {
-                format!("{} = {:.5} ± {:.5}", names[i], d[i], sd.distortion[i])
-            }
-        })
-        .collect();
-    let _ = writeln!(s, "  {}", parts.join(", "));
+    let _ = writeln!(s, "  {}", distortion_line(c, sd));
     let (h, v) = c.field_of_view_deg();
     let _ = writeln!(s, "  field of view {h:.2}° × {v:.2}°");
     let _ = writeln!(s, "per view:");
@@ -671,16 +675,7 @@ pub fn summary(
             r.names[i], r.view_rms[i]
         );
     }
-    for d in &r.dropped {
-        match d.corner {
-            Some(c) => {
-                let _ = writeln!(s, "dropped corner {c} of {}: {}", d.name, d.reason);
-            }
-            None => {
-                let _ = writeln!(s, "dropped view {}: {}", d.name, d.reason);
-            }
-        }
-    }
+    write_dropped(&mut s, "", &r.dropped);
     for (p, why) in skipped {
         let what = match why {
             SkipReason::NotFound(_) => "board not found",
@@ -731,4 +726,44 @@ pub fn write_preview(
     .map_err(|e| format!("{}: {e}", out.display()))?;
     super::util::write_atomic(out, &bytes).map_err(|e| format!("{}: {e}", out.display()))?;
     Ok(())
+}
+
+/// The distortion model and its coefficients ± 1σ, a fixed one as such.
+fn distortion_line(c: &Camera, sd: &IntrinsicsStd) -> String {
+    let model = c.distortion.model;
+    let d = c.distortion.coefficients();
+    let parts: Vec<String> = model
+        .coefficient_names()
+        .iter()
+        .enumerate()
+        .map(|(i, name)| {
+            if sd.distortion[i] == 0.0 && d[i] == 0.0 {
+                format!("{name} = 0 (fixed)")
+            } else {
+                format!("{name} = {:.5} ± {:.5}", d[i], sd.distortion[i])
+            }
+        })
+        .collect();
+    format!("{} distortion: {}", model.name(), parts.join(", "))
+}
+
+/// One line per corner or view the outlier rejection left out; `what`
+/// names whose points they were ("camera", "projector"; "" for a camera
+/// alone).
+fn write_dropped(s: &mut String, what: &str, dropped: &[Dropped]) {
+    let what = if what.is_empty() {
+        String::new()
+    } else {
+        format!(" ({what})")
+    };
+    for d in dropped {
+        match d.corner {
+            Some(c) => {
+                let _ = writeln!(s, "dropped corner {c} of {}{what}: {}", d.name, d.reason);
+            }
+            None => {
+                let _ = writeln!(s, "dropped view {}{what}: {}", d.name, d.reason);
+            }
+        }
+    }
 }

@@ -19,8 +19,12 @@ pub(crate) enum Field {
     CameraSize,
     /// numpy's `[h, w]`.
     CameraShape,
+    /// The lens model of the camera's coefficients (a name; absent:
+    /// Brown–Conrady, or rational for 8 numbers whose k4–k6 are set).
+    CameraDistortionModel,
     ProjectorMatrix,
     ProjectorDistortion,
+    ProjectorDistortionModel,
     ProjectorWidth,
     ProjectorHeight,
     ProjectorSize,
@@ -167,6 +171,10 @@ const LOOSE: &[(Field, &str)] = &[
     (CameraDistortion, "dist_coeffs"),
     (CameraDistortion, "distortion"),
     (CameraDistortion, "D"),
+    // OpenCV has no key for the model; ROS's camera_info names it so.
+    (CameraDistortionModel, "distortion_model"),
+    (ProjectorDistortionModel, "projector_distortion_model"),
+    (ProjectorDistortionModel, "proj_distortion_model"),
     (CameraWidth, "width"),
     (CameraHeight, "height"),
     (CameraSize, "image_size"),

@@ -133,7 +133,23 @@ pub fn calibration_to_string_styled(
         FileKind::Genscan => json::to_string(calib),
         FileKind::OpenCvYaml => storage::write_yaml(&opencv::to_storage(calib, style)),
         FileKind::OpenCvXml => storage::write_xml(&opencv::to_storage(calib, style)),
-        FileKind::Bouguet => bouguet::to_string(calib),
+        FileKind::Bouguet => {
+            // The toolbox's kc holds the five Brown–Conrady terms only.
+            let cams = std::iter::once(&calib.camera)
+                .chain(calib.projector.as_ref().map(|p| &p.intrinsics));
+            for c in cams {
+                if c.distortion.model != crate::DistortionModel::BrownConrady {
+                    return Err(CalibError::InvalidModel {
+                        what: "Bouguet export".into(),
+                        message: format!(
+                            "the toolbox's kc has only k1 k2 p1 p2 k3; this camera has the {} model: write .calib.json, .yml or .xml instead",
+                            c.distortion.model.name()
+                        ),
+                    });
+                }
+            }
+            bouguet::to_string(calib)
+        }
     })
 }
 

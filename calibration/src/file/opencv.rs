@@ -21,7 +21,8 @@ use super::keys::{aliases, norm, Field, KeyStyle};
 use super::storage::{parse_f64, Mat, Node};
 use super::ImportOptions;
 use crate::{
-    CalibError, Calibration, Camera, Distortion, Lamp, Plane, Pose, Projector, ReferencePlane,
+    CalibError, Calibration, Camera, Distortion, DistortionModel, Lamp, Plane, Pose, Projector,
+    ReferencePlane,
 };
 
 struct Doc<'a> {
@@ -151,8 +152,31 @@ impl<'a> Doc<'a> {
         Ok([v[0], v[4], v[2], v[5], v[1]])
     }
 
-    fn distortion(&self, key: &str, node: &Node) -> Result<Distortion, CalibError> {
+    /// The distortion under `key`, of the model named under `model_field`
+    /// when the file names one.
+    fn distortion(
+        &self,
+        key: &str,
+        node: &Node,
+        model_field: Field,
+    ) -> Result<Distortion, CalibError> {
         let v = self.numbers(key, node)?;
+        let named = match self.field(model_field) {
+            Some((mk, mn)) => Some(self.model(mk, mn)?),
+            None => None,
+        };
+        if named == Some(DistortionModel::Fisheye) {
+            if v.len() != 4 {
+                return Err(self.bad(
+                    key,
+                    format!(
+                        "the fisheye model has 4 coefficients (k1 k2 k3 k4), found {}",
+                        v.len()
+                    ),
+                ));
+            }
+            return Ok(Distortion::from_coefficients(DistortionModel::Fisheye, &v));
+        }
         if ![4, 5, 8, 12, 14].contains(&v.len()) {
             return Err(self.bad(
                 key,
@@ -162,18 +186,53 @@ impl<'a> Doc<'a> {
                 ),
             ));
         }
-        // The rational, thin-prism and tilt terms are not in our model: refuse
+        // The thin-prism and tilt terms are in none of our models: refuse
         // rather than silently drop them.
-        if let Some((i, c)) = v.iter().enumerate().skip(5).find(|(_, c)| **c != 0.0) {
+        if let Some((i, c)) = v.iter().enumerate().skip(8).find(|(_, c)| **c != 0.0) {
             return Err(self.bad(
                 key,
                 format!(
-                    "coefficient {} = {c} is non-zero, but genscan models only k1 k2 p1 p2 k3",
+                    "coefficient {} = {c} is non-zero: a thin-prism or tilt term, but genscan models only k1 k2 p1 p2 k3 (and k4 k5 k6 of the rational model)",
                     i + 1
                 ),
             ));
         }
-        Ok(Distortion::from_slice(&v))
+        let rational_terms = v.iter().skip(5).take(3).any(|c| *c != 0.0);
+        let model = match named {
+            Some(m) => m,
+            None if rational_terms => DistortionModel::Rational,
+            None => DistortionModel::BrownConrady,
+        };
+        if model == DistortionModel::BrownConrady && rational_terms {
+            return Err(self.bad(
+                key,
+                "k4 k5 k6 are non-zero but the file names the Brown–Conrady model (plumb_bob); name it rational_polynomial",
+            ));
+        }
+        Ok(Distortion::from_coefficients(model, &v))
+    }
+
+    /// A lens model name: ours (brown-conrady, rational, fisheye) or ROS's
+    /// (plumb_bob, rational_polynomial, equidistant).
+    fn model(&self, key: &str, node: &Node) -> Result<DistortionModel, CalibError> {
+        let text = match node {
+            Node::Scalar { text, .. } => text.trim().trim_matches('"').to_ascii_lowercase(),
+            _ => String::new(),
+        };
+        let model = match text.as_str() {
+            "plumb_bob" => Some(DistortionModel::BrownConrady),
+            "rational_polynomial" => Some(DistortionModel::Rational),
+            "equidistant" => Some(DistortionModel::Fisheye),
+            t => DistortionModel::from_name(t),
+        };
+        model.ok_or_else(|| {
+            self.bad(
+                key,
+                format!(
+                    "unknown lens model `{text}`; expected brown-conrady, rational or fisheye (or ROS's plumb_bob, rational_polynomial, equidistant)"
+                ),
+            )
+        })
     }
 }
 
@@ -206,7 +265,7 @@ pub(super) fn from_storage(
     })?;
     let k = doc.intrinsics(kk, kn)?;
     let dist = match doc.field(Field::CameraDistortion) {
-        Some((dk, dn)) => doc.distortion(dk, dn)?,
+        Some((dk, dn)) => doc.distortion(dk, dn, Field::CameraDistortionModel)?,
         None => return Err(doc.missing("distortion_coefficients (or cam_dist, cam_kc, D1, D)")),
     };
     let size = doc
@@ -240,7 +299,7 @@ pub(super) fn from_storage(
     if let Some((pk, pn)) = proj_k {
         let pk = doc.intrinsics(pk, pn)?;
         let pd = match doc.field(Field::ProjectorDistortion) {
-            Some((dk, dn)) => doc.distortion(dk, dn)?,
+            Some((dk, dn)) => doc.distortion(dk, dn, Field::ProjectorDistortionModel)?,
             None => return Err(doc.missing("proj_dist (or proj_kc, pro_kc, D2)")),
         };
         let psize = doc
@@ -361,8 +420,17 @@ fn k_node(c: &Camera) -> Node {
     )
 }
 
+/// OpenCV's distortion vector of the camera's model (5, 8 or 4 numbers).
 fn d_node(c: &Camera) -> Node {
-    mat(1, 5, c.distortion.as_array().to_vec())
+    let d = c.distortion.coefficients();
+    mat(1, d.len(), d)
+}
+
+/// The model's name where it is not OpenCV's default (which files without
+/// the key mean).
+fn model_node(c: &Camera) -> Option<Node> {
+    (c.distortion.model != DistortionModel::BrownConrady)
+        .then(|| Node::string(c.distortion.model.name().to_string()))
 }
 
 /// The document for a calibration, keys in `style` (`None`: genscan's own,
@@ -418,6 +486,9 @@ pub(super) fn to_storage(calib: &Calibration, style: Option<&KeyStyle>) -> Vec<(
         key(Field::CameraDistortion, "distortion_coefficients"),
         d_node(c),
     );
+    if let Some(m) = model_node(c) {
+        put(key(Field::CameraDistortionModel, "distortion_model"), m);
+    }
     if let Some(p) = &calib.projector {
         let pi = &p.intrinsics;
         let proj_sizes = sizes(
@@ -434,6 +505,15 @@ pub(super) fn to_storage(calib: &Calibration, style: Option<&KeyStyle>) -> Vec<(
         }
         put(key(Field::ProjectorMatrix, "proj_int"), k_node(pi));
         put(key(Field::ProjectorDistortion, "proj_dist"), d_node(pi));
+        if let Some(m) = model_node(pi) {
+            put(
+                key(
+                    Field::ProjectorDistortionModel,
+                    "projector_distortion_model",
+                ),
+                m,
+            );
+        }
         let r = &p.pose.rotation;
         put(
             key(Field::Rotation, "rotation"),

@@ -7,8 +7,8 @@ use nalgebra::{Matrix3, Point3, Vector3};
 
 use super::*;
 use crate::{
-    CalibError, Calibration, CalibrationView, Camera, Distortion, Lamp, Plane, Pose, Projector,
-    ReferencePlane,
+    CalibError, Calibration, CalibrationView, Camera, Distortion, DistortionModel, Lamp, Plane,
+    Pose, Projector, ReferencePlane,
 };
 
 /// A rig with awkward numbers (long mantissas, tiny and negative values,
@@ -28,6 +28,7 @@ fn sample() -> Calibration {
         p1: -7.2783909763891115e-4,
         p2: 1.0e-300,
         k3: 3.1254596570907323,
+        ..Default::default()
     });
     cam.skew = -0.0;
     let proj = Camera::new(
@@ -44,6 +45,7 @@ fn sample() -> Calibration {
         p1: 0.0,
         p2: 2.2250738585072014e-308,
         k3: 1.6984855309227804,
+        ..Default::default()
     });
     let pose = Pose::from_axis_angle(
         Vector3::new(0.0787, 0.00034, -0.00897),
@@ -307,13 +309,84 @@ fn yaml_rodrigues_rotation_and_space_directive() {
 }
 
 #[test]
-fn rational_distortion_is_refused_not_dropped() {
+fn eight_coefficients_with_k4_k6_read_as_rational() {
     let t = "%YAML:1.0\ncamera_matrix: !!opencv-matrix\n  rows: 3\n  cols: 3\n  dt: d\n  data: [500, 0, 320, 0, 500, 240, 0, 0, 1]\ndistortion_coefficients: [0.1, -0.2, 0, 0, 0, 0.01, 0, 0]\nimage_width: 640\nimage_height: 480\n";
-    let e = parse(t, "r.yml").unwrap_err().to_string();
+    let d = parse(t, "r.yml").unwrap().camera.distortion;
+    assert_eq!(d.model, DistortionModel::Rational);
+    assert_eq!((d.k1, d.k2, d.k4), (0.1, -0.2, 0.01));
+    // A thin-prism term is in no model of ours: refused, not dropped.
+    let prism = t.replace(
+        "[0.1, -0.2, 0, 0, 0, 0.01, 0, 0]",
+        "[0.1, -0.2, 0, 0, 0, 0.01, 0, 0, 0.003, 0, 0, 0]",
+    );
+    let e = parse(&prism, "r.yml").unwrap_err().to_string();
     assert!(
-        e.contains("distortion_coefficients") && e.contains("k1 k2 p1 p2 k3"),
+        e.contains("distortion_coefficients")
+            && e.contains("coefficient 9")
+            && e.contains("thin-prism"),
         "{e}"
     );
+    // A model named against the numbers is refused too.
+    let named = format!("{t}distortion_model: plumb_bob\n");
+    let e = parse(&named, "r.yml").unwrap_err().to_string();
+    assert!(e.contains("rational_polynomial"), "{e}");
+}
+
+#[test]
+fn fisheye_needs_its_model_named_and_four_coefficients() {
+    let t = "%YAML:1.0\ncamera_matrix: !!opencv-matrix\n  rows: 3\n  cols: 3\n  dt: d\n  data: [500, 0, 320, 0, 500, 240, 0, 0, 1]\nD: [0.05, -0.01, 0.002, -0.0004]\ndistortion_model: equidistant\nimage_width: 640\nimage_height: 480\n";
+    let d = parse(t, "f.yml").unwrap().camera.distortion;
+    assert_eq!(d.model, DistortionModel::Fisheye);
+    assert_eq!(d.coefficients(), vec![0.05, -0.01, 0.002, -0.0004]);
+    let five = t.replace("-0.0004]", "-0.0004, 0]");
+    let e = parse(&five, "f.yml").unwrap_err().to_string();
+    assert!(e.contains("4 coefficients"), "{e}");
+    let unknown = t.replace("equidistant", "kannala");
+    let e = parse(&unknown, "f.yml").unwrap_err().to_string();
+    assert!(
+        e.contains("distortion_model") && e.contains("kannala"),
+        "{e}"
+    );
+}
+
+/// Every model through every format that can hold it, with OpenCV's
+/// vector lengths (8 for rational, 4 for fisheye) in the OpenCV files.
+#[test]
+fn every_distortion_model_round_trips() {
+    for model in [DistortionModel::Rational, DistortionModel::Fisheye] {
+        let mut c = sample();
+        c.camera.distortion = Distortion::from_coefficients(
+            model,
+            &[-0.21, 0.07, 0.0013, -0.0009, 0.011, 0.02, -0.003, 0.0004],
+        );
+        if let Some(p) = c.projector.as_mut() {
+            p.intrinsics.distortion = c.camera.distortion;
+        }
+        for kind in [FileKind::Genscan, FileKind::OpenCvYaml, FileKind::OpenCvXml] {
+            let text = calibration_to_string(&c, kind).unwrap();
+            if kind != FileKind::Genscan {
+                let n = model.coefficient_names().len();
+                assert!(
+                    text.contains(&format!("cols: {n}"))
+                        || text.contains(&format!("<cols>{n}</cols>")),
+                    "{text}"
+                );
+            }
+            let back =
+                parse_calibration(&text, kind, Path::new("m"), &ImportOptions::default()).unwrap();
+            assert_eq!(
+                back.camera.distortion, c.camera.distortion,
+                "{kind:?} {model:?}"
+            );
+            assert_eq!(
+                back.projector.map(|p| p.intrinsics.distortion),
+                c.projector.map(|p| p.intrinsics.distortion),
+                "{kind:?}"
+            );
+        }
+        let e = calibration_to_string(&c, FileKind::Bouguet).unwrap_err();
+        assert!(e.to_string().contains(model.name()), "{e}");
+    }
 }
 
 #[test]
