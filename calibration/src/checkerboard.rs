@@ -476,11 +476,7 @@ pub(crate) mod tests {
     /// with 4×4 supersampling; outer squares included. Square (i, j) with
     /// i + j even is dark, so the square outside corner 0 is dark.
     pub fn render_board(cam: &Camera, pose: &Pose, b: &BoardSpec) -> Frame {
-        render_board_sampled(cam, pose, b, 4)
-    }
-
-    /// [`render_board`] with `n × n` samples per pixel.
-    pub fn render_board_sampled(cam: &Camera, pose: &Pose, b: &BoardSpec, n: u32) -> Frame {
+        let n = 4;
         let inv = pose.inverse();
         let (w, h) = (cam.width, cam.height);
         let mut data = vec![0.0f32; (w * h) as usize];

@@ -60,8 +60,6 @@ mod board_grid;
 mod camera;
 pub mod camera_calib;
 pub mod checkerboard;
-#[cfg(test)]
-mod detector_sweep;
 mod error;
 pub mod fiducial;
 pub mod file;

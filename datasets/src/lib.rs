@@ -30,6 +30,7 @@
 //! ```
 #![forbid(unsafe_code)]
 
+pub mod board_photo;
 pub mod capture;
 mod error;
 pub mod mesh;
