@@ -158,6 +158,55 @@ fn camera_from_synthetic_checkerboards_matches_truth() {
     assert_eq!(std::fs::read_dir(&prev).unwrap().count(), 12);
 }
 
+/// `--model rational|fisheye`: the summary names the model and its
+/// coefficients, the OpenCV file carries OpenCV's vector (8 or 4 numbers)
+/// and the model's name, and reads back to the same camera; the truth's
+/// intrinsics come back through either model. A model name that is not one
+/// is refused with the choices.
+#[test]
+fn lens_models_from_the_command_line() {
+    let dir = render("checkerboard", "checkerboard-12-views");
+    let truth = read_calibration(&dir.join("rig.calib.json"))
+        .unwrap()
+        .camera;
+    let t = tempfile::tempdir().unwrap();
+    for (model, n) in [("rational", 8), ("fisheye", 4)] {
+        let out = t.path().join(format!("{model}.yml"));
+        let (stdout, got) = calibrate_cb(
+            &["--board", "9x6", "--square", "25", "--model", model],
+            &out,
+        );
+        assert!(
+            stdout.contains(&format!("{model} distortion: k1 = ")),
+            "{stdout}"
+        );
+        let text = std::fs::read_to_string(&out).unwrap();
+        assert!(
+            text.contains(&format!("cols: {n}"))
+                && text.contains(&format!("distortion_model: \"{model}\"")),
+            "{text}"
+        );
+        assert_eq!(got.camera.distortion.model.name(), model);
+        assert_eq!(got.camera.distortion.coefficients().len(), n);
+        // Loose bars: the preset's boards stay in the middle, where the
+        // extra terms of either model are barely pinned down.
+        assert!(
+            (got.camera.fx / truth.fx - 1.0).abs() < 0.005,
+            "{model}: fx {} vs {}",
+            got.camera.fx,
+            truth.fx
+        );
+    }
+    let imgs = images(&dir, "view_");
+    let o = s(&t.path().join("x.calib.json"));
+    let mut args = vec!["calibrate", "camera", imgs[0].as_str()];
+    args.extend_from_slice(&[
+        "--board", "9x6", "--square", "25", "--model", "kannala", "-o", &o,
+    ]);
+    let e = fails(&args);
+    assert!(e.contains("kannala") && e.contains("fisheye"), "{e}");
+}
+
 /// The views a user is told to take (boards into the image corners,
 /// tilted): the distortion over the whole image, and the RMS against the
 /// corner noise the renders really carry.
