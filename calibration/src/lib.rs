@@ -60,8 +60,6 @@ mod board_grid;
 mod camera;
 pub mod camera_calib;
 pub mod checkerboard;
-#[cfg(test)]
-mod detector_sweep;
 mod error;
 pub mod fiducial;
 pub mod file;
@@ -77,7 +75,7 @@ mod saddle;
 pub mod views;
 pub mod zhang;
 
-pub use camera::{Camera, Distortion};
+pub use camera::{Camera, Distortion, DistortionModel};
 pub use error::CalibError;
 pub use file::{
     read_calibration, read_calibration_with, write_calibration, FileKind, ImportOptions,

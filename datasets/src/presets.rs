@@ -70,6 +70,7 @@ fn webcam(eye: [f64; 3], target: [f64; 3]) -> CameraSpec {
             p1: 0.0005,
             p2: -0.0003,
             k3: 0.0,
+            ..Default::default()
         },
         eye,
         target,
@@ -139,6 +140,7 @@ fn board_camera() -> CameraSpec {
         p1: 0.0005,
         p2: -0.0005,
         k3: 0.0,
+        ..Default::default()
     };
     c.blur = 0.6;
     c
