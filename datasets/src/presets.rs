@@ -224,6 +224,7 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
                 p1: 0.0,
                 p2: 0.0,
                 k3: 0.0,
+                ..Distortion::default()
             };
             cam.read_noise = 0.004;
             cam.shot_noise = 0.012;
