@@ -31,6 +31,13 @@ pub struct ShadowDecoder {
     pub spatial_times: bool,
     /// How far (pixels) to look for the edge on each side of a pixel.
     pub spatial_search: usize,
+    /// Spatial timing from four frames (the edge also one frame before and
+    /// one after the two around the crossing, where it is seen on the
+    /// expected side in line with them), which halves the timing noise of
+    /// an edge moving uniformly; `false` uses the two frames only. Off by
+    /// default: on the real two-plane sample (a hand-held stick) it made
+    /// the boards less flat, so the motion there is not uniform enough.
+    pub wide_timing: bool,
     /// A pixel whose intensity drops twice during the sweep, each time by
     /// more than `max(second_dip · contrast, second_dip_floor)` below the
     /// level before, saw two shadow passages: it straddles a depth edge
@@ -63,6 +70,7 @@ impl Default for ShadowDecoder {
             prefetch: 4,
             spatial_times: true,
             spatial_search: 24,
+            wide_timing: false,
             second_dip: Some(0.15),
             second_dip_floor: 0.08,
             robust_levels: Some(0.25),
@@ -433,6 +441,7 @@ impl ShadowDecoder {
                     thr,
                     radius: self.spatial_search.max(1),
                     half_window: self.edges.half_window,
+                    wide: self.wide_timing,
                 });
                 let f = hist.back().expect("just pushed");
                 state
@@ -480,6 +489,7 @@ impl ShadowDecoder {
                 thr,
                 radius: self.spatial_search.max(1),
                 half_window: self.edges.half_window,
+                wide: self.wide_timing,
             };
             state.par_chunks_mut(w).enumerate().for_each(|(y, st)| {
                 for (x, s) in st.iter_mut().enumerate() {

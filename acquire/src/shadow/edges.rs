@@ -156,8 +156,10 @@ pub(crate) fn locate(q: &[f32], i: usize, half_window: usize) -> f64 {
     locate_fit(q, i, half_window).0
 }
 
-/// Normalised values beyond this are on the plateaus, not the ramp.
-const RAMP_LIMIT: f64 = 0.45;
+/// Normalised values beyond this (of ±0.5 at the levels) are left out of
+/// the ramp fit: the ramp's ends bend into the plateaus, and a real edge's
+/// penumbra is not symmetric there, so only its straight middle is fitted.
+const RAMP_LIMIT: f64 = 0.3;
 
 /// Sub-pixel zero of the profile around the sign change between `i` and
 /// `i + 1`, and its noise gain: the zero's standard deviation is the gain
@@ -165,7 +167,8 @@ const RAMP_LIMIT: f64 = 0.45;
 ///
 /// The zero is that of a least-squares line through the whole ramp around
 /// the change — every sample within `half_window` of it that lies between
-/// the plateaus (|q| ≤ 0.45) — else of the two straddling samples. A
+/// the plateaus' ends (|q| ≤ [`RAMP_LIMIT`]) — else of the two
+/// straddling samples. A
 /// line over the ramp averages the noise of all its samples, so where the
 /// edge spans more pixels (a finer camera, a wider penumbra) it is located
 /// as precisely in scene units; a fixed handful of samples would give the

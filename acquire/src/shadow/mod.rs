@@ -17,9 +17,9 @@
 //! measures each pixel's noise from the spread of its lit samples; the
 //! last pass finds the crossings and the edges. A crossing is timed from
 //! the shadow edge's sub-pixel positions around the pixel in the frames
-//! before and after it (up to four frames, each position a line fit over
-//! the edge's whole ramp), which also predicts the time's standard
-//! deviation ([`ShadowTimes::sigma_enter`]). Memory holds a handful of
+//! before and after it (each position a line fit over the edge's ramp;
+//! optionally four frames, [`ShadowDecoder::wide_timing`]), which also
+//! predicts the time's standard deviation ([`ShadowTimes::sigma_enter`]). Memory holds a handful of
 //! per-pixel arrays and at most four frames plus the prefetched ones, and
 //! never grows with the number of frames (apart from the few numbers of
 //! each frame's fitted lines).

@@ -45,6 +45,8 @@ pub(crate) struct Spatial<'a> {
     /// How far (pixels) to look for the edge on each side of the pixel.
     pub radius: usize,
     pub half_window: usize,
+    /// Whether the frames beyond the two around the crossing join the fit.
+    pub wide: bool,
 }
 
 /// An edge offset seen in one frame: time (frames from the last frame
@@ -99,13 +101,13 @@ impl Spatial<'_> {
         let mut seen: Vec<Seen> = vec![(0.0, a, ga), (1.0, b, gb)];
         // The edge one frame earlier lies farther out on a's side, one frame
         // later farther out on b's side.
-        if self.before > 0 {
+        if self.wide && self.before > 0 {
             let p = profile(self.frames[self.before - 1]);
             if let Some((o, go)) = self.nearest_change(&p, true, a.signum() as i8) {
                 seen.push((-1.0, o, go));
             }
         }
-        if let Some(&f) = self.frames.get(self.before + 2) {
+        if let Some(&f) = self.frames.get(self.before + 2).filter(|_| self.wide) {
             if let Some((o, go)) = self.nearest_change(&profile(f), false, b.signum() as i8) {
                 seen.push((2.0, o, go));
             }

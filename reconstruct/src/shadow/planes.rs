@@ -259,7 +259,9 @@ pub struct ShadowPlaneBuilder {
     /// this averages the edge lines' noise over 2·n + 1 frames (a quadratic
     /// over 7 frames keeps 58 % of one frame's noise) at the cost of a bias
     /// of the order of the motion's third derivative. Planes through a
-    /// common lamp stay through it (the fit is linear in the planes).
+    /// common lamp stay through it (the fit is linear in the planes). Off
+    /// by default: a hand-held sweep (the real two-plane sample) is not
+    /// smooth enough, and smoothing there made its boards less flat.
     pub smoothing_frames: usize,
 }
 
@@ -270,7 +272,7 @@ impl Default for ShadowPlaneBuilder {
             max_gap_frames: 3,
             min_lamp_plane_distance: 1.0,
             lamp_inlier_distance: 5.0,
-            smoothing_frames: 3,
+            smoothing_frames: 0,
         }
     }
 }

@@ -56,7 +56,10 @@ pub struct ShadowTriangulator {
     /// pixels share (the planes' own errors, estimated robustly from the
     /// differences over the image). Needs the decoder's predicted
     /// deviations; `None`, or where they are unknown, only the fixed
-    /// distance applies.
+    /// distance applies. Off by default: on noise-free renders the
+    /// predicted noise is near zero and the planes' errors vary over the
+    /// image more than one shared spread describes, so it rejected good
+    /// pixels.
     pub agreement_sigmas: Option<f64>,
     /// Whether a pixel with only one of the two estimates gets a point.
     pub accept_single: bool,
@@ -73,7 +76,7 @@ impl Default for ShadowTriangulator {
     fn default() -> Self {
         Self {
             max_enter_leave_distance: 2.0,
-            agreement_sigmas: Some(4.0),
+            agreement_sigmas: None,
             accept_single: true,
             contrast_threshold: 0.1,
             clip: None,
