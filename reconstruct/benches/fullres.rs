@@ -3,12 +3,13 @@
 //! inverses, white and black), rendered by genscan-datasets into a temporary
 //! folder (a sphere on a desk, with the sensor's noise and blur).
 //!
-//! Three measurements on the same files: the floor, decoding the 44 JPEGs
+//! Four measurements on the same files: the floor, decoding the 44 JPEGs
 //! alone (zune-jpeg to 8-bit luma, two frames at a time, as the decoder
 //! reads them); the Gray-code decode (files read, decoded, folded into
-//! codes, sub-pixel refined); and decode + triangulate, the CLI's
-//! `genscan triangulate`. The report quotes the last two as multiples of
-//! the first.
+//! codes, sub-pixel refined); the same with integer codes only (no
+//! sub-pixel refinement); and decode + triangulate, the CLI's
+//! `genscan triangulate` without writing its outputs. Quote the others as
+//! multiples of the floor.
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
@@ -70,6 +71,13 @@ fn bench(c: &mut Criterion) {
     let dec = genscan_acquire::graycode::GrayCodeDecoder::default();
     g.bench_function("decode", |b| {
         b.iter(|| black_box(dec.decode(&layout, &frames).unwrap()))
+    });
+    let integer = genscan_acquire::graycode::GrayCodeDecoder {
+        subpixel: None,
+        ..Default::default()
+    };
+    g.bench_function("decode (integer codes)", |b| {
+        b.iter(|| black_box(integer.decode(&layout, &frames).unwrap()))
     });
     let tri = ProcamTriangulator::default();
     g.bench_function("decode + triangulate", |b| {

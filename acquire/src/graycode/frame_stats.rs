@@ -96,12 +96,18 @@ pub(crate) fn frame_warnings(
     let mut decided: Vec<usize> = stats.iter().map(|s| s.brighter + s.darker).collect();
     decided.sort_unstable();
     let median = decided.get(decided.len() / 2).copied().unwrap_or(0);
+    // One histogram per axis, not per bit.
+    let ranges: Vec<Option<(u32, u32)>> = axes
+        .par_iter()
+        .zip(codes.par_iter())
+        .map(|(&axis, c)| decoded_range(c, layout.extent(axis)))
+        .collect();
     let mut out = Vec::new();
     for s in stats {
         let Some(ai) = axes.iter().position(|a| *a == s.axis) else {
             continue;
         };
-        let Some(range) = decoded_range(&codes[ai], layout.extent(s.axis)) else {
+        let Some(range) = ranges.get(ai).copied().flatten() else {
             continue;
         };
         if !bit_varies(layout, s.axis, s.bit, range) {
