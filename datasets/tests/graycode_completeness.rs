@@ -3,7 +3,7 @@
 //! 640×512 camera through lens blur, sensor noise and JPEG compression.
 //! Truth (the projector coordinate each pixel's centre sees) only scores.
 
-use genscan_acquire::graycode::{CodeMaps, GrayCodeDecoder};
+use genscan_acquire::graycode::{CodeMaps, GrayCodeDecoder, SubpixelRefinement};
 use genscan_acquire::Capture;
 use genscan_datasets::{presets, render_kind, Kind, Truth};
 
@@ -57,7 +57,7 @@ fn score(t: &Truth, mask: &[bool], c: &CodeMaps) -> Score {
 }
 
 #[test]
-fn realistic_sphere_on_a_plane_decodes_almost_every_lit_pixel() {
+fn realistic_sphere_on_a_plane_decodes_almost_every_lit_pixel_with_code_slack() {
     let dir = tempfile::tempdir().unwrap();
     let mut scene = presets::scene("sphere-on-desk")
         .unwrap()
@@ -78,7 +78,20 @@ fn realistic_sphere_on_a_plane_decodes_almost_every_lit_pixel() {
         .files
         .values()
         .all(|p| p.extension().unwrap() == "jpg"));
-    let codes = GrayCodeDecoder::default().decode(&layout, &frames).unwrap();
+    // One wrong finest-level bit settled by the neighbours' stripe edges.
+    let slack = GrayCodeDecoder {
+        subpixel: Some(SubpixelRefinement {
+            code_slack: 1.0,
+            ..Default::default()
+        }),
+        ..Default::default()
+    };
+    let strict = score(
+        &truth,
+        &mask,
+        &GrayCodeDecoder::default().decode(&layout, &frames).unwrap(),
+    );
+    let codes = slack.decode(&layout, &frames).unwrap();
     let s = score(&truth, &mask, &codes);
     let decoded = s.decoded as f64 / s.lit as f64;
     let gross = s.gross as f64 / s.decoded.max(1) as f64;
@@ -88,7 +101,13 @@ fn realistic_sphere_on_a_plane_decodes_almost_every_lit_pixel() {
         100.0 * decoded,
         100.0 * gross
     );
+    eprintln!(
+        "without slack: decoded {:.4} % gross {:.4} %",
+        100.0 * strict.decoded as f64 / strict.lit as f64,
+        100.0 * strict.gross as f64 / strict.decoded.max(1) as f64
+    );
     assert!(s.lit > 100_000, "{}", s.lit);
+    assert!(s.decoded > strict.decoded, "the slack fills pinholes");
     assert!(
         decoded >= 0.995,
         "decoded {:.3} % of lit pixels",

@@ -74,6 +74,12 @@ pub struct DecoderArgs {
     /// Integer codes only (no sub-pixel stripe-edge refinement).
     #[arg(long)]
     pub no_subpixel: bool,
+    /// Whole codes a pixel's own code may be off from its neighbours'
+    /// stripe edges and still take their value; above 0, pixels with too
+    /// many uncertain bits are also kept where their neighbours confirm them
+    /// (fewer pinholes, a longer error tail on dark or textured surfaces).
+    #[arg(long, default_value_t = 0.0)]
+    pub code_slack: f32,
 }
 
 #[derive(Args, Debug)]
@@ -145,7 +151,10 @@ pub fn decoder(a: &DecoderArgs) -> GrayCodeDecoder {
             black_level: a.robust_black_level,
             ..Default::default()
         }),
-        subpixel: (!a.no_subpixel).then(SubpixelRefinement::default),
+        subpixel: (!a.no_subpixel).then_some(SubpixelRefinement {
+            code_slack: a.code_slack,
+            ..Default::default()
+        }),
     }
 }
 

@@ -507,7 +507,7 @@ impl GrayCodeDecoder {
         // more uncertain bits than allowed keep their best guess as a
         // tentative code when sub-pixel refinement can confirm it.
         let max_unc = self.max_uncertain_bits;
-        let confirm = self.subpixel.is_some();
+        let confirm = self.subpixel.is_some_and(|s| s.code_slack > 0.0);
         let (codes, tentative): (Vec<Vec<i32>>, Vec<Vec<i32>>) = axes
             .iter()
             .enumerate()

@@ -59,8 +59,12 @@ pub struct SubpixelRefinement {
     /// around it and still take the fit's value. A Gray code's neighbours
     /// differ in one bit, and near a stripe edge that bit's pattern and
     /// inverse are nearly equal, so noise picks either value: the code is
-    /// then one off, which its neighbours' stripe edges settle. 1 admits
-    /// that; 0 rejects such pixels (pinholes in smooth surfaces).
+    /// then one off, which its neighbours' stripe edges settle. Above 0 the
+    /// decoder also hands over pixels with too many uncertain bits, kept
+    /// where the fit confirms their best guess. 1 fills the pinholes such
+    /// pixels leave in smooth surfaces; 0 (the default) rejects them, which
+    /// keeps the error tail shortest on dark or textured surfaces, where
+    /// the anchors around them are noisy too.
     pub code_slack: f32,
     /// Fewest anchors for a fit.
     pub min_anchors: u32,
@@ -86,7 +90,7 @@ impl Default for SubpixelRefinement {
             max_radius: 8,
             max_residual: 0.5,
             tolerance: 0.25,
-            code_slack: 1.0,
+            code_slack: 0.0,
             min_anchors: 4,
             max_rms: 0.2,
             quadratic: true,

@@ -524,6 +524,7 @@ fn subpixel_refinement_matches_the_reference_bit_for_bit() {
             quadratic: false,
             radius: 3,
             max_residual: 0.2,
+            code_slack: 1.0,
             ..Default::default()
         },
     ];
