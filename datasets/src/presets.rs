@@ -229,41 +229,20 @@ pub fn scene(name: &str) -> Result<Scene, DatasetError> {
             cam.jpeg_quality = Some(90);
             cam.flicker = 0.01;
             cam.supersampling = 1;
-            let mut s = base(cam);
-            s.ambient = 0.08;
-            s.lamp = Some(LampSpec {
-                position: [-600.0, 0.0, 500.0],
-                radius: 15.0,
-                brightness: 0.85,
-                reference_distance: 780.0,
-                samples: 16,
-            });
-            s.stick = Some(StickSpec {
-                radius: 1.5,
-                length: 400.0,
-                direction: [0.0, 1.0, 0.0],
-                start: [-520.0, 0.0, 330.0],
-                end: [-320.0, 0.0, 330.0],
-                frames: 120,
-                exposure: 0.5,
-                end_direction: None,
-                speed_variation: 0.3,
-            });
-            s.objects.push(object(
-                "sphere",
-                ShapeSpec::Sphere { radius: 50.0 },
-                [-60.0, 40.0, 50.0],
-                0.8,
-            ));
-            s.objects.push(object(
-                "cylinder",
-                ShapeSpec::Cylinder {
-                    radius: 30.0,
-                    height: 100.0,
-                },
-                [80.0, -20.0, 50.0],
-                0.75,
-            ));
+            // The desk-lamp scene (its lamp, objects and stick path).
+            let mut s = scene("desk-lamp-shadow")?;
+            s.camera = cam;
+            if let Some(l) = s.lamp.as_mut() {
+                l.radius = 15.0;
+                l.samples = 16;
+            }
+            if let Some(st) = s.stick.as_mut() {
+                st.radius = 1.5;
+                st.start = [-520.0, 0.0, 330.0];
+                st.end = [-320.0, 0.0, 330.0];
+                st.exposure = 0.5;
+                st.speed_variation = 0.3;
+            }
             s
         }
         "two-plane-shadow" => {

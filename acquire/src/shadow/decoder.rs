@@ -431,18 +431,8 @@ impl ShadowDecoder {
                 hist.push_back(f);
                 let refs: Vec<&[f32]> = hist.iter().map(|f| &f.data[..]).collect();
                 // The crossing between frames k−2 and k−1, with k−3 … k.
-                let sp = (self.spatial_times && refs.len() >= 3).then(|| Spatial {
-                    frames: &refs,
-                    before: refs.len() - 3,
-                    imin: &imin,
-                    imax: &imax,
-                    w,
-                    h,
-                    thr,
-                    radius: self.spatial_search.max(1),
-                    half_window: self.edges.half_window,
-                    wide: self.wide_timing,
-                });
+                let sp = (self.spatial_times && refs.len() >= 3)
+                    .then(|| self.spatial(&refs, refs.len() - 3, &imin, &imax, h));
                 let f = hist.back().expect("just pushed");
                 state
                     .par_chunks_mut(w)
@@ -479,18 +469,7 @@ impl ShadowDecoder {
         // A crossing between the last two frames: timed without a frame after.
         if self.spatial_times && hist.len() >= 2 {
             let refs: Vec<&[f32]> = hist.iter().map(|f| &f.data[..]).collect();
-            let sp = Spatial {
-                frames: &refs,
-                before: refs.len() - 2,
-                imin: &imin,
-                imax: &imax,
-                w,
-                h,
-                thr,
-                radius: self.spatial_search.max(1),
-                half_window: self.edges.half_window,
-                wide: self.wide_timing,
-            };
+            let sp = self.spatial(&refs, refs.len() - 2, &imin, &imax, h);
             state.par_chunks_mut(w).enumerate().for_each(|(y, st)| {
                 for (x, s) in st.iter_mut().enumerate() {
                     if !s.prev.is_infinite() {
@@ -542,6 +521,29 @@ impl ShadowDecoder {
             regions,
             ambiguous,
         })
+    }
+
+    /// The spatial timer for a crossing after `frames[before]`.
+    fn spatial<'a>(
+        &self,
+        frames: &'a [&'a [f32]],
+        before: usize,
+        imin: &'a [f32],
+        imax: &'a [f32],
+        h: usize,
+    ) -> Spatial<'a> {
+        Spatial {
+            frames,
+            before,
+            imin,
+            imax,
+            w: imin.len() / h.max(1),
+            h,
+            thr: self.contrast_threshold,
+            radius: self.spatial_search.max(1),
+            half_window: self.edges.half_window,
+            wide: self.wide_timing,
+        }
     }
 
     /// The four candidate edge lines of a region in one frame.
