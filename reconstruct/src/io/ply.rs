@@ -264,7 +264,6 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header, ReconstructError> {
         }
     }
     let format = format.ok_or_else(|| format_err(path, "PLY header has no format line"))?;
-    check_counts(path, format, &elements, bytes.len().saturating_sub(pos))?;
     Ok(Header {
         format,
         elements,
@@ -275,41 +274,20 @@ fn parse_header(path: &Path, bytes: &[u8]) -> Result<Header, ReconstructError> {
     })
 }
 
-/// Refuses element counts the body is too short to hold, before anything
-/// is allocated for them: each entry takes at least its scalars' and list
-/// counts' bytes (binary) or one character and a separator per property
-/// (ASCII), so a header claiming billions of vertices over a few KB is an
-/// error, not an allocation.
-fn check_counts(
-    path: &Path,
-    format: PlyFormat,
-    elements: &[Element],
-    body_len: usize,
-) -> Result<(), ReconstructError> {
-    let mut needed: u128 = 0;
-    for el in elements {
-        let per_entry: u128 = el
-            .props
-            .iter()
-            .map(|p| match (format, &p.kind) {
-                (PlyFormat::Ascii, _) => 2,
-                (_, PropKind::Scalar(t)) | (_, PropKind::List { count: t, .. }) => t.size() as u128,
-            })
-            .sum();
-        needed += per_entry * el.count as u128;
-        // The last ASCII value needs no separator after it.
-        if needed.saturating_sub(1) > body_len as u128 {
-            return Err(format_err(
-                path,
-                format!(
-                    "the header declares {} {} entries, which need at least {needed} bytes, but \
-                     the data holds {body_len} (truncated file or wrong element count)",
-                    el.count, el.name
-                ),
-            ));
-        }
-    }
-    Ok(())
+/// The fewest bytes one entry of `el` takes: its scalars' and list counts'
+/// bytes (binary) or a character per property (ASCII). Reservations are
+/// capped by it, so a header claiming billions of vertices over a few KB
+/// allocates no more than the body could hold, and the reader's message
+/// names the entry where the data ends.
+fn min_entry_bytes(format: PlyFormat, el: &Element) -> usize {
+    el.props
+        .iter()
+        .map(|p| match (format, &p.kind) {
+            (PlyFormat::Ascii, _) => 1,
+            (_, PropKind::Scalar(t)) | (_, PropKind::List { count: t, .. }) => t.size(),
+        })
+        .sum::<usize>()
+        .max(1)
 }
 
 /// Pulls values out of the body in the file's encoding.
@@ -486,7 +464,8 @@ pub fn read_ply_scan(path: impl AsRef<Path>) -> Result<PlyScan, ReconstructError
                 let with_c = has(|s| matches!(s, Slot::Color(_)), "red green blue")?;
                 let with_q = slots.iter().any(|s| matches!(s, Slot::Confidence));
                 let cloud = &mut scan.cloud;
-                cloud.points.reserve(el.count);
+                let fits = body_bytes.len() / min_entry_bytes(header.format, el);
+                cloud.points.reserve(el.count.min(fits));
                 for i in 0..el.count {
                     let (mut p, mut n, mut c, mut q) = ([0.0; 3], [0.0; 3], [0u8; 3], 1.0f32);
                     for (prop, slot) in el.props.iter().zip(&slots) {
