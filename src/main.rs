@@ -63,8 +63,8 @@ enum Command {
 }
 
 /// An argument error as one line, like every other error: the parser's
-/// first paragraph (the error and any list it gives) and its tips, without
-/// the usage block. Help and version requests print as usual.
+/// first paragraph (the error and any list it gives), its tips and the
+/// usage line. Help and version requests print as usual.
 fn parse_args() -> Cli {
     use clap::error::ErrorKind;
     let e = match Cli::try_parse() {
@@ -101,14 +101,17 @@ fn one_line(rendered: &str) -> String {
     if !rest.is_empty() {
         msg = format!("{msg} {}", rest.join(", "));
     }
+    let mut usage = String::new();
     for p in paragraphs {
         for l in p.lines().map(str::trim) {
             if let Some(tip) = l.strip_prefix("tip:") {
                 msg = format!("{msg}; {}", tip.trim());
+            } else if let Some(u) = l.strip_prefix("Usage:") {
+                usage = format!("; usage: {}", u.trim());
             }
         }
     }
-    format!("{msg} (see --help)")
+    format!("{msg}{usage} (see --help)")
 }
 
 fn main() {

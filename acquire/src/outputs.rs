@@ -151,18 +151,19 @@ impl OutputSet {
         Ok(())
     }
 
-    /// The declared paths, as given.
-    pub fn paths(&self) -> impl Iterator<Item = &Path> {
-        self.files.iter().map(|(p, _)| p.as_path())
-    }
-
     /// Starts deferring the writes to the declared paths until
     /// [`PendingOutputs::commit`]. Refused while another set is pending.
     pub fn begin(self) -> Result<PendingOutputs, AcquireError> {
         let mut d = deferred();
         if d.is_some() {
-            return Err(AcquireError::Layout(
-                "internal: an output set is already pending".into(),
+            let first = self
+                .files
+                .first()
+                .map(|(p, _)| p.clone())
+                .unwrap_or_default();
+            return Err(refuse(
+                &first,
+                "another set of outputs is still pending in this process",
             ));
         }
         *d = Some(Deferred {
