@@ -40,6 +40,17 @@ pub struct ModelFile {
     pub tree: Vec<RecognitionNode>,
 }
 
+/// A time in a description; nothing for a file read back, whose model
+/// records no wall-clock seconds (they would make its bytes differ run
+/// to run).
+fn seconds(s: f64, before: &str, after: &str) -> String {
+    if s > 0.0 {
+        format!("{before}{s:.2}{after}")
+    } else {
+        String::new()
+    }
+}
+
 /// A node's name as every output writes it: its refined slots (curves,
 /// and freed globals as `name (global)`) joined by " + ", or "root".
 pub fn node_label(names: &[String]) -> String {
@@ -177,8 +188,8 @@ impl ModelFile {
         );
         if let Some(st) = &self.stats {
             s += &format!(
-                "fit: D = {:.4} {u} ({:.4} at unit size), cost C = {:.4}, {} points, {} parameters, {} iterations, {} evaluations, {:.2} s\n",
-                st.d, st.d_unit, st.cost, st.points, st.parameters, st.iterations, st.evaluations, st.seconds
+                "fit: D = {:.4} {u} ({:.4} at unit size), cost C = {:.4}, {} points, {} parameters, {} iterations, {} evaluations{}\n",
+                st.d, st.d_unit, st.cost, st.points, st.parameters, st.iterations, st.evaluations, seconds(st.seconds, ", ", " s")
             );
             if st.partial_view {
                 s += "partial view: the data cover one side of the model; fitted by the data→model likelihood alone\n";
@@ -252,7 +263,7 @@ impl ModelFile {
                     String::new()
                 };
                 *out += &format!(
-                    "{}{} {} D={:.5}{floor}{complexity} C={:.5} params={} iterations={} {:.2}s\n",
+                    "{}{} {} D={:.5}{floor}{complexity} C={:.5} params={} iterations={}{}\n",
                     "  ".repeat(depth + 1),
                     if n.chosen { "*" } else { "-" },
                     node_label(&n.curves),
@@ -260,7 +271,7 @@ impl ModelFile {
                     n.cost,
                     n.parameters,
                     n.iterations,
-                    n.seconds
+                    seconds(n.seconds, " ", "s")
                 );
                 for (j, c) in t.iter().enumerate() {
                     if c.parent == Some(i) {
@@ -274,8 +285,12 @@ impl ModelFile {
             s += "stages:\n";
             for st in &self.stages {
                 s += &format!(
-                    "  {:<12} {:.2}s, {} iterations, {} evaluations, D={:.5}\n",
-                    st.stage, st.seconds, st.iterations, st.evaluations, st.d
+                    "  {:<12} {}{} iterations, {} evaluations, D={:.5}\n",
+                    st.stage,
+                    seconds(st.seconds, "", "s, "),
+                    st.iterations,
+                    st.evaluations,
+                    st.d
                 );
             }
         }
