@@ -235,23 +235,11 @@ fn the_banana_report_works_in_chromium() {
 #[test]
 #[cfg_attr(not(chromium), ignore = "needs Chromium (apt-get install chromium)")]
 fn the_six_view_turntable_report_works_in_chromium() {
-    use crate::util::{ok, s};
+    use crate::util::{ok, s, synth_turntable};
     let dir = tempfile::tempdir().unwrap();
-    let syn = dir.path().join("syn");
-    ok(&[
-        "synth",
-        "turntable",
-        "--preset",
-        "turntable-6",
-        "--out",
-        s(&syn),
-        "--size",
-        "320x240",
-    ]);
-    let views: Vec<std::path::PathBuf> = (0..6).map(|i| syn.join(format!("view_{i:02}"))).collect();
+    let (views, tt) = synth_turntable(&dir.path().join("syn"), "320x240");
     let out = dir.path().join("out");
     let calib = views[0].join("rig.calib.json");
-    let tt = syn.join("turntable.json");
     let mut a: Vec<&str> = vec!["scan"];
     a.extend(views.iter().map(|v| s(v)));
     a.extend([

@@ -4,7 +4,7 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::util::{fails, ok, s};
+use crate::util::{fails, ok, s, synth_turntable};
 
 fn fixture(name: &str) -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR"))
@@ -63,19 +63,7 @@ fn calib_convert_writes_each_tools_key_names() {
 #[test]
 fn turntable_file_is_a_poses_file_for_scan_and_merge() {
     let dir = tempfile::tempdir().unwrap();
-    let syn = dir.path().join("syn");
-    ok(&[
-        "synth",
-        "turntable",
-        "--preset",
-        "turntable-6",
-        "--out",
-        s(&syn),
-        "--size",
-        "96x72",
-    ]);
-    let tt = syn.join("turntable.json");
-    let views: Vec<PathBuf> = (0..6).map(|i| syn.join(format!("view_{i:02}"))).collect();
+    let (views, tt) = synth_turntable(&dir.path().join("syn"), "96x72");
     let calib = views[0].join("rig.calib.json");
     let scan = |caps: &[&PathBuf]| {
         let mut a = vec!["scan".to_string()];

@@ -18,6 +18,24 @@ pub fn run(args: &[&str]) -> Output {
 }
 
 /// Asserts a successful run and returns stdout.
+/// Renders the datasets crate's six-view turntable scene (a box and a
+/// sphere on a desk) at `size` into `dir`: its view folders, in order, and
+/// its `turntable.json`.
+pub fn synth_turntable(dir: &Path, size: &str) -> (Vec<PathBuf>, PathBuf) {
+    ok(&[
+        "synth",
+        "turntable",
+        "--preset",
+        "turntable-6",
+        "--out",
+        s(dir),
+        "--size",
+        size,
+    ]);
+    let views = (0..6).map(|i| dir.join(format!("view_{i:02}"))).collect();
+    (views, dir.join("turntable.json"))
+}
+
 /// A path as an argument (the tests' temporary paths are UTF-8).
 pub fn s(p: &Path) -> &str {
     p.to_str().unwrap()
