@@ -694,7 +694,7 @@ pub fn write_preview(
     detected: &[Point2<f64>],
     projected: &[Point2<f64>],
 ) -> CliResult {
-    let img = image::open(src).map_err(|e| format!("{}: {e}", src.display()))?;
+    let img = genscan_acquire::open_image(src)?;
     let mut rgb: RgbImage = img.to_rgb8();
     let (w, h) = (rgb.width() as i64, rgb.height() as i64);
     let mut put = |x: i64, y: i64, c: Rgb<u8>| {

@@ -143,9 +143,8 @@ fn folder_name(p: &Path) -> String {
 
 /// A small picture of an image file (for the report's input row).
 fn thumbnail(path: &Path, width: u32) -> Result<RgbImage, BoxError> {
-    let img = image::open(path)
-        .map_err(|e| format!("{}: {e}", path.display()))?
-        .to_rgb8();
+    // The frame's header is checked before it is decoded, as for decoding.
+    let img = genscan_acquire::open_image(path)?.to_rgb8();
     let h = (img.height() as f64 * width as f64 / img.width().max(1) as f64)
         .round()
         .max(1.0) as u32;
