@@ -44,6 +44,35 @@ impl Plane {
         Self::from_point_normal(a, &n)
     }
 
+    /// The least-squares plane through points (the centroid and the
+    /// smallest eigenvector of their scatter) and the points' RMS distance
+    /// to it. `None` for fewer than three points or non-finite ones
+    /// (points on one line give one of the planes through it).
+    pub fn fit(points: &[Point3<f64>]) -> Option<(Self, f64)> {
+        if points.len() < 3 {
+            return None;
+        }
+        let n = points.len() as f64;
+        let c = points.iter().map(|p| p.coords).sum::<Vector3<f64>>() / n;
+        let mut m = nalgebra::Matrix3::zeros();
+        for p in points {
+            let d = p.coords - c;
+            m += d * d.transpose();
+        }
+        let e = m.symmetric_eigen();
+        let k = e.eigenvalues.imin();
+        let plane =
+            Self::from_point_normal(&Point3::from(c), &e.eigenvectors.column(k).into_owned())
+                .ok()?;
+        let rms = (points
+            .iter()
+            .map(|p| plane.signed_distance(p).powi(2))
+            .sum::<f64>()
+            / n)
+            .sqrt();
+        rms.is_finite().then_some((plane, rms))
+    }
+
     /// Signed distance of a point (positive on the side the normal points to).
     pub fn signed_distance(&self, p: &Point3<f64>) -> f64 {
         self.normal.dot(&p.coords) - self.offset
@@ -89,6 +118,26 @@ impl Plane {
 mod tests {
     use super::*;
     use crate::Pose;
+
+    #[test]
+    fn a_fitted_plane_holds_its_points_and_says_their_spread() {
+        // z = 2 + 0.5 x, points alternately 0.1 above and below (along z).
+        let pts: Vec<Point3<f64>> = (0..40)
+            .map(|i| {
+                let (x, y) = ((i % 8) as f64, (i / 8) as f64);
+                let e = if i % 2 == 0 { 0.1 } else { -0.1 };
+                Point3::new(x, y, 2.0 + 0.5 * x + e)
+            })
+            .collect();
+        let (p, rms) = Plane::fit(&pts).unwrap();
+        let n = Vector3::new(-0.5, 0.0, 1.0).normalize();
+        assert!(p.normal.dot(&n).abs() > 1.0 - 1e-3, "{p:?}");
+        // The spread along the normal: 0.1 · cos(26.6°).
+        assert!((rms - 0.1 * n.z).abs() < 5e-3, "{rms}");
+        let line: Vec<Point3<f64>> = (0..5).map(|i| Point3::new(i as f64, 0.0, 0.0)).collect();
+        assert!(Plane::fit(&line[..2]).is_none());
+        assert!(Plane::fit(&[Point3::new(f64::NAN, 0.0, 0.0); 3]).is_none());
+    }
 
     #[test]
     fn ray_hits_plane_at_expected_point() {

@@ -483,13 +483,7 @@ fn report(scan: &ShadowScan, calib: &Calibration, regions: &[ShadowRegion]) {
                 }
             }
         }
-        if let Some(Some(plane)) = (pts.len() >= 3).then(|| fit_plane(&pts)) {
-            let rms = (pts
-                .iter()
-                .map(|p| plane.signed_distance(p).powi(2))
-                .sum::<f64>()
-                / pts.len() as f64)
-                .sqrt();
+        if let Some((_, rms)) = genscan_calibration::Plane::fit(&pts) {
             crate::outln!(
                 "region `{}`: {} points, RMS {:.3} {} to their best-fit plane",
                 r.name,
@@ -508,24 +502,6 @@ pub fn dihedral_deg(a: &genscan_calibration::Plane, b: &genscan_calibration::Pla
     let face = |p: &genscan_calibration::Plane| if p.offset > 0.0 { -p.normal } else { p.normal };
     let c = face(a).dot(&face(b)).clamp(-1.0, 1.0);
     180.0 - c.acos().to_degrees()
-}
-
-/// Least-squares plane through points (centroid + smallest eigenvector).
-pub fn fit_plane(pts: &[nalgebra::Point3<f64>]) -> Option<genscan_calibration::Plane> {
-    let n = pts.len() as f64;
-    let c = pts.iter().map(|p| p.coords).sum::<nalgebra::Vector3<f64>>() / n;
-    let mut m = nalgebra::Matrix3::zeros();
-    for p in pts {
-        let d = p.coords - c;
-        m += d * d.transpose();
-    }
-    let e = m.symmetric_eigen();
-    let i = (0..3).min_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]))?;
-    genscan_calibration::Plane::from_point_normal(
-        &nalgebra::Point3::from(c),
-        &e.eigenvectors.column(i).into_owned(),
-    )
-    .ok()
 }
 
 /// A false-colour ramp (blue → cyan → green → yellow → red).

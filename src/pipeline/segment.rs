@@ -11,7 +11,7 @@ use std::collections::VecDeque;
 
 use genscan_calibration::{Plane, ReferencePlane};
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
-use nalgebra::{Matrix3, Point3, Vector3};
+use nalgebra::{Point3, Vector3};
 use serde::Serialize;
 
 /// Segmentation settings.
@@ -151,21 +151,9 @@ impl SplitMix {
     }
 }
 
-/// Least-squares plane through points: centroid and smallest eigenvector.
+/// Least-squares plane through points as (unit normal, offset).
 fn fit_plane(pts: &[Point3<f64>]) -> Option<(Vector3<f64>, f64)> {
-    if pts.len() < 3 {
-        return None;
-    }
-    let c = pts.iter().map(|p| p.coords).sum::<Vector3<f64>>() / pts.len() as f64;
-    let mut m = Matrix3::zeros();
-    for p in pts {
-        let d = p.coords - c;
-        m += d * d.transpose();
-    }
-    let e = m.symmetric_eigen();
-    let i = e.eigenvalues.imin();
-    let n = e.eigenvectors.column(i).into_owned().normalize();
-    Some((n, n.dot(&c)))
+    genscan_calibration::Plane::fit(pts).map(|(p, _)| (p.normal, p.offset))
 }
 
 fn median(v: &mut [f64]) -> f64 {

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use genscan_acquire::graycode::read_codes_exr;
 use genscan_datasets::{presets, render_kind, truth::Truth, Kind, Scene};
 use genscan_reconstruct::io::read_range_exr;
-use nalgebra::{DMatrix, DVector, Matrix3, Point3, Vector3};
+use nalgebra::{DMatrix, DVector, Point3, Vector3};
 
 use crate::util::{fails, ok, shared_data};
 
@@ -439,25 +439,14 @@ fn masked_points(p: &[Option<Point3<f64>>], mask: &[bool]) -> Vec<Point3<f64>> {
 
 /// Least-squares plane n·x = d (|n| = 1).
 fn fit_plane(pts: &[Point3<f64>]) -> (Vector3<f64>, f64) {
-    let c = pts.iter().fold(Vector3::zeros(), |a, p| a + p.coords) / pts.len() as f64;
-    let mut m = Matrix3::zeros();
-    for p in pts {
-        let d = p.coords - c;
-        m += d * d.transpose();
-    }
-    let e = m.symmetric_eigen();
-    let k = e.eigenvalues.imin();
-    let n = e.eigenvectors.column(k).into_owned();
-    (n, n.dot(&c))
+    let (p, _) = genscan_calibration::Plane::fit(pts).expect("points spanning a plane");
+    (p.normal, p.offset)
 }
 
 fn plane_rms(pts: &[Point3<f64>]) -> f64 {
-    let (n, d) = fit_plane(pts);
-    (pts.iter()
-        .map(|p| (n.dot(&p.coords) - d).powi(2))
-        .sum::<f64>()
-        / pts.len() as f64)
-        .sqrt()
+    genscan_calibration::Plane::fit(pts)
+        .expect("points spanning a plane")
+        .1
 }
 
 /// Sphere by the algebraic fit, then Gauss–Newton on the geometric distance.

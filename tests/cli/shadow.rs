@@ -635,12 +635,7 @@ fn true_lamp(dir: &Path) -> nalgebra::Point3<f64> {
 
 /// RMS distance of points to their best-fit (total least squares) plane.
 pub(crate) fn plane_rms(pts: &[nalgebra::Point3<f64>]) -> f64 {
-    let n = pts.len() as f64;
-    let c = pts.iter().map(|p| p.coords).sum::<nalgebra::Vector3<f64>>() / n;
-    let mut m = nalgebra::Matrix3::zeros();
-    for p in pts {
-        let d = p.coords - c;
-        m += d * d.transpose();
-    }
-    (m.symmetric_eigen().eigenvalues.min() / n).sqrt()
+    genscan_calibration::Plane::fit(pts)
+        .expect("points spanning a plane")
+        .1
 }
