@@ -117,13 +117,20 @@ fn scan_preset(
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("cap");
     render(preset, noise_free, &dir);
-    let (files, regions, calib, thr) = open(&dir);
+    let (scan, truth, calib, _) = scan_folder(&dir);
+    (scan, truth, calib, dir, tmp)
+}
+
+/// Scans a rendered capture folder with the default scanner at the
+/// manifest's contrast threshold; with its truth, calibration and regions.
+pub(crate) fn scan_folder(dir: &Path) -> (ShadowScan, Truth, Calibration, Vec<ShadowRegion>) {
+    let (files, regions, calib, thr) = open(dir);
     let mut s = ShadowScanner::default();
     s.decoder.contrast_threshold = thr as f32;
     s.triangulator.contrast_threshold = thr as f32;
     let scan = s.scan_files(&files, &regions, &calib).unwrap();
-    let truth = Truth::read(&dir).unwrap();
-    (scan, truth, calib, dir, tmp)
+    let truth = Truth::read(dir).unwrap();
+    (scan, truth, calib, regions)
 }
 
 /// Checks a render against its truth: RMS distance ≤ `rms_bound` % of the

@@ -4,10 +4,9 @@
 
 use std::path::Path;
 
-use genscan_datasets::{presets, Kind, Truth};
-use genscan_reconstruct::shadow::ShadowScanner;
+use genscan_datasets::{presets, Kind};
 
-use crate::shadow::{accuracy, object_ids, open, plane_rms};
+use crate::shadow::{accuracy, object_ids, plane_rms, scan_folder};
 
 /// A realistic webcam sweep of the two-plane preset at `w × h`: shot and
 /// read noise, a slight lens blur and JPEG frames, the same per pixel at
@@ -39,12 +38,7 @@ fn measure(w: u32, h: u32) -> Measured {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("cap");
     render_realistic(w, h, &dir);
-    let (files, regions, calib, thr) = open(&dir);
-    let mut s = ShadowScanner::default();
-    s.decoder.contrast_threshold = thr as f32;
-    s.triangulator.contrast_threshold = thr as f32;
-    let scan = s.scan_files(&files, &regions, &calib).unwrap();
-    let truth = Truth::read(&dir).unwrap();
+    let (scan, truth, _, regions) = scan_folder(&dir);
     let a = accuracy(&scan, &truth, &object_ids(&dir));
     let planarity = regions
         .iter()
