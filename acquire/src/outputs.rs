@@ -175,18 +175,69 @@ impl OutputSet {
 }
 
 impl PendingOutputs {
-    /// Renames every staged file into place. The renames stay in their
-    /// folders, so each is atomic; the set as a whole is committed only
-    /// after every output was written.
+    /// Renames every staged file into place, all or none: each target that
+    /// already exists is first kept under a hard link beside it, and when a
+    /// later rename fails the earlier ones are undone from those links (a
+    /// new target removed) before the error is returned. Each rename stays
+    /// in its folder, so each is atomic on its own.
     pub fn commit(self) -> Result<(), AcquireError> {
         let staged = deferred().take().map(|d| d.staged).unwrap_or_default();
+        let mut done: Vec<(PathBuf, Option<tempfile::TempPath>)> = Vec::new();
         for s in staged {
-            s.file.persist(&s.target).map_err(|e| AcquireError::Io {
-                path: s.target.clone(),
-                source: e.error,
-            })?;
+            let kept = match keep_old(&s.target) {
+                Ok(kept) => kept,
+                Err(source) => {
+                    undo(done);
+                    return Err(AcquireError::Io {
+                        path: s.target.clone(),
+                        source,
+                    });
+                }
+            };
+            if let Err(e) = s.file.persist(&s.target) {
+                undo(done);
+                return Err(AcquireError::Io {
+                    path: s.target.clone(),
+                    source: e.error,
+                });
+            }
+            done.push((s.target, kept));
         }
+        // The kept links are removed as `done` drops.
         Ok(())
+    }
+}
+
+/// A hard link to the existing file at `target` under a temporary name in
+/// its folder (`None` when there is no file yet), removed when dropped.
+fn keep_old(target: &Path) -> std::io::Result<Option<tempfile::TempPath>> {
+    if !target.is_file() {
+        return Ok(None);
+    }
+    let dir = target.parent().unwrap_or(Path::new("."));
+    // Reserve a free name, then put the link there in its place.
+    let name = tempfile::Builder::new()
+        .prefix(".genscan-old")
+        .tempfile_in(dir)?
+        .into_temp_path();
+    std::fs::remove_file(&name)?;
+    std::fs::hard_link(target, &name)?;
+    Ok(Some(name))
+}
+
+/// Puts back what the committed renames replaced: the kept file where there
+/// was one, nothing where there was none. Best effort: the commit's own
+/// error is the one reported.
+fn undo(done: Vec<(PathBuf, Option<tempfile::TempPath>)>) {
+    for (target, kept) in done.into_iter().rev() {
+        match kept {
+            Some(old) => {
+                let _ = old.persist(&target);
+            }
+            None => {
+                let _ = std::fs::remove_file(&target);
+            }
+        }
     }
 }
 
@@ -257,6 +308,29 @@ mod tests {
         pending.commit().unwrap();
         assert_eq!(std::fs::read(&a).unwrap(), b"new a");
         assert_eq!(std::fs::read(&b).unwrap(), b"new b");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 3);
+
+        // A rename that fails during the commit undoes the earlier ones: the
+        // second output's folder vanishes after both were written.
+        let second = dir.path().join("second");
+        std::fs::create_dir(&second).unwrap();
+        let d = second.join("d.ply");
+        let mut set = OutputSet::new();
+        set.file(&a, "-o", &["exr"]).unwrap();
+        set.file(&b, "--ply", &["ply"]).unwrap();
+        set.file(&d, "--mesh", &["ply"]).unwrap();
+        let new_c = dir.path().join("new.exr");
+        set.file(&new_c, "--extra", &["exr"]).unwrap();
+        let pending = set.begin().unwrap();
+        write(&a, b"newer a").unwrap();
+        write(&new_c, b"new c").unwrap();
+        write(&d, b"new d").unwrap();
+        std::fs::remove_dir_all(&second).unwrap();
+        assert!(pending.commit().is_err());
+        assert_eq!(std::fs::read(&a).unwrap(), b"new a");
+        assert_eq!(std::fs::read(&b).unwrap(), b"new b");
+        assert!(!new_c.exists());
+        // Nothing but the three earlier files is left.
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 3);
     }
 

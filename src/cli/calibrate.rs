@@ -200,20 +200,42 @@ pub fn run(c: CalibrateCommand) -> CliResult {
     }
 }
 
-fn refuse_overwrite(input: &Path, output: &Path) -> CliResult {
-    if same_path(input, output) {
-        return Err(format!(
-            "{}: refusing to overwrite the input calibration; choose another output",
-            output.display()
-        )
-        .into());
+/// Checks the calibration output `-o` and the preview files (one per
+/// possible view, `view_NN.png` in `--preview-dir`, created if missing)
+/// before any work, refuses an output that is one of `inputs`, and defers
+/// every write until the returned set is committed, so a failed run leaves
+/// the earlier files as they were.
+fn calibration_outputs<'a>(
+    output: &Path,
+    previews: Option<(&Path, usize)>,
+    inputs: impl IntoIterator<Item = &'a Path>,
+) -> Result<genscan_acquire::PendingOutputs, Box<dyn std::error::Error + Send + Sync>> {
+    let mut names = Vec::new();
+    if let Some((dir, n)) = previews {
+        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+        names = (0..n).map(|i| dir.join(preview_name(i))).collect();
     }
-    Ok(())
+    let mut list: Vec<super::util::Output> = vec![(
+        "-o",
+        output,
+        genscan_calibration::file::CALIBRATION_EXTENSIONS,
+    )];
+    list.extend(
+        names
+            .iter()
+            .map(|p| ("--preview-dir", p.as_path(), &["png"][..])),
+    );
+    Ok(super::util::outputs(&list, inputs)?)
+}
+
+/// The preview of view `i` in `--preview-dir`.
+fn preview_name(i: usize) -> String {
+    format!("view_{i:02}.png")
 }
 
 fn lamp(a: LampArgs) -> CliResult {
     use genscan_calibration::lamp::{calibrate_lamp, read_pencil_file};
-    refuse_overwrite(&a.calib, &a.output)?;
+    let pending = calibration_outputs(&a.output, None, [a.calib.as_path(), a.pencil.as_path()])?;
     let mut calib = genscan_calibration::read_calibration(&a.calib)?;
     let pencil = read_pencil_file(&a.pencil)?;
     if pencil.unit != calib.unit {
@@ -276,12 +298,18 @@ fn lamp(a: LampArgs) -> CliResult {
         std: Some(r.std),
     });
     write_calibration(&a.output, &calib)?;
+    pending.commit()?;
     crate::outln!("wrote {}", a.output.display());
     Ok(())
 }
 
 fn plane(a: PlaneArgs) -> CliResult {
-    refuse_overwrite(&a.calib, &a.output)?;
+    let inputs = [Some(&a.calib), a.board_image.as_ref(), a.fiducials.as_ref()];
+    let pending = calibration_outputs(
+        &a.output,
+        None,
+        inputs.into_iter().flatten().map(|p| p.as_path()),
+    )?;
     let mut calib = genscan_calibration::read_calibration(&a.calib)?;
     let mut new_planes = Vec::new();
     if let Some(img) = &a.board_image {
@@ -355,6 +383,7 @@ fn plane(a: PlaneArgs) -> CliResult {
         }
     }
     write_calibration(&a.output, &calib)?;
+    pending.commit()?;
     crate::outln!("wrote {}", a.output.display());
     Ok(())
 }
@@ -374,16 +403,31 @@ fn procam(a: ProcamArgs) -> CliResult {
     let mut proj_size: Option<(u32, u32)> = None;
     let mut skipped = Vec::new();
     let mut used = Vec::new();
-    for dir in &a.captures {
-        let ca = super::decode::CaptureArgs {
-            capture: dir.clone(),
-            layout: a.layout.clone(),
-            projector: a.projector,
-            columns_only: false,
-            no_white_black: false,
-            centred: a.centred,
-        };
-        let (layout, frames) = super::decode::open_graycode(&ca)?;
+    let captures = a
+        .captures
+        .iter()
+        .map(|dir| {
+            super::decode::open_graycode(&super::decode::CaptureArgs {
+                capture: dir.clone(),
+                layout: a.layout.clone(),
+                projector: a.projector,
+                columns_only: false,
+                no_white_black: false,
+                centred: a.centred,
+            })
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+    let pending = calibration_outputs(
+        &a.output,
+        a.board
+            .preview_dir
+            .as_deref()
+            .map(|d| (d, a.captures.len())),
+        captures
+            .iter()
+            .flat_map(|(_, frames)| frames.files.values().map(|p| p.as_path())),
+    )?;
+    for (k, (dir, (layout, frames))) in a.captures.iter().zip(&captures).enumerate() {
         let ps = (layout.projector_width, layout.projector_height);
         if let Some(p0) = proj_size.filter(|p0| *p0 != ps) {
             return Err(format!(
@@ -402,8 +446,8 @@ fn procam(a: ProcamArgs) -> CliResult {
             .to_string();
         match view_from_capture(
             &name,
-            &layout,
-            &frames,
+            layout,
+            frames,
             &board,
             &a.board.detector(),
             &decoder,
@@ -429,7 +473,7 @@ fn procam(a: ProcamArgs) -> CliResult {
                     v.camera_points.len()
                 );
                 views.push(v);
-                used.push(dir.clone());
+                used.push(k);
             }
             Err(e @ genscan_calibration::CalibError::BoardNotFound { .. }) => {
                 eprintln!("skipped {}: {e}", dir.display());
@@ -513,22 +557,13 @@ fn procam(a: ProcamArgs) -> CliResult {
     }
     crate::out!("{s}");
     if let Some(dir) = &a.board.preview_dir {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         for (i, v) in views.iter().enumerate() {
-            let ca = super::decode::CaptureArgs {
-                capture: used[i].clone(),
-                layout: a.layout.clone(),
-                projector: a.projector,
-                columns_only: false,
-                no_white_black: false,
-                centred: a.centred,
-            };
-            let (_, frames) = super::decode::open_graycode(&ca)?;
+            let frames = &captures[used[i]].1;
             if let Some(white) = frames
                 .files
                 .get(&genscan_acquire::graycode::FrameRole::White)
             {
-                let out = dir.join(format!("view_{i:02}.png"));
+                let out = dir.join(preview_name(i));
                 write_preview(
                     white,
                     &out,
@@ -542,21 +577,18 @@ fn procam(a: ProcamArgs) -> CliResult {
     let mut calib = r.to_calibration();
     calib.unit = u.clone();
     write_calibration(&a.output, &calib)?;
+    pending.commit()?;
     crate::outln!("wrote {}", a.output.display());
     Ok(())
 }
 
 fn camera(a: CameraArgs) -> CliResult {
     let board = a.board.spec()?;
-    for p in &a.images {
-        if same_path(p, &a.output) {
-            return Err(format!(
-                "{}: the output would overwrite an input image",
-                a.output.display()
-            )
-            .into());
-        }
-    }
+    let pending = calibration_outputs(
+        &a.output,
+        a.board.preview_dir.as_deref().map(|d| (d, a.images.len())),
+        a.images.iter().map(|p| p.as_path()),
+    )?;
     let det = detect_views(&a.images, &board, &a.board.detector())?;
     for (p, why) in &det.skipped {
         match why {
@@ -581,9 +613,8 @@ fn camera(a: CameraArgs) -> CliResult {
         summary(&r, &a.board, det.size, a.images.len(), &det.skipped)
     );
     if let Some(dir) = &a.board.preview_dir {
-        std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         for (k, &i) in r.view_indices.iter().enumerate() {
-            let out = dir.join(format!("view_{i:02}.png"));
+            let out = dir.join(preview_name(i));
             write_preview(
                 &det.paths[i],
                 &out,
@@ -596,15 +627,9 @@ fn camera(a: CameraArgs) -> CliResult {
     let mut calib = r.to_calibration();
     calib.unit = a.board.unit.clone();
     write_calibration(&a.output, &calib)?;
+    pending.commit()?;
     crate::outln!("wrote {}", a.output.display());
     Ok(())
-}
-
-fn same_path(a: &Path, b: &Path) -> bool {
-    match (a.canonicalize(), b.canonicalize()) {
-        (Ok(x), Ok(y)) => x == y,
-        _ => false,
-    }
 }
 
 /// Projected board corners of a view.

@@ -56,10 +56,18 @@ pub fn run(a: PatternsArgs) -> CliResult {
     std::fs::create_dir_all(&a.out).map_err(|e| format!("{}: {e}", a.out.display()))?;
     let roles = layout.frames();
     let digits = roles.len().to_string().len().max(2);
-    let mut files = Vec::new();
-    for (k, role) in roles.iter().enumerate() {
-        let name = format!("graycode_{k:0digits$}.png");
-        let path = a.out.join(&name);
+    let names: Vec<String> = (0..roles.len())
+        .map(|k| format!("graycode_{k:0digits$}.png"))
+        .collect();
+    let paths: Vec<PathBuf> = names.iter().map(|n| a.out.join(n)).collect();
+    let mpath = a.out.join("capture.toml");
+    let mut outputs: Vec<super::util::Output> = paths
+        .iter()
+        .map(|p| ("--out", p.as_path(), &["png"][..]))
+        .collect();
+    outputs.push(("--out", &mpath, &["toml"]));
+    let pending = super::util::outputs(&outputs, [])?;
+    for (role, path) in roles.iter().zip(&paths) {
         let mut bytes = Vec::new();
         image::DynamicImage::ImageLuma8(pattern_image(&layout, *role))
             .write_to(
@@ -67,8 +75,7 @@ pub fn run(a: PatternsArgs) -> CliResult {
                 image::ImageFormat::Png,
             )
             .map_err(|e| format!("{}: {e}", path.display()))?;
-        write_atomic(&path, &bytes).map_err(|e| format!("{}: {e}", path.display()))?;
-        files.push(PathBuf::from(name));
+        write_atomic(path, &bytes).map_err(|e| format!("{}: {e}", path.display()))?;
     }
     // The template describes a capture taken with these patterns in this
     // order; it also makes the pattern folder itself a decodable capture.
@@ -79,8 +86,8 @@ pub fn run(a: PatternsArgs) -> CliResult {
         graycode: Some(GrayCodeManifest::from_layout(&layout)),
         shadow: None,
     };
-    let mpath = a.out.join("capture.toml");
     write_manifest(&mpath, &manifest)?;
+    pending.commit()?;
     crate::outln!(
         "wrote {} patterns ({} column bits{}{}) and {} to {}",
         roles.len(),

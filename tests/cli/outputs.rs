@@ -327,3 +327,79 @@ fn outputs_are_byte_identical_across_runs_and_thread_counts() {
         "wall-clock time in the model file"
     );
 }
+
+#[test]
+fn calibrate_and_patterns_check_their_outputs_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let calib = d.join("rig.calib.json");
+    std::fs::write(&calib, "earlier calibration").unwrap();
+    let pencil = d.join("pencil.toml");
+    std::fs::write(&pencil, "earlier clicks").unwrap();
+    let images: Vec<PathBuf> = (0..3).map(|i| d.join(format!("v{i}.png"))).collect();
+    for p in &images {
+        std::fs::write(p, "an image").unwrap();
+    }
+    let board = ["--board", "9x6", "--square", "25"];
+    let mut camera = vec!["calibrate", "camera"];
+    camera.extend(images.iter().map(|p| s(p)));
+    camera.extend(board);
+    let over_input = [
+        vec![
+            "calibrate",
+            "lamp",
+            "--calib",
+            s(&calib),
+            "--pencil",
+            s(&pencil),
+            "-o",
+            s(&calib),
+        ],
+        vec![
+            "calibrate",
+            "plane",
+            "--calib",
+            s(&calib),
+            "--fiducials",
+            s(&pencil),
+            "-o",
+            s(&calib),
+        ],
+    ];
+    for args in over_input {
+        let e = refused_up_front(&args);
+        assert!(e.contains("is also an input"), "{args:?}: {e}");
+    }
+    let mut missing = camera.clone();
+    let out = d.join("missing/cam.calib.json");
+    missing.extend(["-o", s(&out)]);
+    let e = refused_up_front(&missing);
+    assert!(e.contains("does not exist"), "{e}");
+    let mut bad_kind = camera.clone();
+    bad_kind.extend(["-o", s(&images[0])]);
+    let e = refused_up_front(&bad_kind);
+    assert!(e.contains("unsupported file kind"), "{e}");
+    // A preview that would land on a folder is refused before detection.
+    let previews = d.join("previews");
+    std::fs::create_dir_all(previews.join("view_01.png")).unwrap();
+    let mut on_folder = camera.clone();
+    let out = d.join("cam.calib.json");
+    on_folder.extend(["-o", s(&out), "--preview-dir", s(&previews)]);
+    let e = refused_up_front(&on_folder);
+    assert!(
+        e.contains("view_01.png") && e.contains("is a folder"),
+        "{e}"
+    );
+    assert!(!out.exists());
+
+    // `patterns` writes no pattern when its manifest cannot be written.
+    let pat = d.join("patterns");
+    std::fs::create_dir_all(pat.join("capture.toml")).unwrap();
+    let e = refused_up_front(&["patterns", "--projector", "64x32", "--out", s(&pat)]);
+    assert!(e.contains("capture.toml"), "{e}");
+    assert_eq!(std::fs::read_dir(&pat).unwrap().count(), 1);
+    assert_eq!(
+        std::fs::read_to_string(&calib).unwrap(),
+        "earlier calibration"
+    );
+}
