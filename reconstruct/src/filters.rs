@@ -220,6 +220,11 @@ pub struct VoxelGrid {
     pub size: f64,
     /// Weight points by their confidence (else every point counts 1).
     pub use_confidence: bool,
+    /// Each voxel keeps its member nearest to the voxel's mean, with that
+    /// member's own attributes, instead of the mean: the points stay on the
+    /// surface (a shell thinner than a voxel keeps its two sides rather than
+    /// being averaged into its middle).
+    pub keep_points: bool,
 }
 
 impl VoxelGrid {
@@ -227,7 +232,39 @@ impl VoxelGrid {
         Self {
             size,
             use_confidence: true,
+            keep_points: false,
         }
+    }
+
+    /// A cloud at an even density for the fitter: the paper's Φ (eq. 4)
+    /// weighs every data point alike, so a perspective scan's denser near
+    /// side would otherwise pull the fit. A voxel grid (one averaged point
+    /// per cell) whose size grows until at most `max` (at least 100) points
+    /// remain, and that size; a cloud already small enough is kept as it is.
+    /// `keep_points` as in [`VoxelGrid::keep_points`].
+    pub fn even_sample(
+        cloud: &PointCloud,
+        max: usize,
+        keep_points: bool,
+    ) -> Result<(PointCloud, Option<f64>), ReconstructError> {
+        let max = max.max(100);
+        if cloud.len() <= max {
+            return Ok((cloud.clone(), None));
+        }
+        let grid = |size| VoxelGrid {
+            keep_points,
+            ..VoxelGrid::new(size)
+        };
+        let spacing = crate::spatial::median_spacing(&cloud.points, 1)?;
+        let mut size = spacing * (cloud.len() as f64 / max as f64).sqrt();
+        for _ in 0..8 {
+            let c = grid(size).downsample(cloud)?;
+            if c.len() <= max {
+                return Ok((c, Some(size)));
+            }
+            size *= (c.len() as f64 / max as f64).sqrt().max(1.05);
+        }
+        Ok((grid(size).downsample(cloud)?, Some(size)))
     }
 
     /// Fuses several clouds (already in one frame) into one.
@@ -306,6 +343,25 @@ impl VoxelGrid {
                 if with_q {
                     sq += all.confidence[i] as f64;
                 }
+            }
+            if self.keep_points {
+                let mean = Point3::from(sp / sw);
+                let (_, i) = members
+                    .iter()
+                    .map(|&(_, i)| ((all.points[i] - mean).norm_squared(), i))
+                    .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+                    .expect("a voxel has members");
+                out.points.push(all.points[i]);
+                if with_n {
+                    out.normals.push(all.normals[i]);
+                }
+                if with_c {
+                    out.colors.push(all.colors[i]);
+                }
+                if with_q {
+                    out.confidence.push(all.confidence[i]);
+                }
+                continue;
             }
             out.points.push(Point3::from(sp / sw));
             if with_n {
@@ -421,5 +477,32 @@ mod tests {
         assert!((unweighted.points[0].x - 0.2).abs() < 1e-12);
         assert!(VoxelGrid::new(0.0).fuse(&[&a]).is_err());
         assert!(VoxelGrid::new(1.0).fuse(&[&PointCloud::default()]).is_err());
+        // Keeping points: the weighted mean is 0.25, nearest is the second.
+        let kept = VoxelGrid {
+            keep_points: true,
+            ..VoxelGrid::new(1.0)
+        }
+        .downsample(&a)
+        .unwrap();
+        assert_eq!(kept.points, vec![a.points[1], a.points[2]]);
+        assert_eq!(kept.confidence, vec![3.0, 1.0]);
+    }
+
+    #[test]
+    fn an_even_sample_keeps_a_thin_shell_on_its_two_sides() {
+        // Two sheets 0.2 apart, far closer than the voxel the sample needs.
+        let pts: Vec<Point3<f64>> = (0..200)
+            .flat_map(|i| (0..100).map(move |j| (i, j)))
+            .flat_map(|(i, j)| {
+                let (x, y) = (i as f64 * 0.1, j as f64 * 0.1);
+                [Point3::new(x, y, 0.0), Point3::new(x, y, 0.2)]
+            })
+            .collect();
+        let cloud = PointCloud::from_points(pts);
+        let (kept, size) = VoxelGrid::even_sample(&cloud, 3000, true).unwrap();
+        assert!(kept.len() <= 3000 && size.unwrap() > 0.2);
+        assert!(kept.points.iter().all(|p| p.z == 0.0 || p.z == 0.2));
+        let (mean, _) = VoxelGrid::even_sample(&cloud, 3000, false).unwrap();
+        assert!(mean.points.iter().any(|p| p.z > 0.01 && p.z < 0.19));
     }
 }

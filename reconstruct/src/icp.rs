@@ -234,8 +234,8 @@ impl Icp {
             } else {
                 let voxel = src_spacing * 2f64.powi(coarse as i32 + 1);
                 VoxelGrid {
-                    size: voxel,
                     use_confidence: false,
+                    ..VoxelGrid::new(voxel)
                 }
                 .downsample(source)?
             };

@@ -16,6 +16,7 @@ pub mod meshing;
 pub mod normals;
 pub mod poses;
 mod range;
+pub mod segment;
 pub mod shadow;
 pub mod spatial;
 pub mod structured;

@@ -80,6 +80,19 @@ impl PointIndex {
     }
 }
 
+impl PointIndex {
+    /// The points within `radius` of `q` (unordered): their indices.
+    pub fn within(&self, q: &Point3<f64>, radius: f64) -> Vec<usize> {
+        self.tree
+            .query(&[q.x, q.y, q.z])
+            .within::<SquaredEuclidean<f64>>(radius * radius)
+            .execute()
+            .into_iter()
+            .map(|r| r.item as usize)
+            .collect()
+    }
+}
+
 /// Median distance from each point to its nearest other point (a scale for
 /// defaults such as voxel sizes). Uses every `stride`-th point.
 pub fn median_spacing(points: &[Point3<f64>], stride: usize) -> Result<f64, ReconstructError> {
@@ -89,6 +102,15 @@ pub fn median_spacing(points: &[Point3<f64>], stride: usize) -> Result<f64, Reco
         ));
     }
     let index = PointIndex::new(points, "cloud")?;
+    median_spacing_in(&index, points, stride)
+}
+
+/// [`median_spacing`] with the points' index already built.
+pub fn median_spacing_in(
+    index: &PointIndex,
+    points: &[Point3<f64>],
+    stride: usize,
+) -> Result<f64, ReconstructError> {
     let mut d: Vec<f64> = points
         .iter()
         .step_by(stride.max(1))

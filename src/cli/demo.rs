@@ -22,9 +22,9 @@ use nalgebra::Vector3;
 
 use super::CliResult;
 use crate::pipeline::output::Staging;
-use crate::pipeline::segment::Segmenter;
 use crate::pipeline::{self, Placement, ScanConfig};
 use crate::report::render::transform_model;
+use genscan_reconstruct::segment::Segmenter;
 
 type BoxError = Box<dyn std::error::Error + Send + Sync>;
 

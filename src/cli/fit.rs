@@ -30,6 +30,23 @@ pub enum CostArg {
     Floor,
 }
 
+/// What `fit` does with a support (desk, wall) under the object.
+#[derive(Clone, Copy, Debug, ValueEnum)]
+pub enum SupportArg {
+    /// `remove` for range images (a view in its camera's frame, as `scan`
+    /// segments it); for clouds, only a warning when one holds a plane that
+    /// reaches beyond the rest (a desk), since a cloud from elsewhere is
+    /// often the object alone.
+    Auto,
+    /// Remove support planes and keep the largest connected cluster, as
+    /// `scan` does; seen from anywhere (a cloud), a plane counts as a
+    /// support only if it reaches beyond what stands on it, so an object's
+    /// own flat face stays.
+    Remove,
+    /// Fit every point (the input is already the object alone).
+    Keep,
+}
+
 #[derive(Clone, Copy, Debug, ValueEnum)]
 pub enum OnOff {
     On,
@@ -48,6 +65,10 @@ fn parse_sensor(s: &str) -> Result<[f64; 3], String> {
         _ => Err(format!("`{s}`: expected x,y,z (three finite numbers)")),
     }
 }
+
+/// `fit`'s default `--max-fit-points`: large clouds (a whole range image)
+/// are subsampled, the clouds of one object rarely.
+const FIT_MAX_POINTS: usize = 20_000;
 
 /// The largest `--mesh-resolution`: 2048² vertices are about 100 MB.
 const MAX_MESH_RESOLUTION: usize = 2048;
@@ -138,6 +159,18 @@ pub struct FitArgs {
     /// Recognition cost.
     #[arg(long, value_enum, default_value = "floor")]
     pub cost: CostArg,
+    /// A support under the object (the desk of a range image): removed as
+    /// `scan` does, kept, or (auto) removed from range images and reported
+    /// in clouds.
+    #[arg(long, value_enum, default_value = "auto")]
+    pub support: SupportArg,
+    /// At most this many points are given to the fitter (an even voxel
+    /// subsample of real points, as `scan` takes). Higher than `scan`'s
+    /// default: a cloud given to `fit` is often already the object alone,
+    /// sampled in its parameters, and thin parts (a ladle's handle) lose
+    /// accuracy at a few thousand even points.
+    #[arg(long, default_value_t = FIT_MAX_POINTS)]
+    pub max_fit_points: usize,
 }
 
 #[derive(Args, Debug)]
@@ -152,16 +185,21 @@ pub enum ModelCommand {
     },
 }
 
-/// Points of one input, its length unit and the sensor that took it.
-type Points = (Vec<[f64; 3]>, String, Option<Sensor>);
+/// One input: its cloud, the sensor that took it (range images record
+/// their camera) and whether its points are in that camera's frame.
+struct Input {
+    cloud: genscan_reconstruct::PointCloud,
+    sensor: Option<Sensor>,
+    camera_frame: bool,
+}
 
-fn read_points(path: &Path) -> Result<Points, Box<dyn std::error::Error + Send + Sync>> {
+fn read_input(path: &Path) -> Result<Input, Box<dyn std::error::Error + Send + Sync>> {
     let ext = path
         .extension()
         .and_then(|e| e.to_str())
         .map(|e| e.to_ascii_lowercase());
     let mut sensor = None;
-    let cloud = match ext.as_deref() {
+    let mut cloud = match ext.as_deref() {
         Some("ply") => genscan_reconstruct::io::read_ply(path)?,
         Some("exr") => {
             let r = genscan_reconstruct::io::read_range_exr(path)?;
@@ -192,13 +230,106 @@ fn read_points(path: &Path) -> Result<Points, Box<dyn std::error::Error + Send +
             .into())
         }
     };
-    let pts = cloud
-        .points
-        .iter()
-        .map(|p| [p.x, p.y, p.z])
-        .filter(|p| p.iter().all(|x| x.is_finite()))
-        .collect();
-    Ok((pts, cloud.unit, sensor))
+    cloud.points.retain(|p| p.iter().all(|x| x.is_finite()));
+    cloud.normals.clear();
+    cloud.colors.clear();
+    cloud.confidence.clear();
+    if cloud.points.is_empty() {
+        return Err(format!("{}: no valid points", path.display()).into());
+    }
+    Ok(Input {
+        camera_frame: sensor.is_some(),
+        cloud,
+        sensor,
+    })
+}
+
+/// The object's points of every input (its support removed unless
+/// `--support keep`), then an even subsample of at most `--max-fit-points`;
+/// prints what was kept.
+fn object_points(a: &FitArgs, inputs: Vec<Input>) -> Result<Vec<[f64; 3]>, String> {
+    use genscan_reconstruct::filters::VoxelGrid;
+    use genscan_reconstruct::segment::{Segmenter, Viewpoint};
+    // Labels name the input points in order: nothing may be taken away.
+    let labelled = a.segmentation.is_some();
+    let mut object = genscan_reconstruct::PointCloud::default();
+    let mut total = 0;
+    for (path, input) in a.inputs.iter().zip(inputs) {
+        let cloud = input.cloud;
+        total += cloud.len();
+        object.unit = cloud.unit.clone();
+        if labelled || matches!(a.support, SupportArg::Keep) {
+            object.points.extend(cloud.points);
+            continue;
+        }
+        let seg = Segmenter {
+            viewpoint: if input.camera_frame {
+                Viewpoint::Camera
+            } else {
+                Viewpoint::Unknown
+            },
+            ..Segmenter::default()
+        }
+        .segment(&cloud.points, &[]);
+        if matches!(a.support, SupportArg::Auto) && !input.camera_frame {
+            // Only a warning here: a cloud too small to segment is fitted
+            // (or refused by the fitter) as it is.
+            if let Some(p) = seg.as_ref().ok().and_then(|s| s.planes.first()) {
+                eprintln!(
+                    "warning: {}: {} of its {} points lie on one plane that reaches beyond the \
+                     rest (a desk or wall?); fitting every point: `--support remove` takes the \
+                     plane away, `--support keep` silences this",
+                    path.display(),
+                    p.inliers,
+                    cloud.len()
+                );
+            }
+            object.points.extend(cloud.points);
+            continue;
+        }
+        let seg = seg.map_err(|e| format!("{}: {e}", path.display()))?;
+        crate::outln!(
+            "{}: {}{}",
+            path.display(),
+            seg.summary(&cloud.unit),
+            if seg.planes.is_empty() {
+                ""
+            } else {
+                " (--support keep fits every point)"
+            }
+        );
+        object.points.extend(
+            cloud
+                .points
+                .iter()
+                .zip(&seg.keep)
+                .filter(|(_, &k)| k)
+                .map(|(p, _)| *p),
+        );
+    }
+    if labelled {
+        crate::outln!(
+            "fitting all {total} points to `{}` (--segmentation labels every input point)",
+            a.hierarchy
+        );
+        return Ok(object.points.iter().map(|p| [p.x, p.y, p.z]).collect());
+    }
+    let (fit, voxel) = VoxelGrid::even_sample(&object, a.max_fit_points, true)
+        .map_err(|e| format!("{}: {e}", a.inputs[0].display()))?;
+    let unit = &object.unit;
+    crate::outln!(
+        "fitting {} of {total} points{} to `{}`",
+        fit.len(),
+        match voxel {
+            Some(v) => format!(
+                " (one per {v:.3} {unit} voxel, --max-fit-points {})",
+                a.max_fit_points
+            ),
+            None => String::new(),
+        },
+        a.hierarchy
+    );
+    Ok(fit.points.iter().map(|p| [p.x, p.y, p.z]).collect())
 }
 
 /// `--q` and `--global-level-weight`, checked before any input is read.
@@ -231,7 +362,6 @@ pub fn run_fit(a: FitArgs) -> CliResult {
     } else {
         Some(genscan_fit::Hierarchy::load(&a.hierarchy)?)
     };
-    let mut points = Vec::new();
     let mut unit = None;
     if a.light.len() > a.sensor.len() {
         return Err(format!(
@@ -250,19 +380,22 @@ pub fn run_fit(a: FitArgs) -> CliResult {
             None => Sensor::at(o),
         })
         .collect();
+    let mut inputs = Vec::new();
     for p in &a.inputs {
-        let (pts, u, s) = read_points(p)?;
-        if pts.is_empty() {
-            return Err(format!("{}: no valid points", p.display()).into());
-        }
-        points.extend(pts);
-        unit.get_or_insert(u);
-        if let Some(s) = s {
+        let input = read_input(p)?;
+        unit.get_or_insert(input.cloud.unit.clone());
+        if let Some(s) = input.sensor.clone() {
             if !sensors.contains(&s) {
                 sensors.push(s);
             }
         }
+        inputs.push(input);
     }
+    let points = object_points(&a, inputs)?;
+    let cloud_name = match &a.inputs[..] {
+        [one] => one.display().to_string(),
+        many => format!("the {} inputs", many.len()),
+    };
     let options = FitOptions {
         q: a.q,
         global_level_weight: a.global_level_weight,
@@ -280,12 +413,15 @@ pub fn run_fit(a: FitArgs) -> CliResult {
         ..FitOptions::default()
     };
     let Some(hierarchy) = hierarchy else {
-        run_composite(&a, &points, unit, options)?;
+        run_composite(&a, &points, unit, options, &cloud_name)?;
         pending.commit()?;
         crate::outln!("wrote {}", a.output.display());
         return Ok(());
     };
-    let result = Fitter::new(options).fit_with_sensors(&points, &sensors, &hierarchy)?;
+    let spinner = crate::pipeline::spinner(&format!("fitting `{}`", a.hierarchy));
+    let result = Fitter::new(options).fit_with_sensors(&points, &sensors, &hierarchy);
+    drop(spinner);
+    let result = result.map_err(|e| format!("{cloud_name}: {e}"))?;
     let unit = unit.filter(|u| !u.is_empty());
     let file = ModelFile::from_fit(&result, unit.clone());
     write_model_json(&a.output, &file.to_json())?;
@@ -307,6 +443,7 @@ fn run_composite(
     points: &[[f64; 3]],
     unit: Option<String>,
     options: FitOptions,
+    cloud_name: &str,
 ) -> CliResult {
     use genscan_fit::composite::{
         read_segmentation, CompositeFitter, CompositeHierarchy, CompositeModelFile,
@@ -317,10 +454,24 @@ fn run_composite(
         .as_deref()
         .map(|p| read_segmentation(p, &h))
         .transpose()?;
+    if let (Some(seg), Some(path)) = (&seg, &a.segmentation) {
+        if seg.len() != points.len() {
+            return Err(format!(
+                "{}: {} labels, but {cloud_name} holds {} points (one label per point, in order)",
+                path.display(),
+                seg.len(),
+                points.len()
+            )
+            .into());
+        }
+    }
     let fitter = CompositeFitter {
         fitter: Fitter::new(options),
     };
-    let fit = fitter.fit(points, &h, seg.as_deref())?;
+    let spinner = crate::pipeline::spinner(&format!("fitting `{}`", a.hierarchy));
+    let fit = fitter.fit(points, &h, seg.as_deref());
+    drop(spinner);
+    let fit = fit.map_err(|e| format!("{cloud_name}: {e}"))?;
     let unit = unit.filter(|u| !u.is_empty());
     let file = CompositeModelFile::from_fit(&fit, unit.clone());
     write_model_json(&a.output, &file.to_json())?;

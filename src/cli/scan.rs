@@ -16,8 +16,8 @@ use super::decode::DecoderArgs;
 use super::fit::OnOff;
 use super::shadow::ShadowTriangulateArgs;
 use super::CliResult;
-use crate::pipeline::segment::Segmenter;
 use crate::pipeline::{self, Placement, ScanConfig};
+use genscan_reconstruct::segment::Segmenter;
 
 #[derive(Args, Debug)]
 pub struct ScanArgs {
@@ -62,7 +62,7 @@ pub struct ScanArgs {
     #[arg(long, value_name = "SIZE")]
     pub voxel: Option<f64>,
     /// At most this many object points are given to the fitter.
-    #[arg(long, default_value_t = 3000)]
+    #[arg(long, default_value_t = crate::pipeline::DEFAULT_MAX_FIT_POINTS)]
     pub max_fit_points: usize,
     /// Shadow: fiducial file giving reference planes (overrides the manifest's).
     #[arg(long)]

@@ -6,7 +6,6 @@ use genscan_fit::recognise::FitResult;
 use genscan_fit::Sensor;
 use genscan_reconstruct::PointCloud;
 
-use super::segment::Segmentation;
 use super::{
     distances_to_model, percentile, placement_text, relative_to, BoxError, CaptureOutcome,
     Placement, ScanConfig,
@@ -14,6 +13,7 @@ use super::{
 use crate::report::render::{self, View};
 use crate::report::viewer::{even_subsample, Colouring, Layer, LayerKind, Scene3d};
 use crate::report::{Figure, ScanReport, TreeNode};
+use genscan_reconstruct::segment::Segmentation;
 
 const MODEL_COLOUR: [f64; 3] = [0.93, 0.72, 0.45];
 const TRUTH_COLOUR: [f64; 3] = [0.55, 0.75, 0.95];

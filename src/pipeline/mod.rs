@@ -5,7 +5,6 @@
 
 mod content;
 pub mod output;
-pub mod segment;
 
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -20,7 +19,7 @@ use genscan_fit::{GenerativeModel, Hierarchy, Light, Sensor};
 use genscan_reconstruct::icp::MultiViewIcp;
 use genscan_reconstruct::io::{write_ply, write_range_exr, PlyFormat};
 use genscan_reconstruct::merge::{load_view, nearest_view, Merger};
-use genscan_reconstruct::{PointCloud, ProcamTriangulator, RangeImage};
+use genscan_reconstruct::{ProcamTriangulator, RangeImage};
 use image::RgbImage;
 use indicatif::{ProgressBar, ProgressStyle};
 use nalgebra::{Point3, Vector3};
@@ -29,8 +28,8 @@ use crate::cli::decode::{CaptureArgs, DecoderArgs};
 use crate::cli::shadow::ShadowTriangulateArgs;
 use crate::report::render;
 use crate::report::{self, CaptureSection, Figure};
+use genscan_reconstruct::segment::{Segmentation, Segmenter};
 use output::Staging;
-use segment::{Segmentation, Segmenter};
 
 pub type BoxError = Box<dyn std::error::Error + Send + Sync>;
 
@@ -100,6 +99,26 @@ struct CaptureOutcome {
     calib: Calibration,
 }
 
+/// How many object points `scan` and `fit` give the fitter by default.
+pub const DEFAULT_MAX_FIT_POINTS: usize = 3000;
+
+/// A spinner saying `what` with the elapsed time, on stderr while it is a
+/// terminal (None otherwise, so logs and pipes stay clean); it clears when
+/// dropped.
+pub fn spinner(what: &str) -> Option<ProgressBar> {
+    if !std::io::stderr().is_terminal() {
+        return None;
+    }
+    let pb = ProgressBar::new_spinner().with_finish(indicatif::ProgressFinish::AndClear);
+    pb.set_style(
+        ProgressStyle::with_template("{spinner} {msg} {elapsed}")
+            .unwrap_or(ProgressStyle::default_spinner()),
+    );
+    pb.set_message(what.to_string());
+    pb.enable_steady_tick(Duration::from_millis(120));
+    Some(pb)
+}
+
 /// Stage log: a line per stage with its wall time.
 struct Stages {
     log: bool,
@@ -110,15 +129,8 @@ struct Stages {
 impl Stages {
     /// Starts a stage; long ones show a spinner when stderr is a terminal.
     fn begin(&mut self, what: &str, long: bool) -> Instant {
-        if long && self.log && std::io::stderr().is_terminal() {
-            let pb = ProgressBar::new_spinner();
-            pb.set_style(
-                ProgressStyle::with_template("{spinner} {msg} {elapsed}")
-                    .unwrap_or(ProgressStyle::default_spinner()),
-            );
-            pb.set_message(what.to_string());
-            pb.enable_steady_tick(Duration::from_millis(120));
-            self.spinner = Some(pb);
+        if long && self.log {
+            self.spinner = spinner(what);
         }
         Instant::now()
     }
@@ -580,29 +592,6 @@ fn sensors_of(outcomes: &[CaptureOutcome], poses: &[Pose]) -> Vec<Sensor> {
         .collect()
 }
 
-/// The object's points at an even density for the fitter: the paper's Φ
-/// (eq. 4) weighs every data point alike, so a perspective scan's denser
-/// near side would otherwise pull the fit. A voxel grid (one averaged point
-/// per cell) whose size grows until at most `max` points remain; clouds
-/// already small enough are kept as they are.
-fn even_sample(object: &PointCloud, max: usize) -> Result<(PointCloud, Option<f64>), BoxError> {
-    use genscan_reconstruct::filters::VoxelGrid;
-    let max = max.max(100);
-    if object.len() <= max {
-        return Ok((object.clone(), None));
-    }
-    let spacing = genscan_reconstruct::spatial::median_spacing(&object.points, 1)?;
-    let mut size = spacing * (object.len() as f64 / max as f64).sqrt();
-    for _ in 0..8 {
-        let c = VoxelGrid::new(size).downsample(object)?;
-        if c.len() <= max {
-            return Ok((c, Some(size)));
-        }
-        size *= (c.len() as f64 / max as f64).sqrt().max(1.05);
-    }
-    Ok((VoxelGrid::new(size).downsample(object)?, Some(size)))
-}
-
 /// Distance from each point to the model surface: the nearest of 256 × 256
 /// samples, refined by the tangent plane there (so the sample spacing does
 /// not show up as error), falling back to the Euclidean distance beyond the
@@ -898,7 +887,8 @@ pub fn scan(cfg: &ScanConfig) -> Result<ScanOutcome, BoxError> {
 
     // Fit.
     let t0 = st.begin(&format!("fit hierarchy {}", cfg.hierarchy.name), true);
-    let (fit_cloud, voxel) = even_sample(&object, cfg.max_fit_points)?;
+    let (fit_cloud, voxel) =
+        genscan_reconstruct::filters::VoxelGrid::even_sample(&object, cfg.max_fit_points, false)?;
     let pts: Vec<[f64; 3]> = fit_cloud.points.iter().map(|p| [p.x, p.y, p.z]).collect();
     let sensors = sensors_of(&outcomes, &merged.poses);
     let fit: FitResult = Fitter::new(cfg.fit.clone())

@@ -365,3 +365,117 @@ fn fit_recovers_the_blend_through_the_cli() {
     let err = fit_error_through_the_cli("blend", &truth, &pts);
     assert!(err <= 0.5, "blend error {err:.3} %");
 }
+
+/// The side lengths of the box around a model's surface.
+fn model_extent(f: &genscan_fit::file::ModelFile) -> [f64; 3] {
+    let mesh = f.model.tessellate(24, 24);
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for v in &mesh.vertices {
+        for k in 0..3 {
+            lo[k] = lo[k].min(v[k]);
+            hi[k] = hi[k].max(v[k]);
+        }
+    }
+    [hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]]
+}
+
+#[test]
+fn fit_on_a_range_image_removes_the_desk_and_fits_what_stands_on_it() {
+    use crate::util::s;
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let cap = d.join("cap");
+    ok(&[
+        "synth",
+        "graycode",
+        "--preset",
+        "sphere-on-desk",
+        "--size",
+        "160x120",
+        "--out",
+        s(&cap),
+    ]);
+    let range = d.join("range.exr");
+    let calib = cap.join("rig.calib.json");
+    ok(&[
+        "triangulate",
+        s(&cap),
+        "--calib",
+        s(&calib),
+        "-o",
+        s(&range),
+    ]);
+    let model = d.join("sphere.model.json");
+    let out = ok(&[
+        "fit",
+        s(&range),
+        "--hierarchy",
+        "superquadric",
+        "-o",
+        s(&model),
+    ]);
+    assert!(out.contains("removed plane of"), "{out}");
+    // The sphere is 120 mm across and seen from above; the desk spans
+    // the whole view (several hundred mm).
+    let f = genscan_fit::file::ModelFile::read(&model).unwrap();
+    let extent = model_extent(&f);
+    assert!(
+        extent.iter().all(|&e| (60.0..180.0).contains(&e)),
+        "{extent:?}\n{out}"
+    );
+
+    // The same points as a cloud, whose viewpoint fit cannot know: a
+    // warning by default, the desk taken away when asked.
+    let cloud = d.join("range.ply");
+    ok(&["convert", s(&range), s(&cloud)]);
+    let few = ["--max-fit-points", "300", "-o", s(&model)];
+    let mut args = vec!["fit", s(&cloud), "--hierarchy", "superquadric"];
+    args.extend(few);
+    let o = crate::util::run(&args);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("warning:") && stderr.contains("--support remove"),
+        "{stderr}"
+    );
+    args.extend(["--support", "remove"]);
+    let out = ok(&args);
+    assert!(out.contains("removed plane of"), "{out}");
+    let f = genscan_fit::file::ModelFile::read(&model).unwrap();
+    let extent = model_extent(&f);
+    assert!(extent.iter().all(|&e| e < 180.0), "{extent:?}\n{out}");
+}
+
+#[test]
+fn a_large_cloud_is_subsampled_and_fits_as_with_the_option_given() {
+    let dir = tempfile::tempdir().unwrap();
+    // 250,000 points on an ellipsoid (a Fibonacci lattice).
+    let n = 250_000;
+    let golden = std::f64::consts::PI * (3.0 - 5f64.sqrt());
+    let pts: Vec<[f64; 3]> = (0..n)
+        .map(|i| {
+            let z = 1.0 - 2.0 * (i as f64 + 0.5) / n as f64;
+            let (r, t) = ((1.0 - z * z).sqrt(), golden * i as f64);
+            [
+                50.0 * r * t.cos() + 10.0,
+                30.0 * r * t.sin(),
+                40.0 * z + 300.0,
+            ]
+        })
+        .collect();
+    let (out, by_default) = fit_cloud(dir.path(), "big", &pts, "superquadric", &[]);
+    assert!(out.contains("of 250000 points"), "{out}");
+    let (_, explicit) = fit_cloud(
+        dir.path(),
+        "big",
+        &pts,
+        "superquadric",
+        &["--max-fit-points", "20000"],
+    );
+    assert_eq!(by_default.to_json(), explicit.to_json());
+    let extent = model_extent(&by_default);
+    for (e, truth) in extent.iter().zip([100.0, 60.0, 80.0]) {
+        assert!((e - truth).abs() < 0.02 * truth, "{extent:?}");
+    }
+}
