@@ -95,7 +95,27 @@ fn fit_refuses_bad_input() {
         "-o",
         model.to_str().unwrap(),
     ]);
-    assert!(e.contains("1 points"), "{e}");
+    // The fitter's complaint names the cloud it is about.
+    assert!(e.contains("1 points") && e.contains("one.ply"), "{e}");
+    let labels = dir.path().join("labels.txt");
+    std::fs::write(&labels, "body\nhandle\n").unwrap();
+    let twelve = dir.path().join("twelve.ply");
+    let pts: Vec<[f64; 3]> = (0..12).map(|i| [i as f64, (i * i) as f64, 1.0]).collect();
+    write_ascii_ply(&twelve, &pts);
+    let e = fails(&[
+        "fit",
+        twelve.to_str().unwrap(),
+        "--hierarchy",
+        "cup",
+        "--segmentation",
+        labels.to_str().unwrap(),
+        "-o",
+        model.to_str().unwrap(),
+    ]);
+    assert!(
+        e.contains("labels.txt") && e.contains("2 labels") && e.contains("12 points"),
+        "{e}"
+    );
     for (flag, value) in [
         ("--q", "-1"),
         ("--global-level-weight", "0"),
