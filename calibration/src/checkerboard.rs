@@ -133,16 +133,15 @@ impl CheckerboardDetector {
     /// size afterwards. Images of 1000–2000 px whose board is not found at
     /// half size (small, far boards) are searched again at full size.
     fn saddle_grid(&self, frame: &Frame, board: &BoardSpec) -> Result<Vec<Point2<f64>>, Miss> {
-        let full = Plane::from_frame(frame);
-        let big = full.width.max(full.height);
+        let big = frame.width.max(frame.height);
         if big < 1000 {
-            return search_plane(&full, board, 1.0);
+            return search_plane(&Plane::from_frame(frame), board, 1.0);
         }
-        let half = search_plane(&full.half(), board, 2.0);
+        let half = search_plane(&Plane::half_of_frame(frame), board, 2.0);
         if big > 2000 || half.is_ok() {
             return half;
         }
-        search_plane(&full, board, 1.0)
+        search_plane(&Plane::from_frame(frame), board, 1.0)
     }
 
     /// The board's corners from the `calib-targets` detector (ChESS
@@ -349,15 +348,19 @@ fn canonical_order(mut g: Vec<Point2<f64>>, b: &BoardSpec, frame: &Frame) -> Vec
 
 /// Whether the corner square outside corner 0 is darker than the one outside
 /// the last corner (on a board with cols + rows odd these two differ in
-/// colour; the two squares diagonal at one corner never do).
+/// colour; the two squares diagonal at one corner never do). Each is read
+/// from its diagonal neighbour inside the grid, the square between the
+/// first (last) two corners of the first (last) two rows: that one lies
+/// between found corners, so it is in the image even where the board's
+/// outer squares are cut by the image edge.
 fn outer_square_is_dark(g: &[Point2<f64>], b: &BoardSpec, frame: &Frame) -> bool {
     let n = g.len();
     let (p0, pl) = (g[0], g[n - 1]);
     let (ex0, ey0) = (g[1] - p0, g[b.cols] - p0);
     let (exl, eyl) = (pl - g[n - 2], pl - g[n - 1 - b.cols]);
-    let out0 = p0 - 0.5 * ex0 - 0.5 * ey0;
-    let outl = pl + 0.5 * exl + 0.5 * eyl;
-    mean_around(frame, out0, ex0, ey0) < mean_around(frame, outl, exl, eyl)
+    let in0 = p0 + 0.5 * (g[b.cols + 1] - p0);
+    let inl = pl + 0.5 * (g[n - 2 - b.cols] - pl);
+    mean_around(frame, in0, ex0, ey0) < mean_around(frame, inl, exl, eyl)
 }
 
 fn mean_around(f: &Frame, c: Point2<f64>, ex: Vector2<f64>, ey: Vector2<f64>) -> f64 {
@@ -423,24 +426,38 @@ pub fn refine_corner(
     eps: f64,
 ) -> Point2<f64> {
     let h = half as i64;
+    let side = 2 * half + 3;
+    // The Gaussian weights over the window, and the resampled patch (one
+    // pixel wider each side for the central differences): every sample of
+    // an iteration shares q's sub-pixel offset, so neighbouring patch
+    // samples are the bilinear values one pixel apart.
+    let weights: Vec<f64> = (-h..=h)
+        .flat_map(|j| {
+            (-h..=h).map(move |i| {
+                let (nx, ny) = (i as f64 / h as f64, j as f64 / h as f64);
+                (-(nx * nx + ny * ny)).exp()
+            })
+        })
+        .collect();
+    let mut patch: Vec<Option<f64>> = vec![None; side * side];
     let mut q = start;
     for _ in 0..max_iter {
+        for (k, slot) in patch.iter_mut().enumerate() {
+            let (i, j) = ((k % side) as i64 - h - 1, (k / side) as i64 - h - 1);
+            *slot = bilinear(f, q.x + i as f64, q.y + j as f64);
+        }
+        let at = |i: i64, j: i64| patch[((j + h + 1) as usize) * side + (i + h + 1) as usize];
         let mut a = Matrix2::zeros();
         let mut bv = Vector2::zeros();
         for j in -h..=h {
             for i in -h..=h {
-                let (px, py) = (q.x + i as f64, q.y + j as f64);
-                let (Some(l), Some(r), Some(u), Some(d)) = (
-                    bilinear(f, px - 1.0, py),
-                    bilinear(f, px + 1.0, py),
-                    bilinear(f, px, py - 1.0),
-                    bilinear(f, px, py + 1.0),
-                ) else {
+                let (Some(l), Some(r), Some(u), Some(d)) =
+                    (at(i - 1, j), at(i + 1, j), at(i, j - 1), at(i, j + 1))
+                else {
                     continue;
                 };
                 let g = Vector2::new(0.5 * (r - l), 0.5 * (d - u));
-                let (nx, ny) = (i as f64 / h as f64, j as f64 / h as f64);
-                let w = (-(nx * nx + ny * ny)).exp();
+                let w = weights[((j + h) * (2 * h + 1) + i + h) as usize];
                 let ggt = g * g.transpose() * w;
                 a += ggt;
                 // Offsets relative to q keep the numbers small.

@@ -11,7 +11,7 @@
 //! one at a time, since one bad view inflates every other view's error.
 
 use crate::camera_calib::{CameraCalibration, CameraCalibrator, ViewObservation};
-use crate::CalibError;
+use crate::{CalibError, Camera, Pose};
 
 /// Settings of the rejection loop.
 #[derive(Debug, Clone, Copy)]
@@ -96,9 +96,20 @@ impl OutlierRejection {
             .collect();
         let mut dropped = Vec::new();
         let mut suspect = vec![false; views.len()];
+        // Each round starts from the last one's camera and the poses of
+        // the views it keeps.
+        let mut warm: Option<(Camera, Vec<(usize, Pose)>)> = None;
         for round in 0.. {
             let (subset, index) = subset(views, &kept);
-            let mut r = cal.solve(&subset, size)?;
+            let start = warm.take().map(|(cam, poses)| {
+                let kept_poses = poses
+                    .into_iter()
+                    .filter(|(v, _)| index.contains(v))
+                    .map(|(_, p)| p)
+                    .collect();
+                (cam, kept_poses)
+            });
+            let mut r = cal.solve_from(&subset, size, start)?;
             let more = round + 1 < self.max_rounds
                 && (self.drop_corners(&r, views, &index, &mut kept, &mut suspect, &mut dropped)
                     || self.drop_view(&r, views, &index, &mut kept, &mut dropped));
@@ -107,6 +118,7 @@ impl OutlierRejection {
                 r.dropped = dropped;
                 return Ok(r);
             }
+            warm = Some((r.camera, index.iter().copied().zip(r.poses).collect()));
         }
         unreachable!("the loop returns")
     }

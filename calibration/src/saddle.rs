@@ -63,20 +63,16 @@ impl Plane {
         let k: Vec<f32> = k.iter().map(|v| v / s).collect();
         let (w, h) = (self.width as i64, self.height as i64);
         let mut tmp = vec![0.0f32; self.data.len()];
-        // Interior pixels as one multiply-add of a shifted row per tap (the
-        // same sums in the same order as per pixel, but vectorised); the
-        // `r` pixels at each end clamp their taps to the border.
+        // Interior pixels as the taps' weighted sum of shifted rows (see
+        // `weighted_rows`); the `r` pixels at each end clamp their taps to
+        // the border.
         let inner = (w - 2 * r).max(0) as usize;
         for y in 0..h {
             let row = &self.data[(y * w) as usize..((y + 1) * w) as usize];
             let dst = &mut tmp[(y * w) as usize..((y + 1) * w) as usize];
             if inner > 0 {
-                for (t, kv) in k.iter().enumerate() {
-                    let src = &row[t..t + inner];
-                    for (d, s) in dst[r as usize..r as usize + inner].iter_mut().zip(src) {
-                        *d += kv * s;
-                    }
-                }
+                let shifted: Vec<&[f32]> = (0..k.len()).map(|t| &row[t..t + inner]).collect();
+                weighted_rows(&mut dst[r as usize..r as usize + inner], &k, &shifted);
             }
             for x in (0..w).filter(|&x| inner == 0 || x < r || x >= w - r) {
                 let mut acc = 0.0;
@@ -89,14 +85,17 @@ impl Plane {
         }
         let mut out = vec![0.0f32; self.data.len()];
         for y in 0..h {
-            for (t, kv) in k.iter().enumerate() {
-                let yy = (y + t as i64 - r).clamp(0, h - 1);
-                let src = &tmp[(yy * w) as usize..((yy + 1) * w) as usize];
-                let dst = &mut out[(y * w) as usize..((y + 1) * w) as usize];
-                for (d, s) in dst.iter_mut().zip(src) {
-                    *d += kv * s;
-                }
-            }
+            let rows: Vec<&[f32]> = (0..k.len() as i64)
+                .map(|t| {
+                    let yy = (y + t - r).clamp(0, h - 1);
+                    &tmp[(yy * w) as usize..((yy + 1) * w) as usize]
+                })
+                .collect();
+            weighted_rows(
+                &mut out[(y * w) as usize..((y + 1) * w) as usize],
+                &k,
+                &rows,
+            );
         }
         Plane {
             width: self.width,
@@ -105,24 +104,57 @@ impl Plane {
         }
     }
 
-    /// Half-size image (2×2 means), for the coarse scale of large images.
-    pub fn half(&self) -> Plane {
-        let (w, h) = (self.width / 2, self.height / 2);
-        let mut data = Vec::with_capacity(w * h);
-        for y in 0..h {
-            for x in 0..w {
-                let s = self.at(2 * x, 2 * y)
-                    + self.at(2 * x + 1, 2 * y)
-                    + self.at(2 * x, 2 * y + 1)
-                    + self.at(2 * x + 1, 2 * y + 1);
-                data.push(0.25 * s);
+    /// The half-size image of a frame (2×2 means), for the coarse scale of
+    /// large images; read from the frame directly (no full-size copy).
+    pub fn half_of_frame(f: &Frame) -> Plane {
+        half_of(&f.data, f.width as usize, f.height as usize)
+    }
+}
+
+/// `dst[i] = Σₜ k[t]·rows[t][i]`, summed in tap order. Blocks of
+/// [`LANES`] outputs accumulate in registers over all taps before being
+/// stored once (a pass per tap would load and store every output again
+/// for each tap); the sums are the very ones of a per-pixel loop.
+fn weighted_rows(dst: &mut [f32], k: &[f32], rows: &[&[f32]]) {
+    const LANES: usize = 16;
+    let n = dst.len();
+    let mut x = 0;
+    while x + LANES <= n {
+        let mut acc = [0.0f32; LANES];
+        for (kv, row) in k.iter().zip(rows) {
+            let src: &[f32; LANES] = row[x..x + LANES].try_into().expect("a full block");
+            for (a, s) in acc.iter_mut().zip(src) {
+                *a += kv * s;
             }
         }
-        Plane {
-            width: w,
-            height: h,
-            data,
+        dst[x..x + LANES].copy_from_slice(&acc);
+        x += LANES;
+    }
+    for (i, d) in dst.iter_mut().enumerate().skip(x) {
+        let mut acc = 0.0;
+        for (kv, row) in k.iter().zip(rows) {
+            acc += kv * row[i];
         }
+        *d = acc;
+    }
+}
+
+/// 2×2 means of a `width × height` row-major image.
+fn half_of(data: &[f32], width: usize, height: usize) -> Plane {
+    let (w, h) = (width / 2, height / 2);
+    let mut out = Vec::with_capacity(w * h);
+    for y in 0..h {
+        let top = &data[2 * y * width..(2 * y + 1) * width];
+        let bottom = &data[(2 * y + 1) * width..(2 * y + 2) * width];
+        out.extend((0..w).map(|x| {
+            let s = top[2 * x] + top[2 * x + 1] + bottom[2 * x] + bottom[2 * x + 1];
+            0.25 * s
+        }));
+    }
+    Plane {
+        width: w,
+        height: h,
+        data: out,
     }
 }
 
@@ -143,10 +175,9 @@ pub fn saddle_response(smooth: &Plane, sigma: f64) -> Plane {
             let ixx = mid[x + 1] - 2.0 * c + mid[x - 1];
             let iyy = down[x] - 2.0 * c + up[x];
             let ixy = 0.25 * (down[x + 1] - down[x - 1] - up[x + 1] + up[x - 1]);
-            let d = ixy * ixy - ixx * iyy;
-            if d > 0.0 {
-                dst[x] = scale * d.sqrt();
-            }
+            // Branch-free (0 where not a saddle), so the loop vectorises.
+            let d = (ixy * ixy - ixx * iyy).max(0.0);
+            dst[x] = scale * d.sqrt();
         }
     }
     Plane {
@@ -228,18 +259,16 @@ impl SaddleFinder {
                 if (v as f64) < self.min_response {
                     continue;
                 }
-                let mut is_max = true;
-                'n: for yy in y - rad..=y + rad {
-                    for xx in x - rad..=x + rad {
-                        let u = resp.at(xx, yy);
-                        // Ties: keep the first in scan order.
-                        if u > v || (u == v && (yy, xx) < (y, x)) {
-                            is_max = false;
-                            break 'n;
-                        }
-                    }
-                }
-                if is_max {
+                // Ties: keep the first in scan order.
+                let beaten = |xx: usize, yy: usize| {
+                    let u = resp.at(xx, yy);
+                    u > v || (u == v && (yy, xx) < (y, x))
+                };
+                // The 8 neighbours first: most pixels of a slope fail there.
+                let near = (y - 1..=y + 1).any(|yy| (x - 1..=x + 1).any(|xx| beaten(xx, yy)));
+                if !near
+                    && !(y - rad..=y + rad).any(|yy| (x - rad..=x + rad).any(|xx| beaten(xx, yy)))
+                {
                     let dx = quad_offset(resp.at(x - 1, y), v, resp.at(x + 1, y));
                     let dy = quad_offset(resp.at(x, y - 1), v, resp.at(x, y + 1));
                     out.push((Point2::new(x as f64 + dx, y as f64 + dy), v as f64));
@@ -285,6 +314,29 @@ pub fn ring_lines(img: &Plane, p: Point2<f64>, min_contrast: f64) -> Option<[Vec
     best
 }
 
+/// Samples on a test circle: one per pixel of its length, within bounds.
+const MIN_SAMPLES: usize = 16;
+const MAX_SAMPLES: usize = 96;
+
+/// (cos, sin) of the sample angles k·2π/n of a circle of n samples, for
+/// every n of [`MIN_SAMPLES`]..=[`MAX_SAMPLES`] (computed once: the circle
+/// tests run on thousands of candidates per image).
+fn circle_directions() -> &'static [Vec<(f64, f64)>] {
+    static DIRS: std::sync::OnceLock<Vec<Vec<(f64, f64)>>> = std::sync::OnceLock::new();
+    DIRS.get_or_init(|| {
+        (MIN_SAMPLES..=MAX_SAMPLES)
+            .map(|n| {
+                (0..n)
+                    .map(|k| {
+                        let a = k as f64 * std::f64::consts::TAU / n as f64;
+                        (a.cos(), a.sin())
+                    })
+                    .collect()
+            })
+            .collect()
+    })
+}
+
 /// One circle of radius `r`: boundaries of four alternating sectors, paired
 /// into two lines through the centre.
 pub fn ring_at(
@@ -293,32 +345,38 @@ pub fn ring_at(
     r: f64,
     min_contrast: f64,
 ) -> Option<[Vector2<f64>; 2]> {
-    let n = ((2.0 * std::f64::consts::PI * r).ceil() as usize).clamp(16, 96);
-    let mut v = Vec::with_capacity(n);
-    for k in 0..n {
-        let a = k as f64 * std::f64::consts::TAU / n as f64;
-        v.push(img.sample(p.x + r * a.cos(), p.y + r * a.sin())?);
+    let n = ((2.0 * std::f64::consts::PI * r).ceil() as usize).clamp(MIN_SAMPLES, MAX_SAMPLES);
+    let dirs = &circle_directions()[n - MIN_SAMPLES];
+    let mut v = [0.0; MAX_SAMPLES];
+    for (slot, (c, s)) in v.iter_mut().zip(dirs) {
+        *slot = img.sample(p.x + r * c, p.y + r * s)?;
     }
-    let mut s = v.clone();
-    s.sort_by(f64::total_cmp);
-    let (lo, hi) = (s[n / 10], s[n - 1 - n / 10]);
+    let v = &v[..n];
+    // The 10 % and 90 % order statistics.
+    let mut s = [0.0; MAX_SAMPLES];
+    let s = &mut s[..n];
+    s.copy_from_slice(v);
+    let lo = *s.select_nth_unstable_by(n / 10, f64::total_cmp).1;
+    let hi = *s.select_nth_unstable_by(n - 1 - n / 10, f64::total_cmp).1;
     if hi - lo < min_contrast {
         return None;
     }
     let mid = 0.5 * (lo + hi);
     // Boundary angles where the circle crosses the mid level.
-    let mut cross = Vec::new();
+    let mut cross = [0.0; 4];
+    let mut count = 0;
     for k in 0..n {
         let (a, b) = (v[k] - mid, v[(k + 1) % n] - mid);
         if (a > 0.0) != (b > 0.0) {
-            let t = a / (a - b);
-            cross.push((k as f64 + t) * std::f64::consts::TAU / n as f64);
-            if cross.len() > 4 {
+            if count == 4 {
                 return None;
             }
+            let t = a / (a - b);
+            cross[count] = (k as f64 + t) * std::f64::consts::TAU / n as f64;
+            count += 1;
         }
     }
-    if cross.len() != 4 {
+    if count != 4 {
         return None;
     }
     // Each sector spans a fair part of the circle (not a thin stripe).

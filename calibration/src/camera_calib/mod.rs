@@ -344,20 +344,22 @@ impl LeastSquares for CameraProblem<'_> {
     }
 
     /// JᵀJ is block-arrow shaped: the intrinsics touch every row, a
-    /// view's pose only that view's rows. Each view's Jacobian (central
-    /// differences over the intrinsics and its 6 pose parameters, only on
-    /// its own points) is formed alone and its normal-equation blocks are
-    /// added in, never the mostly-zero full Jacobian.
+    /// view's pose only that view's rows. Each view's Jacobian (analytic,
+    /// over the intrinsics and its 6 pose parameters, only on its own
+    /// points; see [`jacobian`]) is formed alone and its normal-equation
+    /// blocks are added in, never the mostly-zero full Jacobian.
     fn normal_equations(&self, p: &[f64], r: &[f64]) -> (DMatrix<f64>, DVector<f64>) {
         let ni = self.mask.len();
         let n = p.len();
         let mut jtj = DMatrix::zeros(n, n);
         let mut g = DVector::zeros(n);
         let mut row = 0;
-        let mut buf = Vec::new();
         for v in 0..self.views.len() {
             let m = 2 * self.views[v].object_points.len();
-            let jv = self.view_jacobian(p, v, &mut buf);
+            let p6 = &p[ni + 6 * v..ni + 6 * v + 6];
+            let jv = self
+                .mask
+                .view_jacobian(&p[..ni], p6, &self.views[v].object_points);
             let rv = DVector::from_column_slice(&r[row..row + m]);
             let a = jv.tr_mul(&jv);
             let b = jv.tr_mul(&rv);
@@ -372,37 +374,6 @@ impl LeastSquares for CameraProblem<'_> {
             row += m;
         }
         (jtj, g)
-    }
-}
-
-impl CameraProblem<'_> {
-    /// View `v`'s rows of the Jacobian over the free intrinsics then its
-    /// 6 pose parameters.
-    fn view_jacobian(&self, p: &[f64], v: usize, buf: &mut Vec<f64>) -> DMatrix<f64> {
-        let ni = self.mask.len();
-        let m = 2 * self.views[v].object_points.len();
-        let mut j = DMatrix::zeros(m, ni + 6);
-        // The free intrinsics then the pose, as one local parameter vector.
-        let mut local: Vec<f64> = p[..ni].to_vec();
-        local.extend_from_slice(&p[ni + 6 * v..ni + 6 * v + 6]);
-        let mut minus = Vec::with_capacity(m);
-        let eval = |local: &[f64], out: &mut Vec<f64>| {
-            out.clear();
-            self.view_residuals(&self.mask.camera(&local[..ni]), &local[ni..], v, out);
-        };
-        for k in 0..ni + 6 {
-            let x = local[k];
-            let h = crate::lm::step(x);
-            local[k] = x + h;
-            eval(&local, buf);
-            local[k] = x - h;
-            eval(&local, &mut minus);
-            local[k] = x;
-            for i in 0..m {
-                j[(i, k)] = (buf[i] - minus[i]) / (2.0 * h);
-            }
-        }
-        j
     }
 }
 
@@ -476,8 +447,23 @@ impl CameraCalibrator {
         views: &[ViewObservation],
         size: (u32, u32),
     ) -> Result<CameraCalibration, CalibError> {
+        self.solve_from(views, size, None)
+    }
+
+    /// One solve, from `warm` (a camera of the model and one pose per
+    /// view: the previous solve of a rejection round, whose optimum moved
+    /// only by the points dropped) or else from [`Self::start`].
+    pub(crate) fn solve_from(
+        &self,
+        views: &[ViewObservation],
+        size: (u32, u32),
+        warm: Option<(Camera, Vec<Pose>)>,
+    ) -> Result<CameraCalibration, CalibError> {
         check_views(views)?;
-        let (cam0, poses0) = self.start(views, size)?;
+        let (cam0, poses0) = match warm {
+            Some(w) if w.1.len() == views.len() => w,
+            _ => self.start(views, size)?,
+        };
         let mask = IntrinsicMask::new(self, &cam0);
         let problem = CameraProblem { mask: &mask, views };
         let mut start = mask.pack_camera(&cam0);
@@ -644,5 +630,6 @@ pub fn outlier_views(view_rms: &[f64], factor: f64) -> Vec<usize> {
         .collect()
 }
 
+mod jacobian;
 #[cfg(test)]
 pub(crate) mod tests;
