@@ -382,7 +382,9 @@ fn mean_around(f: &Frame, c: Point2<f64>, ex: Vector2<f64>, ey: Vector2<f64>) ->
     }
 }
 
-fn min_spacing(g: &[Point2<f64>], b: &BoardSpec) -> f64 {
+/// The smallest distance between neighbouring corners of a grid of `b`
+/// (corners in row-major order).
+pub fn min_spacing(g: &[Point2<f64>], b: &BoardSpec) -> f64 {
     let mut m = f64::INFINITY;
     for r in 0..b.rows {
         for c in 0..b.cols {
@@ -403,7 +405,8 @@ fn bilinear(f: &Frame, x: f64, y: f64) -> Option<f64> {
     if !(x >= 0.0 && y >= 0.0 && x <= (f.width - 1) as f64 && y <= (f.height - 1) as f64) {
         return None;
     }
-    let (x0, y0) = (x.floor() as u32, y.floor() as u32);
+    // x, y ≥ 0 here: truncation is the floor (and no libm call).
+    let (x0, y0) = (x as u32, y as u32);
     let (x1, y1) = ((x0 + 1).min(f.width - 1), (y0 + 1).min(f.height - 1));
     let (ax, ay) = (x - x0 as f64, y - y0 as f64);
     let g = |x, y| f.get(x, y) as f64;

@@ -27,6 +27,22 @@ pub trait LeastSquares {
         let g = j.tr_mul(&DVector::from_column_slice(r));
         (j.tr_mul(&j), g)
     }
+    /// The damped step: δ solving (JᵀJ + λ·D) δ = −g with D = diag(JᵀJ)
+    /// (each floored at 1e-12); `None` when that matrix is not positive
+    /// definite. The default factors the whole matrix; problems with block
+    /// structure override it.
+    fn damped_step(
+        &self,
+        jtj: &DMatrix<f64>,
+        g: &DVector<f64>,
+        lambda: f64,
+    ) -> Option<DVector<f64>> {
+        let mut a = jtj.clone();
+        for i in 0..a.nrows() {
+            a[(i, i)] += lambda * jtj[(i, i)].max(1e-12);
+        }
+        Some(a.cholesky()?.solve(&(-g)))
+    }
 }
 
 /// Central-difference Jacobian columns `cols` of `f` at `p`; the other
@@ -140,16 +156,11 @@ impl LevenbergMarquardt {
             }
             // Marquardt scaling: damp along diag(JᵀJ) so parameters of very
             // different scales (pixels vs radians) are treated alike.
-            let mut a = jtj.clone();
-            for i in 0..n {
-                a[(i, i)] += lambda * jtj[(i, i)].max(1e-12);
-            }
-            let Some(ch) = a.cholesky() else {
+            let Some(delta) = problem.damped_step(&jtj, &g, lambda) else {
                 lambda *= nu;
                 nu *= 2.0;
                 continue;
             };
-            let delta = ch.solve(&(-&g));
             let pnorm = p.iter().map(|v| v * v).sum::<f64>().sqrt();
             if delta.norm() <= self.step_tolerance * (pnorm + self.step_tolerance) {
                 break;

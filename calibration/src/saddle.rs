@@ -43,7 +43,8 @@ impl Plane {
         if !(x >= 0.0 && y >= 0.0 && x <= w - 1.0 && y <= h - 1.0) {
             return None;
         }
-        let (x0, y0) = (x.floor() as usize, y.floor() as usize);
+        // x, y ≥ 0 here: truncation is the floor (and no libm call).
+        let (x0, y0) = (x as usize, y as usize);
         let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
         let (ax, ay) = (x - x0 as f64, y - y0 as f64);
         let g = |x, y| self.at(x, y) as f64;

@@ -10,6 +10,7 @@
 
 use genscan_acquire::frames::Frame;
 use genscan_calibration::camera_calib::BoardSpec;
+use genscan_calibration::checkerboard::min_spacing;
 use genscan_calibration::{Camera, Distortion, Pose};
 use image::codecs::jpeg::JpegEncoder;
 use image::{DynamicImage, GrayImage};
@@ -73,6 +74,18 @@ pub struct BoardPhoto {
     pub corners: Vec<Option<Point2<f64>>>,
     /// Every corner at least 3 px inside the image.
     pub fully_visible: bool,
+    /// Part of the board's outer row of squares lies outside the image
+    /// (the image edge cuts the board).
+    pub cut_by_edge: bool,
+}
+
+/// An image side, for [`BoardPhotos::edge_view`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Side {
+    Left,
+    Right,
+    Top,
+    Bottom,
 }
 
 impl BoardPhotos {
@@ -80,6 +93,91 @@ impl BoardPhotos {
     /// optical axis (its edge may leave the image), tilted up to
     /// `max_tilt_deg` about a random in-plane axis, turned any way.
     pub fn random_view(&self, seed: u64) -> BoardPhoto {
+        self.render(&self.random_pose(seed), seed)
+    }
+
+    /// A random view moved across the image until the inner corners
+    /// nearest one image side (two sides, at a corner of the image, in a
+    /// third of the views) lie 4 px to one square from that edge: the
+    /// board's outer squares are cut by the edge while, where the board
+    /// fits, every inner corner stays in the image. All drawn from `seed`.
+    pub fn edge_view(&self, seed: u64) -> BoardPhoto {
+        let mut pose = self.random_pose(seed);
+        let u = |k: u64| uniform(seed, 0xED6E, k, 0);
+        let sides = [Side::Left, Side::Right, Side::Top, Side::Bottom];
+        let first = sides[(4.0 * u(0)) as usize % 4];
+        let mut cut = vec![first];
+        if u(1) < 1.0 / 3.0 {
+            let across = match first {
+                Side::Left | Side::Right => [Side::Top, Side::Bottom],
+                Side::Top | Side::Bottom => [Side::Left, Side::Right],
+            };
+            cut.push(across[(u(2) < 0.5) as usize]);
+        }
+        let margins: Vec<f64> = (0..cut.len()).map(|i| u(3 + i as u64)).collect();
+        // Shifting the board sideways at its depth moves its image almost
+        // rigidly; a few rounds absorb the lens distortion.
+        for _ in 0..4 {
+            let Some(corners) = self.inner_corners(&pose) else {
+                break;
+            };
+            let spacing = min_spacing(&corners, &self.board);
+            for (side, m) in cut.iter().zip(&margins) {
+                let margin = 4.0 + m * (spacing - 4.0).max(0.0);
+                let (shift, depth) = self.shift_to_edge(&pose, &corners, *side, margin);
+                let t = &mut pose.translation;
+                match side {
+                    Side::Left | Side::Right => t.x += shift * depth / self.camera.fx,
+                    Side::Top | Side::Bottom => t.y += shift * depth / self.camera.fy,
+                }
+            }
+        }
+        self.render(&pose, seed)
+    }
+
+    /// The inner corners' pixels at `pose`; `None` when one is behind the
+    /// camera.
+    fn inner_corners(&self, pose: &Pose) -> Option<Vec<Point2<f64>>> {
+        self.board
+            .object_points()
+            .iter()
+            .map(|p| self.camera.project(&pose.apply(p)).ok())
+            .collect()
+    }
+
+    /// The pixel shift along `side`'s axis that puts the corner nearest
+    /// that side `margin` px inside it, and that corner's depth.
+    fn shift_to_edge(
+        &self,
+        pose: &Pose,
+        corners: &[Point2<f64>],
+        side: Side,
+        margin: f64,
+    ) -> (f64, f64) {
+        let (w, h) = (self.camera.width as f64, self.camera.height as f64);
+        let key = |p: &Point2<f64>| match side {
+            Side::Left => p.x,
+            Side::Right => -p.x,
+            Side::Top => p.y,
+            Side::Bottom => -p.y,
+        };
+        let (i, p) = corners
+            .iter()
+            .enumerate()
+            .min_by(|a, b| key(a.1).total_cmp(&key(b.1)))
+            .expect("a board has corners");
+        let depth = pose.apply(&self.board.object_points()[i]).z;
+        let shift = match side {
+            Side::Left => margin - p.x,
+            Side::Right => (w - 1.0 - margin) - p.x,
+            Side::Top => margin - p.y,
+            Side::Bottom => (h - 1.0 - margin) - p.y,
+        };
+        (shift, depth)
+    }
+
+    /// A random pose, all drawn from `seed`: see [`Self::random_view`].
+    fn random_pose(&self, seed: u64) -> Pose {
         let mut k = 0u64;
         let mut u = || {
             k += 1;
@@ -98,8 +196,7 @@ impl BoardPhotos {
             0.0,
         );
         let shift = Vector3::new(0.6 * dist * (u() - 0.5), 0.45 * dist * (u() - 0.5), dist);
-        let pose = Pose::new(*rot.matrix(), shift - rot * centre);
-        self.render(&pose, seed)
+        Pose::new(*rot.matrix(), shift - rot * centre)
     }
 
     /// The photo of the board at `pose`; `seed` keys light, defocus and
@@ -134,12 +231,39 @@ impl BoardPhotos {
             p.x > 3.0 && p.y > 3.0 && p.x < w as f64 - 4.0 && p.y < h as f64 - 4.0
         };
         let fully_visible = corners.iter().all(|c| c.as_ref().is_some_and(inside));
+        let cut_by_edge = self.outline(pose).iter().any(|p| {
+            p.is_none_or(|p| p.x < 0.0 || p.y < 0.0 || p.x > w as f64 - 1.0 || p.y > h as f64 - 1.0)
+        });
         BoardPhoto {
             frame,
             pose: *pose,
             corners,
             fully_visible,
+            cut_by_edge,
         }
+    }
+
+    /// Pixels along the outer edge of the board's squares (one square
+    /// beyond the inner corners), 8 per square; `None` behind the camera.
+    fn outline(&self, pose: &Pose) -> Vec<Option<Point2<f64>>> {
+        let b = &self.board;
+        // The outline's corners in inner-corner units, walked in turn.
+        let (c, r) = (b.cols as f64, b.rows as f64);
+        let ends = [(-1.0, -1.0), (c, -1.0), (c, r), (-1.0, r), (-1.0, -1.0)];
+        ends.windows(2)
+            .flat_map(|e| {
+                let ((u0, v0), (u1, v1)) = (e[0], e[1]);
+                let n = 8 * (u1 - u0).abs().max((v1 - v0).abs()) as usize;
+                (0..n).map(move |i| {
+                    let t = i as f64 / n as f64;
+                    (u0 + t * (u1 - u0), v0 + t * (v1 - v0))
+                })
+            })
+            .map(|(u, v)| {
+                let p = Point3::new(u * b.square, v * b.square, 0.0);
+                self.camera.project(&pose.apply(&p)).ok()
+            })
+            .collect()
     }
 
     /// Radiance of the board (dark squares 0.1, light 0.9, white margin

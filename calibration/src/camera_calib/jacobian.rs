@@ -9,7 +9,9 @@
 //! rotation in exponential coordinates" (2015), eq. (9):
 //! ∂R/∂ωᵢ = (ωᵢ[ω]ₓ + [ω × (I − R)eᵢ]ₓ)·R / |ω|².
 
-use nalgebra::{DMatrix, Matrix2x3, Matrix3, Point3, Rotation3, Vector2, Vector3};
+use nalgebra::{
+    DMatrix, DVector, Matrix2x3, Matrix3, Matrix6, Point3, Rotation3, Vector2, Vector3, Vector6,
+};
 
 use super::{IntrinsicMask, FX, FY, NQ};
 use crate::{Distortion, DistortionModel};
@@ -145,6 +147,55 @@ impl IntrinsicMask {
     }
 }
 
+/// The damped Levenberg–Marquardt step of the block-arrow system
+/// (intrinsics `ni` wide, then 6 pose parameters per view, poses not
+/// coupled to each other) by the Schur complement: the pose blocks C_v
+/// are eliminated, (A − Σ B_v C_v⁻¹ B_vᵀ)·δa = −g_a + Σ B_v C_v⁻¹ g_v is
+/// solved for the intrinsics and each δ_v = −C_v⁻¹ (g_v + B_vᵀ δa)
+/// follows; the damping λ·diag is added to A and every C_v first. The
+/// same step as factoring the whole matrix, at a cost linear in the views
+/// instead of cubic.
+pub(crate) fn schur_step(
+    ni: usize,
+    views: usize,
+    jtj: &DMatrix<f64>,
+    g: &DVector<f64>,
+    lambda: f64,
+) -> Option<DVector<f64>> {
+    let damped = |i: usize| jtj[(i, i)] + lambda * jtj[(i, i)].max(1e-12);
+    let mut s = jtj.view((0, 0), (ni, ni)).into_owned();
+    for i in 0..ni {
+        s[(i, i)] = damped(i);
+    }
+    let mut rhs = -g.rows(0, ni).into_owned();
+    // Per view: C_v's factor, B_v, and C_v⁻¹ g_v, kept for the back-substitution.
+    let mut blocks = Vec::with_capacity(views);
+    for v in 0..views {
+        let o = ni + 6 * v;
+        let mut c: Matrix6<f64> = jtj.fixed_view::<6, 6>(o, o).into_owned();
+        for i in 0..6 {
+            c[(i, i)] = damped(o + i);
+        }
+        let ch = c.cholesky()?;
+        let b = jtj.view((0, o), (ni, 6)).into_owned();
+        let gv = Vector6::from_iterator(g.rows(o, 6).iter().copied());
+        let cinv_gv = ch.solve(&gv);
+        // C_v⁻¹ B_vᵀ, 6 × ni.
+        let cinv_bt = ch.solve(&b.transpose());
+        s -= &b * &cinv_bt;
+        rhs += &b * cinv_gv;
+        blocks.push((cinv_bt, cinv_gv));
+    }
+    let da = s.cholesky()?.solve(&rhs);
+    let mut delta = DVector::zeros(ni + 6 * views);
+    delta.rows_mut(0, ni).copy_from(&da);
+    for (v, (cinv_bt, cinv_gv)) in blocks.iter().enumerate() {
+        let dv = -(cinv_gv + cinv_bt * &da);
+        delta.rows_mut(ni + 6 * v, 6).copy_from(&dv);
+    }
+    Some(delta)
+}
+
 #[cfg(test)]
 mod tests {
     use super::super::{pose_from6, push_residuals, CameraCalibrator};
@@ -152,6 +203,40 @@ mod tests {
     use crate::lm::numeric_jacobian;
     use crate::Camera;
     use nalgebra::Point2;
+
+    /// The Schur-complement step equals the step of the whole system.
+    #[test]
+    fn schur_step_matches_the_dense_solve() {
+        let (ni, views) = (9, 4);
+        let n = ni + 6 * views;
+        // A random block-arrow JᵀJ from a random sparse Jacobian.
+        let mut j = DMatrix::<f64>::zeros(40 * views, n);
+        let mut seed = 7u64;
+        let mut rnd = || {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
+        };
+        for v in 0..views {
+            for r in 40 * v..40 * (v + 1) {
+                for c in (0..ni).chain(ni + 6 * v..ni + 6 * v + 6) {
+                    j[(r, c)] = rnd();
+                }
+            }
+        }
+        let jtj = j.tr_mul(&j);
+        let g = DVector::from_fn(n, |_, _| rnd());
+        for lambda in [0.0, 1e-3, 10.0] {
+            let mut a = jtj.clone();
+            for i in 0..n {
+                a[(i, i)] += lambda * jtj[(i, i)];
+            }
+            let dense = a.cholesky().unwrap().solve(&(-&g));
+            let schur = schur_step(ni, views, &jtj, &g, lambda).unwrap();
+            assert!((dense - schur).amax() < 1e-9, "λ {lambda}");
+        }
+    }
 
     /// The analytic Jacobian matches central differences of the residuals
     /// for every model and mask, at a pose with a large and one with a

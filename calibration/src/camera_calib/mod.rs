@@ -375,6 +375,15 @@ impl LeastSquares for CameraProblem<'_> {
         }
         (jtj, g)
     }
+
+    fn damped_step(
+        &self,
+        jtj: &DMatrix<f64>,
+        g: &DVector<f64>,
+        lambda: f64,
+    ) -> Option<DVector<f64>> {
+        jacobian::schur_step(self.mask.len(), self.views.len(), jtj, g, lambda)
+    }
 }
 
 /// Zhang's closed form (falling back to a principal point at the image
