@@ -302,9 +302,14 @@ fn quad_offset(l: f32, c: f32, r: f32) -> f64 {
 /// those starting at the smallest) that shows four alternating sectors
 /// with two straight boundaries; `None` when no circle does.
 pub fn ring_lines(img: &Plane, p: Point2<f64>, min_contrast: f64) -> Option<[Vector2<f64>; 2]> {
-    let mut best = None;
+    let mut best: Option<[Vector2<f64>; 2]> = None;
     for (k, &r) in RADII.iter().enumerate() {
         match ring_at(img, p, r, min_contrast) {
+            // A corner's edges are straight: a larger circle whose lines
+            // turn away from the smaller one's has reached other squares
+            // (boards whose squares are smaller than the circle), and
+            // seeing four sectors there is chance.
+            Some(l) if best.is_some_and(|b| !same_lines(&b, &l)) => break,
             Some(l) => best = Some(l),
             // Small circles may sit inside the blur of a defocused corner:
             // a failure there does not end the search, one after a pass does.
@@ -313,6 +318,13 @@ pub fn ring_lines(img: &Plane, p: Point2<f64>, min_contrast: f64) -> Option<[Vec
         }
     }
     best
+}
+
+/// Whether two corners' line pairs run alike (each line within 20° of
+/// one of the other pair's).
+fn same_lines(a: &[Vector2<f64>; 2], b: &[Vector2<f64>; 2]) -> bool {
+    let close = |u: &Vector2<f64>, v: &Vector2<f64>| u.dot(v).abs() > 0.94;
+    (close(&a[0], &b[0]) && close(&a[1], &b[1])) || (close(&a[0], &b[1]) && close(&a[1], &b[0]))
 }
 
 /// Samples on a test circle: one per pixel of its length, within bounds.
@@ -349,16 +361,29 @@ pub fn ring_at(
     let n = ((2.0 * std::f64::consts::PI * r).ceil() as usize).clamp(MIN_SAMPLES, MAX_SAMPLES);
     let dirs = &circle_directions()[n - MIN_SAMPLES];
     let mut v = [0.0; MAX_SAMPLES];
+    let (mut min, mut max) = (f64::INFINITY, f64::NEG_INFINITY);
     for (slot, (c, s)) in v.iter_mut().zip(dirs) {
-        *slot = img.sample(p.x + r * c, p.y + r * s)?;
+        let x = img.sample(p.x + r * c, p.y + r * s)?;
+        (min, max) = (min.min(x), max.max(x));
+        *slot = x;
+    }
+    // The range bounds the spread of the order statistics below: a flat
+    // circle fails without them.
+    if max - min < min_contrast {
+        return None;
     }
     let v = &v[..n];
-    // The 10 % and 90 % order statistics.
+    // The 10 % and 90 % order statistics; the second is sought among the
+    // samples above the first.
     let mut s = [0.0; MAX_SAMPLES];
     let s = &mut s[..n];
     s.copy_from_slice(v);
-    let lo = *s.select_nth_unstable_by(n / 10, f64::total_cmp).1;
-    let hi = *s.select_nth_unstable_by(n - 1 - n / 10, f64::total_cmp).1;
+    let k = n / 10;
+    let (_, lo, above) = s.select_nth_unstable_by(k, f64::total_cmp);
+    let lo = *lo;
+    let hi = *above
+        .select_nth_unstable_by(n - 1 - k - (k + 1), f64::total_cmp)
+        .1;
     if hi - lo < min_contrast {
         return None;
     }

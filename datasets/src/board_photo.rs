@@ -115,9 +115,28 @@ impl BoardPhotos {
             cut.push(across[(u(2) < 0.5) as usize]);
         }
         let margins: Vec<f64> = (0..cut.len()).map(|i| u(3 + i as u64)).collect();
+        // The drawn tilt is kept against the line of sight to the board's
+        // centre, not the optical axis: moved to the image edge as it is,
+        // a tilted board would turn edge-on, which no photo of a board
+        // to calibrate from shows.
+        let b = &self.board;
+        let centre = Vector3::new(
+            (b.cols - 1) as f64 * b.square / 2.0,
+            (b.rows - 1) as f64 * b.square / 2.0,
+            0.0,
+        );
+        let drawn = pose.rotation;
+        let face_sight = |pose: &mut Pose| {
+            let at = pose.rotation * centre + pose.translation;
+            let turn =
+                Rotation3::rotation_between(&Vector3::z(), &at).unwrap_or_else(Rotation3::identity);
+            pose.rotation = turn.matrix() * drawn;
+            pose.translation = at - pose.rotation * centre;
+        };
         // Shifting the board sideways at its depth moves its image almost
-        // rigidly; a few rounds absorb the lens distortion.
-        for _ in 0..4 {
+        // rigidly; a few rounds absorb the lens distortion and the turn.
+        for _ in 0..6 {
+            face_sight(&mut pose);
             let Some(corners) = self.inner_corners(&pose) else {
                 break;
             };
@@ -132,6 +151,7 @@ impl BoardPhotos {
                 }
             }
         }
+        face_sight(&mut pose);
         self.render(&pose, seed)
     }
 

@@ -110,6 +110,69 @@ fn phone_like_photos_are_found_never_mislabelled_and_calibrate_the_camera() {
     assert!((c.fy / t.fy - 1.0).abs() < 0.003, "fy {} vs {}", c.fy, t.fy);
 }
 
+/// Boards cut by the image edge: the outer squares run out of the image,
+/// the inner corners stay in (4 px to a square from the edge). Found in
+/// at least 95 % of the views whose inner corners are all visible; no
+/// grid mislabelled; and never found where an inner corner is outside
+/// the image (that would be a partial grid).
+#[test]
+fn boards_cut_by_the_image_edge_are_found_and_never_partial() {
+    let renderer = BoardPhotos::phone();
+    let detector = CheckerboardDetector::default();
+    let (w, h) = (renderer.camera.width as f64, renderer.camera.height as f64);
+    // (verdict, cut by the edge, an inner corner outside the image)
+    let runs: Vec<(Outcome, bool, bool)> = (0..120u64)
+        .into_par_iter()
+        .map(|s| {
+            let photo = renderer.edge_view(5000 + s);
+            let outside = photo.corners.iter().any(|c| {
+                c.is_none_or(|p| p.x < 0.0 || p.y < 0.0 || p.x > w - 1.0 || p.y > h - 1.0)
+            });
+            (judge(s, &photo, &detector), photo.cut_by_edge, outside)
+        })
+        .collect();
+    let cut_visible: Vec<&Outcome> = runs
+        .iter()
+        .filter(|(r, cut, _)| r.visible && *cut)
+        .map(|(r, _, _)| r)
+        .collect();
+    let found = cut_visible.iter().filter(|r| r.found.is_some()).count();
+    let missed: Vec<u64> = cut_visible
+        .iter()
+        .filter(|r| r.found.is_none())
+        .map(|r| r.seed)
+        .collect();
+    let wrong: Vec<u64> = runs
+        .iter()
+        .filter(|(r, _, _)| !r.labelled_right)
+        .map(|(r, _, _)| r.seed)
+        .collect();
+    let partial: Vec<u64> = runs
+        .iter()
+        .filter(|(r, _, outside)| *outside && r.found.is_some())
+        .map(|(r, _, _)| r.seed)
+        .collect();
+    eprintln!(
+        "{} of 120 edge views cut by the edge with every inner corner visible, found in {found}; missed {missed:?}; mislabelled {wrong:?}; partial grids reported {partial:?}",
+        cut_visible.len()
+    );
+    assert!(wrong.is_empty(), "mislabelled grids in views {wrong:?}");
+    assert!(
+        partial.is_empty(),
+        "partial grids reported in views {partial:?}"
+    );
+    assert!(
+        cut_visible.len() >= 80,
+        "the sweep should mostly show boards cut by the edge with every inner corner in: {}",
+        cut_visible.len()
+    );
+    assert!(
+        found as f64 >= 0.95 * cut_visible.len() as f64,
+        "found in {found} of {} cut views; missed {missed:?}",
+        cut_visible.len()
+    );
+}
+
 /// Same seed, same photo, whatever the thread count.
 #[test]
 fn photos_are_deterministic() {
