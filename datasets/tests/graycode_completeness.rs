@@ -56,8 +56,12 @@ fn score(t: &Truth, mask: &[bool], c: &CodeMaps) -> Score {
     s
 }
 
+fn percent(n: usize, of: usize) -> f64 {
+    100.0 * n as f64 / of.max(1) as f64
+}
+
 #[test]
-fn realistic_sphere_on_a_plane_decodes_almost_every_lit_pixel_with_code_slack() {
+fn realistic_sphere_on_a_plane_decodes_almost_every_lit_pixel() {
     let dir = tempfile::tempdir().unwrap();
     let mut scene = presets::scene("sphere-on-desk")
         .unwrap()
@@ -78,40 +82,62 @@ fn realistic_sphere_on_a_plane_decodes_almost_every_lit_pixel_with_code_slack() 
         .files
         .values()
         .all(|p| p.extension().unwrap() == "jpg"));
-    // One wrong finest-level bit settled by the neighbours' stripe edges.
-    let slack = GrayCodeDecoder {
-        subpixel: Some(SubpixelRefinement {
-            code_slack: 1.0,
-            ..Default::default()
-        }),
+    let with = |s: SubpixelRefinement| GrayCodeDecoder {
+        subpixel: Some(s),
         ..Default::default()
     };
-    let strict = score(
+    // The default: pinholes filled where the neighbours' codes, the pixel's
+    // own sure bits and the stripe edges around it agree.
+    let s = score(
         &truth,
         &mask,
         &GrayCodeDecoder::default().decode(&layout, &frames).unwrap(),
     );
-    let codes = slack.decode(&layout, &frames).unwrap();
-    let s = score(&truth, &mask, &codes);
+    // Without that pass, and with the looser opt-in code slack instead.
+    let alone = score(
+        &truth,
+        &mask,
+        &with(SubpixelRefinement {
+            neighbour_consensus: false,
+            ..Default::default()
+        })
+        .decode(&layout, &frames)
+        .unwrap(),
+    );
+    let slack = score(
+        &truth,
+        &mask,
+        &with(SubpixelRefinement {
+            neighbour_consensus: false,
+            code_slack: 1.0,
+            ..Default::default()
+        })
+        .decode(&layout, &frames)
+        .unwrap(),
+    );
+    for (name, x) in [
+        ("default", &s),
+        ("no consensus", &alone),
+        ("code slack 1", &slack),
+    ] {
+        eprintln!(
+            "{name}: lit {} decoded {:.4} % gross {:.4} %",
+            x.lit,
+            percent(x.decoded, x.lit),
+            percent(x.gross, x.decoded)
+        );
+    }
+    assert!(s.lit > 100_000, "{}", s.lit);
+    assert!(s.decoded > alone.decoded, "the consensus fills pinholes");
     let decoded = s.decoded as f64 / s.lit as f64;
     let gross = s.gross as f64 / s.decoded.max(1) as f64;
-    eprintln!(
-        "lit {} decoded {:.4} % gross {:.4} %",
-        s.lit,
-        100.0 * decoded,
-        100.0 * gross
-    );
-    eprintln!(
-        "without slack: decoded {:.4} % gross {:.4} %",
-        100.0 * strict.decoded as f64 / strict.lit as f64,
-        100.0 * strict.gross as f64 / strict.decoded.max(1) as f64
-    );
-    assert!(s.lit > 100_000, "{}", s.lit);
-    assert!(s.decoded > strict.decoded, "the slack fills pinholes");
     assert!(
         decoded >= 0.995,
         "decoded {:.3} % of lit pixels",
         100.0 * decoded
     );
     assert!(gross <= 0.0005, "gross errors {:.4} %", 100.0 * gross);
+    // The opt-in slack still fills too (its cost shows on real data).
+    assert!(slack.decoded > alone.decoded);
+    assert!(slack.gross as f64 <= 0.0005 * slack.decoded as f64);
 }

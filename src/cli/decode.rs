@@ -80,6 +80,11 @@ pub struct DecoderArgs {
     /// (fewer pinholes, a longer error tail on dark or textured surfaces).
     #[arg(long, default_value_t = 0.0)]
     pub code_slack: f32,
+    /// Leave pinholes: do not give a pixel without a code the one its
+    /// neighbours agree on (where its own sure bits and the stripe edges
+    /// around it confirm that code).
+    #[arg(long)]
+    pub no_neighbour_consensus: bool,
 }
 
 #[derive(Args, Debug)]
@@ -153,6 +158,7 @@ pub fn decoder(a: &DecoderArgs) -> GrayCodeDecoder {
         }),
         subpixel: (!a.no_subpixel).then_some(SubpixelRefinement {
             code_slack: a.code_slack,
+            neighbour_consensus: !a.no_neighbour_consensus,
             ..Default::default()
         }),
     }

@@ -525,6 +525,12 @@ const BOARDS: [[[f64; 2]; 4]; 5] = [
 // 2.60 / 1.49 (at about 3.7 m; the integer decoder gives 1.5-2x these).
 const BOARD_MIN_FRACTION: [f64; 5] = [0.78, 0.49, 0.49, 0.50, 0.50];
 const BOARD_MAX_RMS: [f64; 5] = [3.0, 1.3, 2.0, 3.0, 1.8];
+/// Upper bounds on the 99.9th percentile of the distance to the plane: the
+/// error tail. The default decoder's pinhole filling keeps it where the
+/// strict decoder has it (measured 10.5 / 4.4 / 7.1 / 11.0 / 8.2, without
+/// the filling 10.3 / 4.4 / 7.1 / 10.9 / 8.0); the opt-in code slack of one
+/// stripe lengthens it to 13.2 / 7.6 / 11.8 / 18.1 / 16.4.
+const BOARD_MAX_P999: [f64; 5] = [11.5, 5.0, 8.0, 12.0, 9.0];
 
 fn inside(poly: &[[f64; 2]; 4], x: f64, y: f64) -> bool {
     // Convex polygon: same side of every edge.
@@ -581,11 +587,20 @@ fn procam_chessboard_views_decode_and_triangulate_to_planes() {
         }
         let frac = pts.len() as f64 / n as f64;
         let rms = plane_rms(&pts);
+        let (normal, offset) = fit_plane(&pts);
+        let mut dist: Vec<f64> = pts
+            .iter()
+            .map(|p| (normal.dot(&p.coords) - offset).abs())
+            .collect();
+        dist.sort_by(f64::total_cmp);
+        let p999 = dist[(dist.len() - 1) * 999 / 1000];
         eprintln!(
-            "procam capture_{v}: {:.1} % of board pixels triangulated, plane RMS {rms:.3}",
+            "procam capture_{v}: {:.1} % of board pixels triangulated, plane RMS {rms:.3}, \
+             p99.9 {p999:.3}",
             100.0 * frac
         );
         assert!(frac > BOARD_MIN_FRACTION[v], "capture_{v}: {frac}");
         assert!(rms < BOARD_MAX_RMS[v], "capture_{v}: plane RMS {rms}");
+        assert!(p999 < BOARD_MAX_P999[v], "capture_{v}: p99.9 {p999}");
     }
 }

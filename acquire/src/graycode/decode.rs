@@ -149,12 +149,13 @@ impl CodeMaps {
     }
 }
 
-/// Per-pixel, per-axis accumulator: the Gray bits read so far and how many
-/// of them were uncertain.
+/// Per-pixel, per-axis accumulator: the code word read so far (bits in the
+/// positions of [`GrayCodeLayout::gray`]) and which of its bits were
+/// uncertain.
 #[derive(Debug, Clone, Copy, Default)]
-struct BitAcc {
-    gray: u32,
-    uncertain: u8,
+pub(crate) struct BitAcc {
+    pub(crate) gray: u32,
+    pub(crate) uncertain: u32,
 }
 
 /// The size and depth every frame must share, from the first frame read.
@@ -422,7 +423,7 @@ impl GrayCodeDecoder {
                         .for_each(|((acc, (&p, &q)), &[ld, lg])| {
                             let (one, sure) = robust_bit(p, q, ld, lg, m, margin);
                             acc.gray |= (one as u32) << shift;
-                            acc.uncertain += (!sure) as u8;
+                            acc.uncertain |= ((!sure) as u32) << shift;
                         });
                 }
                 _ => {
@@ -431,7 +432,7 @@ impl GrayCodeDecoder {
                         .for_each(|(acc, (&p, &q))| {
                             let d = p - q;
                             acc.gray |= ((d > 0.0) as u32) << shift;
-                            acc.uncertain += (d.abs() < margin) as u8;
+                            acc.uncertain |= ((d.abs() < margin) as u32) << shift;
                         });
                 }
             }
@@ -507,7 +508,9 @@ impl GrayCodeDecoder {
         // more uncertain bits than allowed keep their best guess as a
         // tentative code when sub-pixel refinement can confirm it.
         let max_unc = self.max_uncertain_bits;
-        let confirm = self.subpixel.is_some_and(|s| s.code_slack > 0.0);
+        let confirm = self
+            .subpixel
+            .is_some_and(|s| s.code_slack > 0.0 || s.neighbour_consensus);
         let (codes, tentative): (Vec<Vec<i32>>, Vec<Vec<i32>>) = axes
             .iter()
             .enumerate()
@@ -520,7 +523,7 @@ impl GrayCodeDecoder {
                         let v = layout.decode(axis, a.gray);
                         if c < thr || !(0..extent).contains(&v) {
                             (-1, -1)
-                        } else if a.uncertain as u32 <= max_unc {
+                        } else if a.uncertain.count_ones() <= max_unc {
                             (v as i32, -1)
                         } else if confirm {
                             (-1, v as i32)
@@ -534,9 +537,8 @@ impl GrayCodeDecoder {
         let warnings = frame_warnings(layout, &axes, &codes, &stats, |r| src.label(r));
         let uncertain: Vec<u32> = (0..n_pixels)
             .into_par_iter()
-            .map(|i| acc.iter().map(|a| a[i].uncertain as u32).sum())
+            .map(|i| acc.iter().map(|a| a[i].uncertain.count_ones()).sum())
             .collect();
-        drop(acc);
 
         let mut maps: Vec<Vec<f32>> = Vec::new();
         let mut refined = [0usize; 2];
@@ -550,6 +552,7 @@ impl GrayCodeDecoder {
                     &codes[ai],
                     &tentative[ai],
                     &kept[ai],
+                    Some(&acc[ai]),
                 ),
                 None => (
                     codes[ai]
@@ -562,6 +565,7 @@ impl GrayCodeDecoder {
             refined[ai] = r;
             maps.push(m);
         }
+        drop(acc);
         let column = maps.remove(0);
         let row = if layout.rows {
             Some(maps.remove(0))

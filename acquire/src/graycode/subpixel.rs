@@ -27,9 +27,11 @@
 
 use rayon::prelude::*;
 
+use super::decode::BitAcc;
 use super::{Axis, GrayCodeLayout};
 use crate::AcquireError;
 
+mod consensus;
 #[cfg(test)]
 mod reference;
 
@@ -66,6 +68,16 @@ pub struct SubpixelRefinement {
     /// keeps the error tail shortest on dark or textured surfaces, where
     /// the anchors around them are noisy too.
     pub code_slack: f32,
+    /// Pinholes filled from the neighbours: a pixel left without a value
+    /// (one Gray bit misread by noise, or too many uncertain bits) whose
+    /// eight neighbours mostly have one takes the code nearest their median
+    /// when that code differs from the pixel's own bits only in uncertain
+    /// bits and at most one more (the bit that changes between neighbouring
+    /// Gray codes), and the fit around the pixel then confirms it at the
+    /// strict tolerance. A misread pixel in a smooth surface has decoded
+    /// neighbours that agree; on dark or textured surfaces, where anchors
+    /// are noisy, so are the neighbours, and nothing is filled.
+    pub neighbour_consensus: bool,
     /// Fewest anchors for a fit.
     pub min_anchors: u32,
     /// Largest RMS residual of the final fit (projector pixels): a window
@@ -91,6 +103,7 @@ impl Default for SubpixelRefinement {
             max_residual: 0.5,
             tolerance: 0.25,
             code_slack: 0.0,
+            neighbour_consensus: true,
             min_anchors: 4,
             max_rms: 0.2,
             quadratic: true,
@@ -177,8 +190,10 @@ impl SubpixelRefinement {
     /// decoded); `tentative` the best-guess codes of pixels with too many
     /// uncertain bits to be decoded alone (−1 elsewhere), which give no
     /// anchors and keep a value only where their neighbours' stripe edges
-    /// confirm it; `diffs` the kept pattern − inverse differences by bit.
-    /// Returns the map (NaN where not decoded) and how many pixels got a
+    /// confirm it when `code_slack` is above 0; `diffs` the kept pattern −
+    /// inverse differences by bit; `own` every pixel's code word and
+    /// uncertain bits, for [`SubpixelRefinement::neighbour_consensus`]
+    /// (`None` skips it). Returns the map (NaN where not decoded) and how many pixels got a
     /// sub-pixel value.
     ///
     /// Every pixel's value depends only on its own window, so rows are
@@ -193,6 +208,7 @@ impl SubpixelRefinement {
         codes: &[i32],
         tentative: &[i32],
         diffs: &[(u32, Vec<f32>)],
+        own: Option<&[BitAcc]>,
     ) -> (Vec<f32>, usize) {
         let (w, h) = (width as usize, height as usize);
         if w == 0 || h == 0 {
@@ -276,7 +292,7 @@ impl SubpixelRefinement {
                             let (v, ok) = self.refine_pixel(&anchors, w, h, x, y, c, pts);
                             *o = v;
                             refined += ok as usize;
-                        } else if t >= 0 {
+                        } else if t >= 0 && self.code_slack > 0.0 {
                             let (v, ok) = self.refine_pixel(&anchors, w, h, x, y, t, pts);
                             if ok {
                                 *o = v;
@@ -288,7 +304,13 @@ impl SubpixelRefinement {
                 },
             )
             .sum();
-        (map, refined)
+        let filled = match own {
+            Some(own) if self.neighbour_consensus => {
+                self.fill_by_consensus(layout, axis, &anchors, &mut map, codes, tentative, own)
+            }
+            _ => 0,
+        };
+        (map, refined + filled)
     }
 
     /// One decoded pixel: gathers the window's anchors (doubling the

@@ -535,7 +535,7 @@ fn subpixel_refinement_matches_the_reference_bit_for_bit() {
         for s in &settings {
             for axis in [Axis::Column, Axis::Row] {
                 let (codes, tentative, diffs) = refine_inputs(l, &frames, axis, s.bits);
-                let (fast, nf) = s.refine(l, axis, W, H, &codes, &tentative, &diffs);
+                let (fast, nf) = s.refine(l, axis, W, H, &codes, &tentative, &diffs, None);
                 let (slow, ns) = s.refine_reference(l, axis, W, H, &codes, &tentative, &diffs);
                 assert_eq!(nf, ns, "{name} {axis:?}: refined counts");
                 let differ = fast
@@ -609,7 +609,7 @@ fn subpixel_speed_against_the_reference() {
         whole_cpu += cpu() - c;
         for (axis, (codes, tentative, diffs)) in &inputs {
             let (t, c) = (std::time::Instant::now(), cpu());
-            let a = s.refine(&l, *axis, 1280, 1024, codes, tentative, diffs);
+            let a = s.refine(&l, *axis, 1280, 1024, codes, tentative, diffs, None);
             fast.push(t.elapsed().as_secs_f64());
             fast_cpu += cpu() - c;
             let (t, c) = (std::time::Instant::now(), cpu());

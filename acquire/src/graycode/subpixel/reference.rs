@@ -73,7 +73,13 @@ impl SubpixelRefinement {
                 || Vec::<(f32, f32, f32)>::with_capacity(256),
                 |pts, i| {
                     let sure = codes[i] >= 0;
-                    let c = if sure { codes[i] } else { tentative[i] };
+                    let c = if sure {
+                        codes[i]
+                    } else if self.code_slack > 0.0 {
+                        tentative[i]
+                    } else {
+                        -1
+                    };
                     if c < 0 {
                         return (f32::NAN, false);
                     }
