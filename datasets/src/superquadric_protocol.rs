@@ -11,7 +11,7 @@
 //! hierarchy (undeformed), so every fitter's result compares with it by
 //! [`genscan_fit::metrics::chamfer`].
 
-use std::f64::consts::{FRAC_PI_2, PI};
+use std::f64::consts::PI;
 
 use genscan_fit::metrics::chamfer;
 use genscan_fit::truth::{superquadric_with, SuperquadricShape};
@@ -161,86 +161,108 @@ fn random_rotation(u: [f64; 3]) -> [f64; 4] {
 }
 
 /// Canonical surface samples of the superquadric: the spherical product of
-/// the profile superellipse (semi-axes 1 and a3, exponent ε1, η over
-/// [−π/2, π/2]) and the cross-section (a1, a2, exponent ε2, ω over a full
-/// turn), each sampled by equal arclength.
+/// the profile superellipse (semi-axes ā = (a1 + a2)/2 and a3, exponent ε1)
+/// and, at each of its latitudes, the cross-section ring (a1, a2, exponent
+/// ε2) scaled by the latitude's radius c and sampled with step `step`/c, so
+/// neighbours lie about `step` apart on the surface everywhere (the rings
+/// do not crowd toward the poles; each pole is one sample).
 pub fn spherical_product_samples(eps: [f64; 2], axes: [f64; 3], step: f64) -> Vec<[f64; 3]> {
-    let profile = superellipse_half(eps[0], [1.0, axes[2]], step);
-    let section = superellipse_full(eps[1], [axes[0], axes[1]], step);
-    let mut out = Vec::with_capacity(profile.len() * section.len());
-    for &[c, z] in &profile {
-        for &[x, y] in &section {
-            out.push([c * x, c * y, z]);
+    let abar = 0.5 * (axes[0] + axes[1]);
+    let profile = superellipse_half(eps[0], [abar, axes[2]], step);
+    let mut out = Vec::new();
+    for &[x, z] in &profile {
+        let c = x / abar;
+        if c < 1e-9 {
+            out.push([0.0, 0.0, z]);
+            continue;
+        }
+        for [px, py] in superellipse_full(eps[1], [axes[0], axes[1]], step / c) {
+            out.push([c * px, c * py, z]);
         }
     }
     out
 }
 
-/// Angles over [0, π/2] spaced by arclength `step` along the superellipse
-/// (a·cos^ε θ, b·sin^ε θ) (Pilu & Fisher 1995). Near the ends the speed
-/// |C'(θ)| = ε·√(a²c^(2ε−2)s² + b²s^(2ε−2)c²) is singular for ε < 1;
-/// there the step follows the leading term (b·θ^ε at 0, a·(π/2 − θ)^ε at
-/// π/2) instead.
-fn quadrant_angles(eps: f64, [a, b]: [f64; 2], step: f64) -> Vec<f64> {
-    let mut out = vec![0.0];
-    let mut th: f64 = 0.0;
-    const NEAR: f64 = 1e-2;
-    while th < FRAC_PI_2 {
-        let dth = if th < NEAR {
-            ((step / b) + th.powf(eps)).powf(1.0 / eps) - th
-        } else if th > FRAC_PI_2 - NEAR {
-            let r = FRAC_PI_2 - th;
-            r - (r.powf(eps) - step / a).max(0.0).powf(1.0 / eps)
+/// Dense parameter steps per half quadrant when measuring arclength.
+const DENSE: usize = 1024;
+
+/// A point of the superellipse |x/a|^(2/ε) + |y/b|^(2/ε) = 1 in its first
+/// quadrant at τ ∈ [0, 2]: up to τ = 1 the half from (a, 0) to the
+/// diagonal point, parametrised by y = b·t, t = τ·t1; beyond, the half from
+/// the diagonal to (0, b), parametrised by x = a·t, t = (2 − τ)·t1; with
+/// t1 = 2^(−ε/2) the diagonal's coordinate. Each half's other coordinate,
+/// (1 − t^(2/ε))^(ε/2), stays above 2^(−ε/2) and its slope bounded, so a
+/// uniform τ grid resolves both the flat sides and the corner of a
+/// box-like superellipse (ε → 0), where the angle θ of (cos^ε θ, sin^ε θ)
+/// crowds a whole side into an interval below machine precision.
+fn quadrant_point(eps: f64, [a, b]: [f64; 2], tau: f64) -> [f64; 2] {
+    let t1 = 2f64.powf(-0.5 * eps);
+    let other = |t: f64| (1.0 - t.powf(2.0 / eps)).max(0.0).powf(0.5 * eps);
+    if tau <= 1.0 {
+        let t = tau * t1;
+        [a * other(t), b * t]
+    } else {
+        let t = (2.0 - tau).max(0.0) * t1;
+        [a * t, b * other(t)]
+    }
+}
+
+/// The first quadrant from (a, 0) to (0, b), both included, at equal
+/// arclength steps of at most `step` (Pilu & Fisher 1995 sample by angle;
+/// the arclength here is measured on a dense polyline and every sample is
+/// evaluated on the curve itself).
+fn quadrant(eps: f64, ab: [f64; 2], step: f64) -> Vec<[f64; 2]> {
+    let n = 2 * DENSE;
+    let taus: Vec<f64> = (0..=n).map(|i| 2.0 * i as f64 / n as f64).collect();
+    let pts: Vec<[f64; 2]> = taus.iter().map(|&t| quadrant_point(eps, ab, t)).collect();
+    let mut cum = vec![0.0];
+    for w in pts.windows(2) {
+        let d = ((w[1][0] - w[0][0]).powi(2) + (w[1][1] - w[0][1]).powi(2)).sqrt();
+        cum.push(cum[cum.len() - 1] + d);
+    }
+    let total = cum[n];
+    let segments = ((total / step).ceil() as usize).max(1);
+    let mut out = Vec::with_capacity(segments + 1);
+    let mut j = 0;
+    for k in 0..=segments {
+        let s = total * k as f64 / segments as f64;
+        while j + 1 < n && cum[j + 1] < s {
+            j += 1;
+        }
+        let span = cum[j + 1] - cum[j];
+        let f = if span > 0.0 {
+            ((s - cum[j]) / span).clamp(0.0, 1.0)
         } else {
-            let (s, c) = th.sin_cos();
-            let speed = eps
-                * (a * a * c.powf(2.0 * eps - 2.0) * s * s
-                    + b * b * s.powf(2.0 * eps - 2.0) * c * c)
-                    .sqrt();
-            step / speed.max(1e-12)
+            0.0
         };
-        th += dth.max(1e-6);
-        if th < FRAC_PI_2 {
-            out.push(th);
-        }
+        out.push(quadrant_point(
+            eps,
+            ab,
+            taus[j] + f * (taus[j + 1] - taus[j]),
+        ));
     }
     out
 }
 
-fn superellipse_point(eps: f64, [a, b]: [f64; 2], th: f64) -> [f64; 2] {
-    let sp = |x: f64| x.signum() * x.abs().powf(eps);
-    [a * sp(th.cos()), b * sp(th.sin())]
-}
-
-/// The right half (x ≥ 0) of the superellipse, bottom to top.
+/// The right half (x ≥ 0) of the superellipse, bottom to top, both poles
+/// included.
 fn superellipse_half(eps: f64, ab: [f64; 2], step: f64) -> Vec<[f64; 2]> {
-    let q = quadrant_angles(eps, ab, step);
-    let mut th: Vec<f64> = q.iter().rev().map(|t| -t).collect();
-    th.extend(q.iter().skip(1));
-    th.push(FRAC_PI_2);
-    th.insert(0, -FRAC_PI_2);
-    th.iter().map(|&t| superellipse_point(eps, ab, t)).collect()
+    let q = quadrant(eps, ab, step);
+    let mut out: Vec<[f64; 2]> = q.iter().rev().map(|&[x, y]| [x, -y]).collect();
+    out.extend(q.iter().skip(1));
+    out
 }
 
-/// The whole superellipse, once round.
+/// The whole superellipse, once round, counter-clockwise from (a, 0).
 fn superellipse_full(eps: f64, ab: [f64; 2], step: f64) -> Vec<[f64; 2]> {
-    let q = quadrant_angles(eps, ab, step);
-    let mut th = Vec::with_capacity(4 * q.len());
-    for k in 0..4 {
-        let base = k as f64 * FRAC_PI_2;
-        // Odd quadrants run the mirrored way so spacing stays even.
-        if k % 2 == 0 {
-            th.extend(q.iter().map(|t| base + t));
-        } else {
-            th.extend(
-                q.iter()
-                    .rev()
-                    .map(|t| base + FRAC_PI_2 - t)
-                    .filter(|t| *t > base),
-            );
-        }
-    }
-    th.iter().map(|&t| superellipse_point(eps, ab, t)).collect()
+    let q = quadrant(eps, ab, step);
+    let m = q.len() - 1;
+    let mut out = Vec::with_capacity(4 * m);
+    out.extend(q[..m].iter().copied());
+    out.extend(q[1..].iter().rev().map(|&[x, y]| [-x, y]));
+    out.extend(q[..m].iter().map(|&[x, y]| [-x, -y]));
+    out.extend(q[1..].iter().rev().map(|&[x, y]| [x, -y]));
+    out
 }
 
 fn dist2(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -297,23 +319,37 @@ mod tests {
                     "{eps:?} {axes:?}: {x:?} F = {f}"
                 );
             }
-            let ring = superellipse_full(eps[1], [axes[0], axes[1]], 0.2);
+            // Equal arclength steps: every chord, the closing one too, is
+            // at most one step and none far shorter (a chord across a sharp
+            // corner is down to 1/√2 of its arc), box-like rings
+            // (ε2 = 0.004, flat sides and sharp corners) included.
+            let mut ring = superellipse_full(eps[1], [axes[0], axes[1]], 0.2);
+            ring.push(ring[0]);
             let gaps: Vec<f64> = ring
                 .windows(2)
                 .map(|w| ((w[0][0] - w[1][0]).powi(2) + (w[0][1] - w[1][1]).powi(2)).sqrt())
                 .collect();
             let max = gaps.iter().cloned().fold(0.0, f64::max);
-            // Quadrant joins (the mirrored runs stop short of the axes)
-            // and corners of rings far from round leave wider gaps: up to
-            // about 2.7 steps.
-            // Known defect: at ε near 0 the angle steps skip the flat
-            // sides (a gap of 4.5 on a 0.5 × 2.5 ring at ε = 0.004); such
-            // rings are not yet sampled evenly, so they are not checked.
-            let bound = 3.0;
+            let min = gaps.iter().cloned().fold(f64::INFINITY, f64::min);
             assert!(
-                eps[1] < 0.1 || max < 0.2 * bound,
-                "{eps:?} {axes:?}: largest gap {max}"
+                max <= 0.2 + 1e-9 && min > 0.05,
+                "{eps:?} {axes:?}: gaps from {min} to {max}"
             );
+            // Neighbours on the surface are about a step apart: every
+            // sample has another within 1.5 steps.
+            for (i, x) in s.iter().enumerate() {
+                let nn = s
+                    .iter()
+                    .enumerate()
+                    .filter(|&(j, _)| j != i)
+                    .map(|(_, y)| dist2(*x, *y))
+                    .fold(f64::INFINITY, f64::min)
+                    .sqrt();
+                assert!(
+                    nn <= 0.3,
+                    "{eps:?} {axes:?}: {x:?} is {nn} from the nearest"
+                );
+            }
             assert!(s.len() > 100 && s.len() < 10_000, "{}", s.len());
         }
     }

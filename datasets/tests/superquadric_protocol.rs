@@ -87,15 +87,13 @@ fn run(missing: f64, seeds: std::ops::Range<u64>) -> Outcome {
     }
 }
 
-/// The bar is 95 % (EMS's own result); measured 36/40 (90 %),
-/// median 1.5 %. The misses underestimate the unseen length of box-like
-/// shapes (ε1 < 0.4): a cap cut across a flat side says little about
-/// where the side ends.
+/// The bar is 95 % (EMS's own result); measured 37/40 (92.5 %),
+/// median 0.97 %.
 #[test]
-fn half_missing_is_recovered_in_85_percent_of_trials() {
+fn half_missing_is_recovered_in_90_percent_of_trials() {
     let o = run(0.5, seeds(1000..1040));
     assert!(
-        o.pass * 100 >= 85 * o.errors.len(),
+        o.pass * 100 >= 90 * o.errors.len(),
         "{} {:?}",
         o.median,
         o.errors
@@ -103,13 +101,15 @@ fn half_missing_is_recovered_in_85_percent_of_trials() {
     assert!(o.deformed * 10 <= o.errors.len());
 }
 
-/// The bar is 80 % (EMS: 50 %); measured 16/40 (40 %), median
-/// 7.1 %: not reached.
+/// The bar is 80 % (EMS: 50 %); measured 25/40 (62.5 %), median
+/// 3.5 %: not reached. The misses are as likely as the truth: the data
+/// leave the unseen side free, and the recovery grows it (volume 1.5–14
+/// times the truth's) as often as it shrinks it.
 #[test]
-fn seventy_percent_missing_is_recovered_in_35_percent_of_trials() {
+fn seventy_percent_missing_is_recovered_in_60_percent_of_trials() {
     let o = run(0.7, seeds(2000..2040));
     assert!(
-        o.pass * 100 >= 35 * o.errors.len(),
+        o.pass * 100 >= 60 * o.errors.len(),
         "{} {:?}",
         o.median,
         o.errors
@@ -118,11 +118,10 @@ fn seventy_percent_missing_is_recovered_in_35_percent_of_trials() {
 }
 
 /// Whole surfaces take the paper's algorithm (the recovery is one more
-/// root candidate): measured 0.38 and 0.39 % of the largest semi-axis; the
-/// third (seed 3001, 9.4 %) is a recovery stuck in a local minimum whose
-/// surface the data cover only 81 %, taken for one side.
+/// root candidate): measured 0.31, 0.41 and 0.57 % of the largest
+/// semi-axis.
 #[test]
 fn complete_clouds_keep_their_accuracy() {
     let o = run(0.0, seeds(3000..3003));
-    assert!(o.median < 0.01 && o.pass >= 2, "{:?}", o.errors);
+    assert!(o.median < 0.006 && o.pass == 3, "{:?}", o.errors);
 }

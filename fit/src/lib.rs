@@ -20,6 +20,7 @@ pub mod error;
 pub mod file;
 pub mod hierarchy;
 pub mod hierarchy_file;
+mod lsq;
 pub mod mesh;
 pub mod metrics;
 pub mod model;

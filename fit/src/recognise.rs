@@ -588,9 +588,17 @@ impl Fitter {
 
         // Step 2: the root, from every distinct initial pose.
         let t0 = Instant::now();
-        let mut candidates = root_candidates(hierarchy, &cloud.points, &axes, &ext)?;
+        let recovery = self.recover(hierarchy, &ctx)?;
+        // A recovery of the whole object is the root's start: the other
+        // starts can only find worse minima of the same error.
+        let whole = recovery.as_ref().is_some_and(|r| r.whole);
+        let mut candidates = if whole {
+            vec![]
+        } else {
+            root_candidates(hierarchy, &cloud.points, &axes, &ext)?
+        };
         // Partial views: also start behind the visible cap.
-        if weighting.visibility.is_some() {
+        if weighting.visibility.is_some() && !whole {
             candidates.extend(behind_view_candidates(
                 hierarchy,
                 &cloud.points,
@@ -599,14 +607,15 @@ impl Fitter {
         }
         // Deferred-slot hints of each candidate (None for most).
         let mut hints: Vec<Option<SlotHints>> = vec![None; candidates.len()];
-        if let Some(rec) = self.recover(hierarchy, &ctx)? {
+        if let Some(rec) = recovery {
             if rec.partial {
                 return self.partial_result(&ctx, rec, norm, points.len(), start);
             }
             candidates.push(rec.model);
             hints.push(None);
         }
-        if o.inside_outside_starts > 0 && crate::superquadric_init::applies_to(hierarchy) {
+        if o.inside_outside_starts > 0 && !whole && crate::superquadric_init::applies_to(hierarchy)
+        {
             let fits = crate::superquadric_init::inside_outside_fits(
                 &cloud.points,
                 &weighting.sensors,

@@ -14,10 +14,11 @@
 //! constraint of a range sensor: points between a datum and its sensor
 //! were seen through, so they must lie outside the model.
 
-use nalgebra::{SMatrix, SVector};
 use rayon::prelude::*;
 
+use crate::dual::Scalar;
 use crate::hierarchy::{GlobalForm, GlobalInit, Hierarchy};
+use crate::lsq::{levenberg_marquardt, LeastSquares};
 use crate::model::{quat_from_matrix, quat_matrix, GenerativeModel, SlotValue};
 use crate::visibility::Sensor;
 
@@ -159,14 +160,63 @@ pub(crate) fn radial(p: &Params, r: &[[f64; 3]; 3], scale: f64, y: [f64; 3]) -> 
     let st = (1.0 + taper * x[2] / a3).max(0.05);
     x[0] /= st;
     x[1] /= st;
-    let f = |v: f64, a: f64, e: f64| (v / a).abs().powf(2.0 / e);
-    let fxy = (f(x[0], a1, e2) + f(x[1], a2, e2)).powf(e2 / e1);
-    let ff = fxy + f(x[2], a3, e1);
+    scale * radial_distance([e1, e2], [a1, a2, a3], x)
+}
+
+/// Signed radial distance |x|·(1 − F(x)^(−ε1/2)) of `x` (canonical,
+/// undeformed coordinates) from the superquadric with exponents `eps` and
+/// semi-axes `axes`, F its inside–outside function. F is formed from the
+/// logarithms of its terms (log-sum-exp): at ε near 0 the powers
+/// |x/a|^(2/ε) over- and underflow although F^(−ε1/2) is an ordinary
+/// number. Generic over the scalar so dual numbers give its gradient.
+pub(crate) fn radial_distance<S: Scalar>(eps: [S; 2], axes: [S; 3], x: [S; 3]) -> S {
+    let [e1, e2] = eps;
+    let two = S::cst(2.0);
+    let ln = |k: usize| (x[k] / axes[k]).abs().ln();
+    let lse = |a: S, b: S| {
+        let m = if a.re() > b.re() { a } else { b };
+        m + ((a - m).exp() + (b - m).exp()).ln()
+    };
+    let lxy = lse(two / e2 * ln(0), two / e2 * ln(1));
+    let lf = lse(e2 / e1 * lxy, two / e1 * ln(2));
     let len = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
-    if !(ff > 1e-300) {
-        return -scale * len.max(1e-3);
+    // At the centre F vanishes: the point is a whole |x| inside.
+    if lf.re() < -600.0 {
+        return -len;
     }
-    scale * len * (1.0 - ff.powf(-e1 / 2.0))
+    len * (S::cst(1.0) - (S::cst(-0.5) * e1 * lf).exp())
+}
+
+/// The distance of `x` from the tangent plane where its ray from the
+/// centre meets the surface: the radial distance times the cosine between
+/// the ray and the surface normal, cos = (2/ε1)·F/(|x|·|∇F|) (F is
+/// homogeneous of degree 2/ε1 along rays, so the normal's direction is the
+/// same at x and on the surface). To first order the Euclidean distance
+/// near the surface; the radial distance alone inflates it by 1/cos where
+/// rays meet the surface obliquely (the long faces of an elongated
+/// shape), which biases a fit toward shapes that make those rays steep.
+pub(crate) fn tangent_distance<S: Scalar>(eps: [S; 2], axes: [S; 3], x: [S; 3]) -> S {
+    let [e1, e2] = eps;
+    let (one, two) = (S::cst(1.0), S::cst(2.0));
+    let l = |k: usize| (x[k] / axes[k]).abs().ln();
+    let (l0, l1, l2) = (l(0), l(1), l(2));
+    let lse = |a: S, b: S| {
+        let m = if a.re() > b.re() { a } else { b };
+        m + ((a - m).exp() + (b - m).exp()).ln()
+    };
+    let lg = lse(two / e2 * l0, two / e2 * l1);
+    let lf = lse(e2 / e1 * lg, two / e1 * l2);
+    if lf.re() < -600.0 {
+        let len = (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]).sqrt();
+        return -len;
+    }
+    // ln of the gradient's components over 2/ε1.
+    let k = e2 / e1 - one;
+    let hx = k * lg + (two / e2 - one) * l0 - axes[0].ln();
+    let hy = k * lg + (two / e2 - one) * l1 - axes[1].ln();
+    let hz = (two / e1 - one) * l2 - axes[2].ln();
+    let ln_grad = S::cst(0.5) * lse(lse(two * hx, two * hy), two * hz);
+    (one - (S::cst(-0.5) * e1 * lf).exp()) * (lf - ln_grad).exp()
 }
 
 /// Keeps the parameters where the surface is defined and the undoing of
@@ -204,72 +254,28 @@ fn residuals(p: &Params, s: &Start, data: &Data, out: &mut Vec<f64>) {
     }
 }
 
-/// Levenberg–Marquardt on the residuals (forward-difference Jacobian).
-fn solve(mut p: Params, s: &Start, data: &Data, iterations: usize) -> (f64, Params) {
-    let mut res = Vec::new();
-    let mut trial = Vec::new();
-    residuals(&p, s, data, &mut res);
-    let mut cost: f64 = res.iter().map(|x| x * x).sum();
-    let mut lambda = 1e-3;
-    let mut jac = vec![[0.0; NP]; res.len()];
-    for _ in 0..iterations {
-        for j in 0..NP {
-            let h = 1e-6 * (1.0 + p[j].abs());
-            let mut q = p;
-            q[j] += h;
-            residuals(&q, s, data, &mut trial);
-            for (row, (a, b)) in jac.iter_mut().zip(trial.iter().zip(&res)) {
-                row[j] = (a - b) / h;
-            }
-        }
-        let mut jtj = SMatrix::<f64, NP, NP>::zeros();
-        let mut jtr = SVector::<f64, NP>::zeros();
-        for (row, r) in jac.iter().zip(&res) {
-            for a in 0..NP {
-                jtr[a] += row[a] * r;
-                for b in a..NP {
-                    jtj[(a, b)] += row[a] * row[b];
-                }
-            }
-        }
-        for a in 0..NP {
-            for b in 0..a {
-                jtj[(a, b)] = jtj[(b, a)];
-            }
-        }
-        let mut improved = false;
-        for _ in 0..8 {
-            let mut m = jtj;
-            for a in 0..NP {
-                m[(a, a)] += lambda * (jtj[(a, a)] + 1e-9);
-            }
-            let Some(step) = m.cholesky().map(|c| c.solve(&(-jtr))) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let mut q = p;
-            for a in 0..NP {
-                q[a] += step[a];
-            }
-            clamp(&mut q);
-            residuals(&q, s, data, &mut trial);
-            let c: f64 = trial.iter().map(|x| x * x).sum();
-            if c.is_finite() && c < cost {
-                let rel = (cost - c) / cost.max(1e-300);
-                p = q;
-                cost = c;
-                std::mem::swap(&mut res, &mut trial);
-                lambda = (lambda * 0.3).max(1e-9);
-                improved = rel > 1e-7;
-                break;
-            }
-            lambda *= 10.0;
-        }
-        if !improved {
-            break;
-        }
+/// The radial-distance problem of one start.
+struct StartProblem<'a> {
+    start: &'a Start,
+    data: &'a Data<'a>,
+}
+
+impl LeastSquares<NP> for StartProblem<'_> {
+    fn residuals(&self, p: &Params, out: &mut Vec<f64>) {
+        residuals(p, self.start, self.data, out);
     }
-    ((cost / res.len().max(1) as f64).sqrt(), p)
+    fn project(&self, p: &mut Params) {
+        clamp(p);
+    }
+}
+
+/// Levenberg–Marquardt on the residuals (forward-difference Jacobian);
+/// returns the RMS residual and the parameters.
+fn solve(p: Params, s: &Start, data: &Data, iterations: usize) -> (f64, Params) {
+    let mut problem = StartProblem { start: s, data };
+    let (cost, p) = levenberg_marquardt(&mut problem, p, iterations, 1e-7);
+    let n = data.pts.len() + data.probes.len();
+    ((cost / n.max(1) as f64).sqrt(), p)
 }
 
 /// Fits deformed superquadrics to `pts` by the radial distance and the

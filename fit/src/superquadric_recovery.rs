@@ -27,17 +27,19 @@
 //! between fractions and multiples of the data's extent. The solver
 //! projects every step onto it; a result resting on a bound names it.
 
-use nalgebra::{SMatrix, SVector, SymmetricEigen};
+use nalgebra::SymmetricEigen;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use crate::dual::{Dual, Scalar};
 use crate::error::FitError;
-use crate::superquadric_init::{matmul, radial, rodrigues, Params};
+use crate::lsq::{levenberg_marquardt, LeastSquares};
+use crate::superquadric_init::{matmul, rodrigues, tangent_distance as radial_distance};
 
-/// Free parameters: ε1, ε2, a1, a2, a3, translation, rotation vector.
+/// Free parameters: ε1, ε2, a1, a2, a3, translation (3), rotation vector
+/// (3) relative to the state's frame.
 const NF: usize = 11;
-/// Their positions in [`Params`] (taper and bend stay 0).
-const FREE: [usize; NF] = [0, 1, 2, 3, 4, 8, 9, 10, 11, 12, 13];
+type Params = [f64; NF];
 
 /// The valid domain of a recovered superquadric.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -131,8 +133,8 @@ struct Data {
     pts: Vec<[f64; 3]>,
     /// Outlier density term w0/((1 − w0)·V).
     outlier: f64,
-    lo: [f64; 14],
-    hi: [f64; 14],
+    lo: Params,
+    hi: Params,
     sigma2_floor: f64,
 }
 
@@ -173,16 +175,13 @@ pub fn recover(points: &[[f64; 3]], opts: &RecoveryOptions) -> Result<Recovered,
         .product::<f64>();
     let w0 = opts.outlier_prior.clamp(1e-6, 0.99);
     let b = opts.bounds;
-    let mut lo = [f64::NEG_INFINITY; 14];
-    let mut hi = [f64::INFINITY; 14];
+    let mut lo = [f64::NEG_INFINITY; NF];
+    let mut hi = [f64::INFINITY; NF];
     for k in 0..2 {
         (lo[k], hi[k]) = (b.eps[0], b.eps[1]);
     }
     for k in 2..5 {
         (lo[k], hi[k]) = (b.min_axis * extent, b.max_axis * extent);
-    }
-    for k in 5..8 {
-        (lo[k], hi[k]) = (0.0, 0.0);
     }
     let data = Data {
         pts,
@@ -245,11 +244,11 @@ fn principal_box(pts: &[[f64; 3]]) -> ([f64; 3], [[f64; 3]; 3], [f64; 3]) {
 /// of the data along the minor axis, with the depth the data do not show.
 fn initial_states(c: [f64; 3], r: [[f64; 3]; 3], half: [f64; 3], data: &Data) -> Vec<State> {
     let make = |t: [f64; 3], a: [f64; 3]| {
-        let mut p: Params = [0.0; 14];
+        let mut p: Params = [0.0; NF];
         p[0] = 1.0;
         p[1] = 1.0;
         p[2..5].copy_from_slice(&a);
-        p[8..11].copy_from_slice(&t);
+        p[5..8].copy_from_slice(&t);
         // The major axis as z (the superquadric's axis of the profile).
         let rz = [
             [r[0][1], r[0][2], r[0][0]],
@@ -280,13 +279,19 @@ fn project(p: &mut Params, data: &Data) {
     }
 }
 
+/// The signed radial distances of `pts` from the superquadric `p` in the
+/// frame `r` turned by the rotation vector of `p`.
 fn residuals(p: &Params, r: &[[f64; 3]; 3], pts: &[[f64; 3]], out: &mut Vec<f64>) {
     out.clear();
-    let r = matmul(r, &rodrigues([p[11], p[12], p[13]]));
-    out.extend(pts.iter().map(|y| radial(p, &r, 1.0, *y)));
+    let r = matmul(r, &rodrigues([p[8], p[9], p[10]]));
+    out.extend(pts.iter().map(|y| {
+        let d = [0, 1, 2].map(|k| y[k] - p[5 + k]);
+        let x = [0, 1, 2].map(|j| (0..3).map(|i| r[i][j] * d[i]).sum::<f64>());
+        radial_distance([p[0], p[1]], [p[2], p[3], p[4]], x)
+    }));
 }
 
-/// Posterior inlier weights, σ² from them, and the mean log-likelihood.
+/// Posterior inlier weights and the mean log-likelihood of the mixture.
 fn e_step(res: &[f64], sigma2: f64, data: &Data) -> (Vec<f64>, f64) {
     let norm = (2.0 * std::f64::consts::PI * sigma2).powf(-1.5);
     let mut ll = 0.0;
@@ -301,6 +306,8 @@ fn e_step(res: &[f64], sigma2: f64, data: &Data) -> (Vec<f64>, f64) {
     (w, ll / res.len() as f64)
 }
 
+/// The σ² that maximises the likelihood for the weights `w` (EMS's
+/// 3-D normal about the surface).
 fn sigma2_of(res: &[f64], w: &[f64], data: &Data) -> f64 {
     let (num, den) = res
         .iter()
@@ -315,8 +322,7 @@ fn em(mut s: State, data: &Data, opts: &RecoveryOptions) -> State {
     let mut res = Vec::new();
     residuals(&s.p, &s.r, &data.pts, &mut res);
     if !s.sigma2.is_finite() {
-        let n = res.len().max(1) as f64;
-        s.sigma2 = (res.iter().map(|r| r * r).sum::<f64>() / (3.0 * n)).max(data.sigma2_floor);
+        s.sigma2 = sigma2_of(&res, &vec![1.0; res.len()], data);
     }
     let (mut w, mut ll) = e_step(&res, s.sigma2, data);
     for _ in 0..opts.em_iterations {
@@ -335,82 +341,72 @@ fn em(mut s: State, data: &Data, opts: &RecoveryOptions) -> State {
     s
 }
 
-/// Levenberg–Marquardt on Σ wᵢ rᵢ² (forward-difference Jacobian), every
-/// step projected onto the valid domain; the rotation vector is folded
-/// into the frame after each accepted step.
-fn lm(s: &mut State, w: &[f64], data: &Data, iterations: usize) {
-    let sw: Vec<f64> = w.iter().map(|x| x.sqrt()).collect();
-    let weighted = |p: &Params, out: &mut Vec<f64>| {
-        residuals(p, &s.r, &data.pts, out);
-        for (x, k) in out.iter_mut().zip(&sw) {
+/// The M-step: Σ wᵢ rᵢ² over the shape and pose, every step projected
+/// onto the valid domain, the rotation vector folded into the frame after
+/// each accepted step (so the Jacobian, from dual numbers, is always taken
+/// at a zero rotation vector).
+struct MStep<'a> {
+    r: [[f64; 3]; 3],
+    sw: Vec<f64>,
+    data: &'a Data,
+}
+
+impl LeastSquares<NF> for MStep<'_> {
+    fn residuals(&self, p: &Params, out: &mut Vec<f64>) {
+        residuals(p, &self.r, &self.data.pts, out);
+        for (x, k) in out.iter_mut().zip(&self.sw) {
             *x *= k;
         }
-    };
-    let (mut res, mut trial) = (Vec::new(), Vec::new());
-    weighted(&s.p, &mut res);
-    let mut cost: f64 = res.iter().map(|x| x * x).sum();
-    let mut lambda = 1e-3;
-    let mut jac = vec![[0.0; NF]; res.len()];
-    let mut p = s.p;
-    for _ in 0..iterations {
-        for (j, &k) in FREE.iter().enumerate() {
-            let h = 1e-6 * (1.0 + p[k].abs());
-            let mut q = p;
-            q[k] += h;
-            weighted(&q, &mut trial);
-            for (row, (a, b)) in jac.iter_mut().zip(trial.iter().zip(&res)) {
-                row[j] = (a - b) / h;
-            }
-        }
-        let mut jtj = SMatrix::<f64, NF, NF>::zeros();
-        let mut jtr = SVector::<f64, NF>::zeros();
-        for (row, r) in jac.iter().zip(&res) {
-            for a in 0..NF {
-                jtr[a] += row[a] * r;
-                for b in a..NF {
-                    jtj[(a, b)] += row[a] * row[b];
-                }
-            }
-        }
-        for a in 0..NF {
-            for b in 0..a {
-                jtj[(a, b)] = jtj[(b, a)];
-            }
-        }
-        let mut improved = false;
-        for _ in 0..8 {
-            let mut m = jtj;
-            for a in 0..NF {
-                m[(a, a)] += lambda * (jtj[(a, a)] + 1e-9);
-            }
-            let Some(step) = m.cholesky().map(|c| c.solve(&(-jtr))) else {
-                lambda *= 10.0;
-                continue;
-            };
-            let mut q = p;
-            for (j, &k) in FREE.iter().enumerate() {
-                q[k] += step[j];
-            }
-            project(&mut q, data);
-            weighted(&q, &mut trial);
-            let c: f64 = trial.iter().map(|x| x * x).sum();
-            if c.is_finite() && c < cost {
-                improved = (cost - c) > 1e-9 * cost;
-                p = q;
-                cost = c;
-                std::mem::swap(&mut res, &mut trial);
-                lambda = (lambda * 0.3).max(1e-9);
-                break;
-            }
-            lambda *= 10.0;
-        }
-        if !improved {
-            break;
+    }
+
+    fn jacobian(&self, p: &Params, res: &mut Vec<f64>, jac: &mut Vec<[f64; NF]>) {
+        type D = Dual<NF>;
+        let v: [D; NF] = std::array::from_fn(|k| D::var(p[k], k));
+        let r = matmul(&self.r, &rodrigues([p[8], p[9], p[10]]));
+        res.clear();
+        jac.clear();
+        for (y, k) in self.data.pts.iter().zip(&self.sw) {
+            let d = [0, 1, 2].map(|i| D::cst(y[i]) - v[5 + i]);
+            // d0 = Rᵀd, turned by −w to first order: d0 + d0 × w.
+            let d0 = [0, 1, 2]
+                .map(|j| d[0] * D::cst(r[0][j]) + d[1] * D::cst(r[1][j]) + d[2] * D::cst(r[2][j]));
+            let w = [
+                v[8] - D::cst(p[8]),
+                v[9] - D::cst(p[9]),
+                v[10] - D::cst(p[10]),
+            ];
+            let x = [
+                d0[0] + d0[1] * w[2] - d0[2] * w[1],
+                d0[1] + d0[2] * w[0] - d0[0] * w[2],
+                d0[2] + d0[0] * w[1] - d0[1] * w[0],
+            ];
+            let e = radial_distance([v[0], v[1]], [v[2], v[3], v[4]], x);
+            res.push(k * e.re);
+            jac.push(e.du.map(|g| k * g));
         }
     }
-    s.r = matmul(&s.r, &rodrigues([p[11], p[12], p[13]]));
-    p[11..14].fill(0.0);
+
+    fn project(&self, p: &mut Params) {
+        project(p, self.data);
+    }
+
+    fn accept(&mut self, p: &mut Params) {
+        self.r = matmul(&self.r, &rodrigues([p[8], p[9], p[10]]));
+        p[8..11].fill(0.0);
+    }
+}
+
+/// One M-step of `iterations` Levenberg–Marquardt iterations on the
+/// weighted residuals.
+fn lm(s: &mut State, w: &[f64], data: &Data, iterations: usize) {
+    let mut m = MStep {
+        r: s.r,
+        sw: w.iter().map(|x| x.sqrt()).collect(),
+        data,
+    };
+    let (_, p) = levenberg_marquardt(&mut m, s.p, iterations, 1e-9);
     s.p = p;
+    s.r = m.r;
 }
 
 /// The frame with its axes permuted: new axis j is old axis `perm[j]`.
@@ -496,7 +492,7 @@ fn result(s: &State, data: &Data) -> Recovered {
     Recovered {
         eps: [s.p[0], s.p[1]],
         axes: [s.p[2], s.p[3], s.p[4]],
-        translation: [s.p[8], s.p[9], s.p[10]],
+        translation: [s.p[5], s.p[6], s.p[7]],
         rotation: s.r,
         sigma: s.sigma2.sqrt(),
         log_likelihood: s.ll,

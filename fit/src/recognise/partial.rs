@@ -23,8 +23,12 @@ use crate::objective::Cloud;
 /// A recovered superquadric root in the unit frame.
 pub(super) struct Recovery {
     pub model: GenerativeModel,
-    /// The data cover less than `partial_coverage` of its surface.
+    /// The data cover less than `partial_coverage` of its surface (and no
+    /// sensor tells the view): the recovery is the fit.
     pub partial: bool,
+    /// The data cover at least `partial_coverage` of its surface: a model
+    /// of the whole object, the root's only start.
+    pub whole: bool,
 }
 
 /// Tessellation (per direction) of the model probed for coverage.
@@ -101,10 +105,19 @@ impl Fitter {
         let reach = 2.0 * floor.surface_nn2.sqrt() + 2.0 * rec.sigma;
         // Only a recovery that explains the data may stand for the whole
         // fit: a local minimum also leaves its surface bare.
-        let partial = ctx.weighting.visibility.is_none()
-            && covered_fraction(&model, ctx.cloud, reach) < self.options.partial_coverage
-            && explained_fraction(&model, ctx.cloud, reach)? >= EXPLAINED;
-        Ok(Some(Recovery { model, partial }))
+        if explained_fraction(&model, ctx.cloud, reach)? < EXPLAINED {
+            return Ok(Some(Recovery {
+                model,
+                partial: false,
+                whole: false,
+            }));
+        }
+        let covered = covered_fraction(&model, ctx.cloud, reach) >= self.options.partial_coverage;
+        Ok(Some(Recovery {
+            model,
+            partial: !covered && ctx.weighting.visibility.is_none(),
+            whole: covered,
+        }))
     }
 
     /// The fit result of a partial view: the recovered root, measured.
