@@ -107,12 +107,25 @@ impl CheckerboardDetector {
                 .calib_targets_grid(frame, board)
                 .map_err(|theirs| not_found(ours.or(theirs).unwrap_or_default()))?,
         };
+        // A filled gap may be extrapolated past the image edge: a corner
+        // not in the image was not seen, and the grid is only part of the
+        // board.
+        let (w, h) = (frame.width as f64, frame.height as f64);
+        let outside = grid
+            .iter()
+            .filter(|p| !(p.x >= 0.0 && p.y >= 0.0 && p.x <= w - 1.0 && p.y <= h - 1.0))
+            .count();
+        if outside > 0 {
+            return Err(not_found(format!(
+                "; {outside} of its corners would lie outside the image: part of the board is cut off by the image edge"
+            )));
+        }
         let grid = canonical_order(grid, board, frame);
         let spacing = min_spacing(&grid, board);
         let half = self
             .refine_half_window
             .unwrap_or_else(|| ((0.3 * spacing).floor() as usize).clamp(2, 8));
-        let corners = grid
+        let corners: Vec<Point2<f64>> = grid
             .iter()
             .map(|p| refine_corner(frame, *p, half, self.max_iterations, self.epsilon))
             .collect();

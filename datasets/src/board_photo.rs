@@ -62,6 +62,32 @@ impl BoardPhotos {
     }
 }
 
+impl BoardPhotos {
+    /// [`BoardPhotos::phone`] at four times the size (1280×960, the same
+    /// lens and views), one sample per pixel and defocus to match: large
+    /// images, which the detector searches at half size first.
+    pub fn phone_1280() -> Self {
+        let small = Self::phone();
+        let c = small.camera;
+        let k = 4.0;
+        let camera = Camera::new(
+            4 * c.width,
+            4 * c.height,
+            k * c.fx,
+            k * c.fy,
+            k * c.cx,
+            k * c.cy,
+        )
+        .with_distortion(c.distortion);
+        Self {
+            camera,
+            supersampling: 1,
+            max_defocus_px: 2.0 * small.max_defocus_px,
+            ..small
+        }
+    }
+}
+
 /// One rendered photo and its truth.
 #[derive(Debug, Clone)]
 pub struct BoardPhoto {

@@ -24,6 +24,21 @@ struct Outcome {
 fn judge(seed: u64, photo: &BoardPhoto, detector: &CheckerboardDetector) -> Outcome {
     let r = BoardPhotos::phone();
     let found = detector.detect(&photo.frame, &r.board, "photo").ok();
+    // A corner outside the image cannot be right whatever its label.
+    let (w, h) = (photo.frame.width as f64, photo.frame.height as f64);
+    if found.is_some()
+        && photo
+            .corners
+            .iter()
+            .any(|c| c.is_none_or(|p| p.x < 0.0 || p.y < 0.0 || p.x > w - 1.0 || p.y > h - 1.0))
+    {
+        return Outcome {
+            seed,
+            visible: photo.fully_visible,
+            found: found.map(|d| d.corners),
+            labelled_right: false,
+        };
+    }
     let labelled_right = found.as_ref().is_none_or(|d| {
         let truth: Vec<Point2<f64>> = photo.corners.iter().map(|t| t.expect("found")).collect();
         d.corners.iter().enumerate().all(|(i, c)| {
@@ -115,15 +130,18 @@ fn phone_like_photos_are_found_never_mislabelled_and_calibrate_the_camera() {
 /// at least 95 % of the views whose inner corners are all visible; no
 /// grid mislabelled; and never found where an inner corner is outside
 /// the image (that would be a partial grid).
+///
+/// 120 views at 320×240 and 16 at 1280×960 (searched at half size first).
 #[test]
 fn boards_cut_by_the_image_edge_are_found_and_never_partial() {
-    let renderer = BoardPhotos::phone();
+    let (small, large) = (BoardPhotos::phone(), BoardPhotos::phone_1280());
     let detector = CheckerboardDetector::default();
-    let (w, h) = (renderer.camera.width as f64, renderer.camera.height as f64);
     // (verdict, cut by the edge, an inner corner outside the image)
-    let runs: Vec<(Outcome, bool, bool)> = (0..120u64)
+    let runs: Vec<(Outcome, bool, bool)> = (0..136u64)
         .into_par_iter()
         .map(|s| {
+            let renderer = if s < 120 { &small } else { &large };
+            let (w, h) = (renderer.camera.width as f64, renderer.camera.height as f64);
             let photo = renderer.edge_view(5000 + s);
             let outside = photo.corners.iter().any(|c| {
                 c.is_none_or(|p| p.x < 0.0 || p.y < 0.0 || p.x > w - 1.0 || p.y > h - 1.0)
@@ -153,7 +171,7 @@ fn boards_cut_by_the_image_edge_are_found_and_never_partial() {
         .map(|(r, _, _)| r.seed)
         .collect();
     eprintln!(
-        "{} of 120 edge views cut by the edge with every inner corner visible, found in {found}; missed {missed:?}; mislabelled {wrong:?}; partial grids reported {partial:?}",
+        "{} of 136 edge views cut by the edge with every inner corner visible, found in {found}; missed {missed:?}; mislabelled {wrong:?}; partial grids reported {partial:?}",
         cut_visible.len()
     );
     assert!(wrong.is_empty(), "mislabelled grids in views {wrong:?}");
@@ -162,7 +180,7 @@ fn boards_cut_by_the_image_edge_are_found_and_never_partial() {
         "partial grids reported in views {partial:?}"
     );
     assert!(
-        cut_visible.len() >= 80,
+        cut_visible.len() >= 100,
         "the sweep should mostly show boards cut by the edge with every inner corner in: {}",
         cut_visible.len()
     );
