@@ -367,6 +367,52 @@ fn missing_boards_are_skipped_and_listed_too_few_views_fail() {
     );
 }
 
+/// A photo showing two boards of the size given is skipped with a line
+/// saying so (which one to use is not the detector's to guess); the
+/// calibration goes on with the other views.
+#[test]
+fn a_photo_with_two_boards_is_skipped_and_named() {
+    let dir = render("checkerboard", "checkerboard-12-views");
+    let imgs = images(&dir, "view_");
+    let t = tempfile::tempdir().unwrap();
+    // Two views at half size side by side on a grey sheet of the same size.
+    let half = |p: &str| {
+        image::open(p)
+            .unwrap()
+            .resize_exact(320, 240, image::imageops::FilterType::Triangle)
+            .to_luma8()
+    };
+    let mut both = image::GrayImage::from_pixel(640, 480, image::Luma([150]));
+    image::imageops::overlay(&mut both, &half(&imgs[0]), 0, 120);
+    image::imageops::overlay(&mut both, &half(&imgs[5]), 320, 120);
+    let two = t.path().join("two_boards.png");
+    both.save(&two).unwrap();
+    let tw = s(&two);
+    let o = s(&t.path().join("e.calib.json"));
+    let mut args: Vec<&str> = vec!["calibrate", "camera"];
+    args.extend(imgs[1..5].iter().map(String::as_str));
+    args.push(&tw);
+    args.extend_from_slice(&["--board", "9x6", "--square", "25", "--fix-k3", "-o", &o]);
+    let out = crate::util::run(&args);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let (stdout, stderr) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(
+        stdout.contains("from 4 of 5 images") && stdout.contains("two_boards.png"),
+        "{stdout}"
+    );
+    assert!(
+        stderr.contains("two_boards.png") && stderr.contains("2 9x6 checkerboards in view"),
+        "{stderr}"
+    );
+}
+
 #[test]
 fn images_of_another_size_are_skipped_and_named() {
     let dir = render("checkerboard", "checkerboard-12-views");

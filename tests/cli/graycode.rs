@@ -376,6 +376,95 @@ fn synthetic_plane_decodes_and_triangulates_to_sub_pixel_accuracy() {
     }
 }
 
+/// RMS distance (and count) of each triangulated pixel of `mask` to its
+/// true surface point, triangulating `cap` with `calib`.
+fn point_error(cap: &Path, calib: &Path, truth: &Truth, mask: &[bool], out: &Path) -> (f64, usize) {
+    ok(&["triangulate", s(cap), "--calib", s(calib), "-o", s(out)]);
+    let r = read_range_exr(out).unwrap();
+    let want = truth_points(truth);
+    let d: Vec<f64> = (0..mask.len())
+        .filter(|&i| mask[i])
+        .filter_map(|i| {
+            let got = r.get(i as u32 % r.width, i as u32 / r.width)?;
+            Some((got - want[i]?).norm())
+        })
+        .collect();
+    let rms = (d.iter().map(|e| e * e).sum::<f64>() / d.len() as f64).sqrt();
+    (rms, d.len())
+}
+
+/// The lens models beyond Brown–Conrady through the stage that
+/// undistorts both devices' rays: a Gray-code capture rendered with a
+/// fisheye camera and a projector of OpenCV's rational model, triangulated
+/// with the rig file the capture carries (whose models it names), lands on
+/// the true surface pixel by pixel as closely as the same scene through
+/// distortion-free lenses does; triangulated as if both lenses were
+/// distortion-free, it does not.
+#[test]
+fn fisheye_camera_and_rational_projector_triangulate_to_the_truth() {
+    use genscan_calibration::{read_calibration, write_calibration, Distortion, DistortionModel};
+    let dir = tempfile::tempdir().unwrap();
+    let plain_scene = small_scene("plane", 320, 240, false);
+    let (plain_cap, plain_truth) = render(&dir.path().join("plain"), &plain_scene);
+    let (baseline, _) = point_error(
+        &plain_cap,
+        &plain_cap.join("rig.calib.json"),
+        &plain_truth,
+        &interior(&plain_truth, None),
+        &dir.path().join("plain.exr"),
+    );
+    let mut scene = plain_scene;
+    scene.camera.distortion = Distortion {
+        k1: 0.08,
+        k2: -0.03,
+        k3: 0.01,
+        k4: -0.002,
+        model: DistortionModel::Fisheye,
+        ..Default::default()
+    };
+    let projector = scene
+        .projector
+        .as_mut()
+        .expect("the plane preset has a projector");
+    projector.distortion = Distortion {
+        k1: -0.12,
+        k2: 0.03,
+        p1: 0.001,
+        k4: 0.06,
+        k5: -0.01,
+        model: DistortionModel::Rational,
+        ..Default::default()
+    };
+    let (cap, truth) = render(&dir.path().join("lens"), &scene);
+    let calib = cap.join("rig.calib.json");
+    let rig = read_calibration(&calib).unwrap();
+    assert_eq!(rig.camera.distortion.model, DistortionModel::Fisheye);
+    let proj = rig.projector.clone().expect("a projector in the rig");
+    assert_eq!(proj.intrinsics.distortion.model, DistortionModel::Rational);
+    let mask = interior(&truth, None);
+    let lit = mask.iter().filter(|&&m| m).count();
+    let out = dir.path().join("range.exr");
+    let (with_models, n) = point_error(&cap, &calib, &truth, &mask, &out);
+    let mut plain = rig.clone();
+    plain.camera.distortion = Distortion::default();
+    if let Some(p) = plain.projector.as_mut() {
+        p.intrinsics.distortion = Distortion::default();
+    }
+    let plain_path = dir.path().join("plain.calib.json");
+    write_calibration(&plain_path, &plain).unwrap();
+    let (without, _) = point_error(&cap, &plain_path, &truth, &mask, &out);
+    eprintln!(
+        "fisheye camera, rational projector: {n} of {lit} pixels triangulated, RMS error {with_models:.4} mm \
+         (distortion-free lenses {baseline:.4} mm); distortion ignored {without:.3} mm"
+    );
+    assert!(n as f64 >= 0.99 * lit as f64, "{n} of {lit}");
+    assert!(
+        with_models <= 1.5 * baseline,
+        "RMS error {with_models} mm vs {baseline} mm without distortion"
+    );
+    assert!(without > 10.0 * with_models, "{without} vs {with_models}");
+}
+
 #[test]
 fn synthetic_sphere_radius_is_recovered() {
     let dir = tempfile::tempdir().unwrap();
