@@ -4,8 +4,9 @@
 //! on circles for four alternating sectors ([`crate::saddle`]), and grown
 //! from a seed cell one row or column at a time ([`crate::board_grid`]);
 //! only a grid of exactly the board's size whose squares alternate is
-//! accepted, so a board cut by the image edge is not found rather than
-//! found in part. Where that search finds nothing the `calib-targets`
+//! accepted, so a board whose inner corners are cut by the image edge is
+//! not found rather than found in part (one whose outer squares alone are
+//! cut is found: its inner corners are all there). Where that search finds nothing the `calib-targets`
 //! detector (ChESS response + its own grid growing) is tried. Each corner
 //! is then refined with the gradient-orthogonality iteration of OpenCV's
 //! `cornerSubPix` (Förstner style: at the corner q every gradient g(p) in

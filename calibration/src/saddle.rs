@@ -45,8 +45,17 @@ impl Plane {
         }
         // x, y ≥ 0 here: truncation is the floor (and no libm call).
         let (x0, y0) = (x as usize, y as usize);
-        let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
         let (ax, ay) = (x - x0 as f64, y - y0 as f64);
+        if x0 + 1 < self.width && y0 + 1 < self.height {
+            // Inside: the four pixels as two adjacent pairs of two rows.
+            let i = y0 * self.width + x0;
+            let top = &self.data[i..i + 2];
+            let bottom = &self.data[i + self.width..i + self.width + 2];
+            let (a, b) = (top[0] as f64, top[1] as f64);
+            let (c, d) = (bottom[0] as f64, bottom[1] as f64);
+            return Some((1.0 - ay) * ((1.0 - ax) * a + ax * b) + ay * ((1.0 - ax) * c + ax * d));
+        }
+        let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
         let g = |x, y| self.at(x, y) as f64;
         Some(
             (1.0 - ay) * ((1.0 - ax) * g(x0, y0) + ax * g(x1, y0))
@@ -163,14 +172,27 @@ fn half_of(data: &[f32], width: usize, height: usize) -> Plane {
 /// (0 where the Hessian is not a saddle).
 pub fn saddle_response(smooth: &Plane, sigma: f64) -> Plane {
     let (w, h) = (smooth.width, smooth.height);
-    let mut out = vec![0.0f32; w * h];
+    let mut out = Plane {
+        width: w,
+        height: h,
+        data: vec![0.0f32; w * h],
+    };
+    max_saddle_response(smooth, sigma, &mut out);
+    out
+}
+
+/// Raises each pixel of `out` (same size as `smooth`) to the saddle
+/// response of `smooth` at σ where that is larger: the responses of
+/// several scales merged without a plane per scale.
+pub fn max_saddle_response(smooth: &Plane, sigma: f64, out: &mut Plane) {
+    let (w, h) = (smooth.width, smooth.height);
     let scale = (std::f64::consts::PI * sigma * sigma) as f32;
     for y in 1..h.saturating_sub(1) {
         // Three rows as slices: the inner loop runs without bounds checks.
         let up = &smooth.data[(y - 1) * w..y * w];
         let mid = &smooth.data[y * w..(y + 1) * w];
         let down = &smooth.data[(y + 1) * w..(y + 2) * w];
-        let dst = &mut out[y * w..(y + 1) * w];
+        let dst = &mut out.data[y * w..(y + 1) * w];
         for x in 1..w.saturating_sub(1) {
             let c = mid[x];
             let ixx = mid[x + 1] - 2.0 * c + mid[x - 1];
@@ -178,13 +200,8 @@ pub fn saddle_response(smooth: &Plane, sigma: f64) -> Plane {
             let ixy = 0.25 * (down[x + 1] - down[x - 1] - up[x + 1] + up[x - 1]);
             // Branch-free (0 where not a saddle), so the loop vectorises.
             let d = (ixy * ixy - ixx * iyy).max(0.0);
-            dst[x] = scale * d.sqrt();
+            dst[x] = dst[x].max(scale * d.sqrt());
         }
-    }
-    Plane {
-        width: w,
-        height: h,
-        data: out,
     }
 }
 
@@ -233,10 +250,7 @@ impl SaddleFinder {
     pub fn find_smoothed(&self, img: &Plane) -> (Vec<Candidate>, Plane) {
         let fine = img.blur(1.5);
         let mut resp = saddle_response(&fine, 1.5);
-        let coarse = saddle_response(&img.blur(3.0), 3.0);
-        for (a, b) in resp.data.iter_mut().zip(&coarse.data) {
-            *a = a.max(*b);
-        }
+        max_saddle_response(&img.blur(3.0), 3.0, &mut resp);
         let peaks = self.peaks(&resp);
         let candidates = peaks
             .into_iter()
