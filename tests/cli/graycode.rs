@@ -439,7 +439,7 @@ fn fisheye_camera_and_rational_projector_triangulate_to_the_truth() {
     let calib = cap.join("rig.calib.json");
     let rig = read_calibration(&calib).unwrap();
     assert_eq!(rig.camera.distortion.model, DistortionModel::Fisheye);
-    let proj = rig.projector.clone().expect("a projector in the rig");
+    let proj = rig.projector.expect("a projector in the rig");
     assert_eq!(proj.intrinsics.distortion.model, DistortionModel::Rational);
     let mask = interior(&truth, None);
     let lit = mask.iter().filter(|&&m| m).count();
