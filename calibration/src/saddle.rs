@@ -72,13 +72,16 @@ impl Plane {
         let s: f32 = k.iter().sum();
         let k: Vec<f32> = k.iter().map(|v| v / s).collect();
         let (w, h) = (self.width as i64, self.height as i64);
-        let mut tmp = vec![0.0f32; self.data.len()];
+        // Each output row is zeroed just before it is written (in cache),
+        // not the whole plane up front.
+        let mut tmp = Vec::with_capacity(self.data.len());
         // Interior pixels as the taps' weighted sum of shifted rows (see
         // `weighted_rows`); the `r` pixels at each end clamp their taps to
         // the border.
         let inner = (w - 2 * r).max(0) as usize;
         for y in 0..h {
             let row = &self.data[(y * w) as usize..((y + 1) * w) as usize];
+            tmp.resize(((y + 1) * w) as usize, 0.0f32);
             let dst = &mut tmp[(y * w) as usize..((y + 1) * w) as usize];
             if inner > 0 {
                 let shifted: Vec<&[f32]> = (0..k.len()).map(|t| &row[t..t + inner]).collect();
@@ -93,8 +96,9 @@ impl Plane {
                 dst[x as usize] = acc;
             }
         }
-        let mut out = vec![0.0f32; self.data.len()];
+        let mut out = Vec::with_capacity(self.data.len());
         for y in 0..h {
+            out.resize(((y + 1) * w) as usize, 0.0f32);
             let rows: Vec<&[f32]> = (0..k.len() as i64)
                 .map(|t| {
                     let yy = (y + t - r).clamp(0, h - 1);
