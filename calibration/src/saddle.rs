@@ -45,8 +45,17 @@ impl Plane {
         }
         // x, y ≥ 0 here: truncation is the floor (and no libm call).
         let (x0, y0) = (x as usize, y as usize);
-        let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
         let (ax, ay) = (x - x0 as f64, y - y0 as f64);
+        if x0 + 1 < self.width && y0 + 1 < self.height {
+            // Inside: the four pixels as two adjacent pairs of two rows.
+            let i = y0 * self.width + x0;
+            let top = &self.data[i..i + 2];
+            let bottom = &self.data[i + self.width..i + self.width + 2];
+            let (a, b) = (top[0] as f64, top[1] as f64);
+            let (c, d) = (bottom[0] as f64, bottom[1] as f64);
+            return Some((1.0 - ay) * ((1.0 - ax) * a + ax * b) + ay * ((1.0 - ax) * c + ax * d));
+        }
+        let (x1, y1) = ((x0 + 1).min(self.width - 1), (y0 + 1).min(self.height - 1));
         let g = |x, y| self.at(x, y) as f64;
         Some(
             (1.0 - ay) * ((1.0 - ax) * g(x0, y0) + ax * g(x1, y0))
@@ -63,13 +72,16 @@ impl Plane {
         let s: f32 = k.iter().sum();
         let k: Vec<f32> = k.iter().map(|v| v / s).collect();
         let (w, h) = (self.width as i64, self.height as i64);
-        let mut tmp = vec![0.0f32; self.data.len()];
+        // Each output row is zeroed just before it is written (in cache),
+        // not the whole plane up front.
+        let mut tmp = Vec::with_capacity(self.data.len());
         // Interior pixels as the taps' weighted sum of shifted rows (see
         // `weighted_rows`); the `r` pixels at each end clamp their taps to
         // the border.
         let inner = (w - 2 * r).max(0) as usize;
         for y in 0..h {
             let row = &self.data[(y * w) as usize..((y + 1) * w) as usize];
+            tmp.resize(((y + 1) * w) as usize, 0.0f32);
             let dst = &mut tmp[(y * w) as usize..((y + 1) * w) as usize];
             if inner > 0 {
                 let shifted: Vec<&[f32]> = (0..k.len()).map(|t| &row[t..t + inner]).collect();
@@ -84,8 +96,9 @@ impl Plane {
                 dst[x as usize] = acc;
             }
         }
-        let mut out = vec![0.0f32; self.data.len()];
+        let mut out = Vec::with_capacity(self.data.len());
         for y in 0..h {
+            out.resize(((y + 1) * w) as usize, 0.0f32);
             let rows: Vec<&[f32]> = (0..k.len() as i64)
                 .map(|t| {
                     let yy = (y + t - r).clamp(0, h - 1);
@@ -163,14 +176,27 @@ fn half_of(data: &[f32], width: usize, height: usize) -> Plane {
 /// (0 where the Hessian is not a saddle).
 pub fn saddle_response(smooth: &Plane, sigma: f64) -> Plane {
     let (w, h) = (smooth.width, smooth.height);
-    let mut out = vec![0.0f32; w * h];
+    let mut out = Plane {
+        width: w,
+        height: h,
+        data: vec![0.0f32; w * h],
+    };
+    max_saddle_response(smooth, sigma, &mut out);
+    out
+}
+
+/// Raises each pixel of `out` (same size as `smooth`) to the saddle
+/// response of `smooth` at σ where that is larger: the responses of
+/// several scales merged without a plane per scale.
+pub fn max_saddle_response(smooth: &Plane, sigma: f64, out: &mut Plane) {
+    let (w, h) = (smooth.width, smooth.height);
     let scale = (std::f64::consts::PI * sigma * sigma) as f32;
     for y in 1..h.saturating_sub(1) {
         // Three rows as slices: the inner loop runs without bounds checks.
         let up = &smooth.data[(y - 1) * w..y * w];
         let mid = &smooth.data[y * w..(y + 1) * w];
         let down = &smooth.data[(y + 1) * w..(y + 2) * w];
-        let dst = &mut out[y * w..(y + 1) * w];
+        let dst = &mut out.data[y * w..(y + 1) * w];
         for x in 1..w.saturating_sub(1) {
             let c = mid[x];
             let ixx = mid[x + 1] - 2.0 * c + mid[x - 1];
@@ -178,13 +204,8 @@ pub fn saddle_response(smooth: &Plane, sigma: f64) -> Plane {
             let ixy = 0.25 * (down[x + 1] - down[x - 1] - up[x + 1] + up[x - 1]);
             // Branch-free (0 where not a saddle), so the loop vectorises.
             let d = (ixy * ixy - ixx * iyy).max(0.0);
-            dst[x] = scale * d.sqrt();
+            dst[x] = dst[x].max(scale * d.sqrt());
         }
-    }
-    Plane {
-        width: w,
-        height: h,
-        data: out,
     }
 }
 
@@ -233,10 +254,7 @@ impl SaddleFinder {
     pub fn find_smoothed(&self, img: &Plane) -> (Vec<Candidate>, Plane) {
         let fine = img.blur(1.5);
         let mut resp = saddle_response(&fine, 1.5);
-        let coarse = saddle_response(&img.blur(3.0), 3.0);
-        for (a, b) in resp.data.iter_mut().zip(&coarse.data) {
-            *a = a.max(*b);
-        }
+        max_saddle_response(&img.blur(3.0), 3.0, &mut resp);
         let peaks = self.peaks(&resp);
         let candidates = peaks
             .into_iter()
