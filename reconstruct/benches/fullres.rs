@@ -3,13 +3,14 @@
 //! inverses, white and black), rendered by genscan-datasets into a temporary
 //! folder (a sphere on a desk, with the sensor's noise and blur).
 //!
-//! Four measurements on the same files: the floor, decoding the 44 JPEGs
+//! Measurements on the same files: the floor, decoding the 44 JPEGs
 //! alone (zune-jpeg to 8-bit luma, two frames at a time, as the decoder
 //! reads them); the Gray-code decode (files read, decoded, folded into
 //! codes, sub-pixel refined); the same with integer codes only (no
-//! sub-pixel refinement); and decode + triangulate, the CLI's
-//! `genscan triangulate` without writing its outputs. Quote the others as
-//! multiples of the floor.
+//! sub-pixel refinement); decode + triangulate; and decode + triangulate +
+//! writing the range image, the CLI's `genscan triangulate`. Then the EXR
+//! writing alone for each compression. Quote the others as multiples of the
+//! floor.
 
 use std::hint::black_box;
 use std::path::{Path, PathBuf};
@@ -19,6 +20,7 @@ use genscan_acquire::Capture;
 use genscan_calibration::read_calibration;
 use genscan_datasets::capture::render_graycode_capture;
 use genscan_datasets::presets;
+use genscan_reconstruct::io::{write_range_exr, write_range_exr_with, ExrCompression};
 use genscan_reconstruct::ProcamTriangulator;
 use rayon::prelude::*;
 
@@ -86,6 +88,27 @@ fn bench(c: &mut Criterion) {
             black_box(tri.triangulate(&calib, &codes).unwrap())
         })
     });
+    let out = dir.path().join("range.exr");
+    g.bench_function("decode + triangulate + write EXR", |b| {
+        b.iter(|| {
+            let codes = dec.decode(&layout, &frames).unwrap();
+            let (range, _) = tri.triangulate(&calib, &codes).unwrap();
+            write_range_exr(&out, &range).unwrap();
+        })
+    });
+    let (range, _) = tri
+        .triangulate(&calib, &dec.decode(&layout, &frames).unwrap())
+        .unwrap();
+    for c in [
+        ExrCompression::Piz,
+        ExrCompression::Zip,
+        ExrCompression::Rle,
+        ExrCompression::None,
+    ] {
+        g.bench_function(format!("write EXR alone ({c:?})"), |b| {
+            b.iter(|| write_range_exr_with(&out, &range, c).unwrap())
+        });
+    }
     g.finish();
 }
 

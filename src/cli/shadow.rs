@@ -277,6 +277,7 @@ pub fn triangulate(
     ply: Option<&Path>,
     min_depth: Option<f64>,
     max_depth: Option<f64>,
+    compression: genscan_reconstruct::io::ExrCompression,
     opts: &ShadowTriangulateArgs,
 ) -> CliResult {
     let sc = open_shadow(capture)?;
@@ -390,7 +391,7 @@ fn finish_outputs(
     opts: &ShadowTriangulateArgs,
     scan: &ShadowScan,
 ) -> CliResult {
-    genscan_reconstruct::io::write_range_exr(output, &scan.range)?;
+    genscan_reconstruct::io::write_range_exr_with(output, &scan.range, compression)?;
     if let Some(p) = ply {
         genscan_reconstruct::io::write_ply(
             p,

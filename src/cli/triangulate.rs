@@ -23,6 +23,11 @@ pub struct TriangulateArgs {
     /// Also write the valid points as a PLY point cloud.
     #[arg(long)]
     pub ply: Option<PathBuf>,
+    /// The range image's compression (all lossless, all read by any
+    /// OpenEXR tool): piz (small and fast), zip (slower), rle (fast, large),
+    /// none (fastest, largest).
+    #[arg(long, value_enum, default_value_t = Compression::Piz)]
+    pub exr_compression: Compression,
     /// Reject points nearer than this (calibration units, camera z).
     #[arg(long)]
     pub min_depth: Option<f64>,
@@ -48,6 +53,26 @@ pub struct TriangulateArgs {
     pub columns: bool,
     #[command(flatten)]
     pub shadow: super::shadow::ShadowTriangulateArgs,
+}
+
+/// `--exr-compression`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Compression {
+    Piz,
+    Zip,
+    Rle,
+    None,
+}
+
+impl From<Compression> for genscan_reconstruct::io::ExrCompression {
+    fn from(c: Compression) -> Self {
+        match c {
+            Compression::Piz => Self::Piz,
+            Compression::Zip => Self::Zip,
+            Compression::Rle => Self::Rle,
+            Compression::None => Self::None,
+        }
+    }
 }
 
 /// The kind of capture a folder holds, from its manifest (a folder without
@@ -79,6 +104,7 @@ pub fn run(a: TriangulateArgs) -> CliResult {
             a.ply.as_deref(),
             a.min_depth,
             a.max_depth,
+            a.exr_compression.into(),
             &a.shadow,
         ),
     }
@@ -86,7 +112,7 @@ pub fn run(a: TriangulateArgs) -> CliResult {
 
 fn graycode(a: TriangulateArgs) -> CliResult {
     use genscan_calibration::{read_calibration_with, ImportOptions};
-    use genscan_reconstruct::io::{write_ply, write_range_exr, PlyFormat};
+    use genscan_reconstruct::io::{write_ply, write_range_exr_with, PlyFormat};
     use genscan_reconstruct::ProcamTriangulator;
 
     let (layout, frames) = super::decode::open_graycode(&a.input)?;
@@ -177,7 +203,7 @@ fn graycode(a: TriangulateArgs) -> CliResult {
         )
         .into());
     }
-    write_range_exr(&a.output, &range)?;
+    write_range_exr_with(&a.output, &range, a.exr_compression.into())?;
     if let Some(p) = &a.ply {
         write_ply(p, &range.to_cloud(), PlyFormat::BinaryLittleEndian)?;
     }

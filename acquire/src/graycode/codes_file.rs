@@ -44,7 +44,12 @@ pub fn write_codes_exr(path: &Path, codes: &CodeMaps) -> std::result::Result<(),
     let layer = Layer::new(
         (codes.width as usize, codes.height as usize),
         LayerAttributes::named(LAYER_NAME),
-        Encoding::FAST_LOSSLESS,
+        // Increasing line order: blocks in file order whatever the number of
+        // threads compressing them.
+        Encoding {
+            line_order: LineOrder::Increasing,
+            ..Encoding::FAST_LOSSLESS
+        },
         AnyChannels::sort(SmallVec::from_vec(list)),
     );
     let image = Image::from_layer(layer);

@@ -414,28 +414,34 @@ impl GrayCodeDecoder {
             let shift = n - 1 - bit;
             let margin = self.margin;
             let a = &mut acc[ai];
-            match (&direct_global, &self.robust) {
+            // The bit and the frame statistics in one pass over the pair.
+            let sum = |x: (usize, usize), y: (usize, usize)| (x.0 + y.0, x.1 + y.1);
+            let side = |d: f32| ((d >= margin) as usize, (d <= -margin) as usize);
+            let (brighter, darker) = match (&direct_global, &self.robust) {
                 (Some(dg), Some(r)) => {
                     let m = r.min_direct;
                     a.par_iter_mut()
                         .zip(p.data.par_iter().zip(q.data.par_iter()))
                         .zip(dg.par_iter())
-                        .for_each(|((acc, (&p, &q)), &[ld, lg])| {
+                        .map(|((acc, (&p, &q)), &[ld, lg])| {
                             let (one, sure) = robust_bit(p, q, ld, lg, m, margin);
                             acc.gray |= (one as u32) << shift;
                             acc.uncertain |= ((!sure) as u32) << shift;
-                        });
+                            side(p - q)
+                        })
+                        .reduce(|| (0, 0), sum)
                 }
-                _ => {
-                    a.par_iter_mut()
-                        .zip(p.data.par_iter().zip(q.data.par_iter()))
-                        .for_each(|(acc, (&p, &q))| {
-                            let d = p - q;
-                            acc.gray |= ((d > 0.0) as u32) << shift;
-                            acc.uncertain |= ((d.abs() < margin) as u32) << shift;
-                        });
-                }
-            }
+                _ => a
+                    .par_iter_mut()
+                    .zip(p.data.par_iter().zip(q.data.par_iter()))
+                    .map(|(acc, (&p, &q))| {
+                        let d = p - q;
+                        acc.gray |= ((d > 0.0) as u32) << shift;
+                        acc.uncertain |= ((d.abs() < margin) as u32) << shift;
+                        side(d)
+                    })
+                    .reduce(|| (0, 0), sum),
+            };
             if let Some(mm) = minmax.as_mut() {
                 mm.par_iter_mut()
                     .zip(p.data.par_iter().zip(q.data.par_iter()))
@@ -453,12 +459,17 @@ impl GrayCodeDecoder {
                     .collect();
                 kept[ai].push((bit, d));
             }
+            FrameStats {
+                axis,
+                bit,
+                brighter,
+                darker,
+            }
         };
 
         let mut stats: Vec<FrameStats> = Vec::new();
         for (ai, bit, p, q) in std::mem::take(&mut held) {
-            fold(ai, bit, &p, &q, &mut acc, &mut minmax, &mut kept);
-            stats.push(FrameStats::of(axes[ai], bit, &p, &q, self.margin));
+            stats.push(fold(ai, bit, &p, &q, &mut acc, &mut minmax, &mut kept));
         }
         let todo: Vec<(usize, u32)> = if self.robust.is_some() {
             rest
@@ -470,8 +481,7 @@ impl GrayCodeDecoder {
         for (ai, bit) in todo {
             let (p, q) = load_bit(axes[ai], bit, &mut check)?;
             ensure(&p, &mut acc, &mut minmax, &mut n_pixels);
-            fold(ai, bit, &p, &q, &mut acc, &mut minmax, &mut kept);
-            stats.push(FrameStats::of(axes[ai], bit, &p, &q, self.margin));
+            stats.push(fold(ai, bit, &p, &q, &mut acc, &mut minmax, &mut kept));
         }
         drop(direct_global);
 

@@ -14,9 +14,9 @@ use rayon::prelude::*;
 
 use super::layout::axis_name;
 use super::{Axis, FrameRole, GrayCodeLayout};
-use crate::Frame;
 
-/// Counts for one pattern/inverse pair.
+/// Counts for one pattern/inverse pair (gathered by the decoder in the
+/// same pass that reads the bit).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct FrameStats {
     pub axis: Axis,
@@ -25,26 +25,6 @@ pub struct FrameStats {
     pub brighter: usize,
     /// Pixels where it is darker by the margin.
     pub darker: usize,
-}
-
-impl FrameStats {
-    pub fn of(axis: Axis, bit: u32, p: &Frame, q: &Frame, margin: f32) -> Self {
-        let (brighter, darker) = p
-            .data
-            .par_iter()
-            .zip(q.data.par_iter())
-            .map(|(a, b)| {
-                let d = a - b;
-                ((d >= margin) as usize, (d <= -margin) as usize)
-            })
-            .reduce(|| (0, 0), |x, y| (x.0 + y.0, x.1 + y.1));
-        Self {
-            axis,
-            bit,
-            brighter,
-            darker,
-        }
-    }
 }
 
 /// The 2 % and 98 % quantiles of the decoded coordinates (−1 = undecoded).

@@ -5,7 +5,8 @@
 //! as genscan calibration JSON) so a range image knows the camera that saw it,
 //! and `light` (JSON `{"position": [x, y, z], "direction": …, "half_fov_deg": …}`
 //! in the camera frame) when the light its points needed is known.
-//! Any OpenEXR tool reads it (ZIP compression, standard attribute types).
+//! Any OpenEXR tool reads it (PIZ compression by default, ZIP, RLE or none
+//! on request; standard attribute types).
 
 use std::io::{Cursor, Write};
 use std::path::Path;
@@ -32,10 +33,48 @@ fn text(path: &Path, what: &str, s: &str) -> Result<Text, ReconstructError> {
     })
 }
 
-/// Writes a range image to an OpenEXR file (atomically).
+/// How a range image's pixels are compressed in its EXR file: each a
+/// lossless compression of the OpenEXR standard, so any OpenEXR tool reads
+/// every choice.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ExrCompression {
+    /// PIZ (wavelet and Huffman): on range images both smaller than ZIP
+    /// and about twice as fast to write.
+    #[default]
+    Piz,
+    /// ZIP over blocks of 16 scan lines (zlib level 4).
+    Zip,
+    /// Run-length: fast, but only runs of equal values (the NaN background)
+    /// shrink.
+    Rle,
+    /// No compression: the fastest to write, the largest file.
+    None,
+}
+
+impl ExrCompression {
+    fn compression(self) -> Compression {
+        match self {
+            Self::Piz => Compression::PIZ,
+            Self::Zip => Compression::ZIP16,
+            Self::Rle => Compression::RLE,
+            Self::None => Compression::Uncompressed,
+        }
+    }
+}
+
+/// Writes a range image to an OpenEXR file (atomically), PIZ-compressed.
 ///
 /// Fails when the image is empty or its channel lengths do not match its size.
 pub fn write_range_exr(path: impl AsRef<Path>, image: &RangeImage) -> Result<(), ReconstructError> {
+    write_range_exr_with(path, image, ExrCompression::default())
+}
+
+/// [`write_range_exr`] with a chosen compression.
+pub fn write_range_exr_with(
+    path: impl AsRef<Path>,
+    image: &RangeImage,
+    compression: ExrCompression,
+) -> Result<(), ReconstructError> {
     let path = path.as_ref();
     image
         .validate()
@@ -89,8 +128,9 @@ pub fn write_range_exr(path: impl AsRef<Path>, image: &RangeImage) -> Result<(),
         // Increasing line order: chunks in file order whatever the number of
         // threads compressing them (the default lets them land as they finish).
         Encoding {
+            compression: compression.compression(),
+            blocks: Blocks::ScanLines,
             line_order: LineOrder::Increasing,
-            ..Encoding::SMALL_LOSSLESS
         },
         AnyChannels::sort(list),
     );

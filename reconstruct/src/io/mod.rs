@@ -27,7 +27,10 @@ mod ply;
 use std::io::BufWriter;
 use std::path::Path;
 
-pub use self::exr::{read_range_exr, write_range_exr, RANGE_EXR_FORMAT, RANGE_EXR_VERSION};
+pub use self::exr::{
+    read_range_exr, write_range_exr, write_range_exr_with, ExrCompression, RANGE_EXR_FORMAT,
+    RANGE_EXR_VERSION,
+};
 pub use self::glb::{glb_bytes, metres_per_unit, write_glb, write_glb_cloud, GlbFrame};
 pub use self::obj::write_obj;
 pub use self::ply::{

@@ -134,6 +134,41 @@ fn same_range(a: &RangeImage, b: &RangeImage) {
 }
 
 #[test]
+fn every_exr_compression_round_trips_exactly_and_deterministically() {
+    let dir = tempfile::tempdir().unwrap();
+    // Values of every magnitude and sign, so a lossy step would show.
+    let mut r = range_image(true, true);
+    for (i, p) in r.points.iter_mut().enumerate() {
+        if p[0].is_finite() {
+            p[1] = (i as f32 * 0.618_034).sin() * 1e4 + 1e-7 * i as f32;
+        }
+    }
+    for c in [
+        ExrCompression::Piz,
+        ExrCompression::Zip,
+        ExrCompression::Rle,
+        ExrCompression::None,
+    ] {
+        let p = dir.path().join("c.exr");
+        let bytes_with = |threads: usize| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap()
+                .install(|| write_range_exr_with(&p, &r, c).unwrap());
+            std::fs::read(&p).unwrap()
+        };
+        let one = bytes_with(1);
+        same_range(&r, &read_range_exr(&p).unwrap());
+        assert_eq!(
+            one,
+            bytes_with(3),
+            "{c:?}: bytes depend on the thread count"
+        );
+    }
+}
+
+#[test]
 fn exr_round_trips_with_and_without_camera_and_luminance() {
     let dir = tempfile::tempdir().unwrap();
     for (cam, lum) in [(false, false), (true, false), (false, true), (true, true)] {
