@@ -328,7 +328,7 @@ pub fn triangulate(
         )
         .into());
     }
-    finish_outputs(output, ply, opts, &scan)?;
+    finish_outputs(output, ply, compression, opts, &scan)?;
     pending.commit()?;
     crate::outln!("wrote {}", output.display());
     for p in ply.iter().chain(opts.preview.as_deref().iter()) {
@@ -388,6 +388,7 @@ pub(crate) fn configure_scanner(
 fn finish_outputs(
     output: &Path,
     ply: Option<&Path>,
+    compression: genscan_reconstruct::io::ExrCompression,
     opts: &ShadowTriangulateArgs,
     scan: &ShadowScan,
 ) -> CliResult {
