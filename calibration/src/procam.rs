@@ -190,7 +190,7 @@ impl ProcamCalibration {
             .map(|((n, p), r)| CalibrationView {
                 name: n.clone(),
                 pose: *p,
-                rms: *r,
+                rms: Some(*r),
             })
             .collect();
         c

@@ -61,7 +61,10 @@ pub struct Calibration {
 pub struct CalibrationView {
     pub name: String,
     pub pose: Pose,
-    pub rms: f64,
+    /// The view's RMS reprojection error (px), when the file that gave the
+    /// view records one (Bouguet's toolbox keeps only poses per view).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rms: Option<f64>,
 }
 
 impl Calibration {

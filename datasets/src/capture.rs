@@ -644,7 +644,7 @@ pub fn render_checkerboard_views(scene: &Scene, dir: &Path) -> Result<RenderSumm
         calib.views.push(CalibrationView {
             name: files[i].clone(),
             pose: *pose_cb,
-            rms: 0.0,
+            rms: Some(0.0),
         });
     }
     calib.rms = Some(0.0);
@@ -713,7 +713,7 @@ pub fn render_procam_board(scene: &Scene, dir: &Path) -> Result<RenderSummary, D
         calib.views.push(CalibrationView {
             name: format!("capture_{i}"),
             pose: *pose_cb,
-            rms: 0.0,
+            rms: Some(0.0),
         });
         captures.push(sub);
     }

@@ -254,9 +254,9 @@ pub fn describe(file: &Path, c: &Calibration) -> String {
         for v in &c.views {
             let _ = writeln!(
                 s,
-                "  {:<24} RMS {:.4} px, board {:.1} {u} away",
+                "  {:<24} {}board {:.1} {u} away",
                 v.name,
-                v.rms,
+                v.rms.map_or(String::new(), |r| format!("RMS {r:.4} px, ")),
                 v.pose.translation.norm()
             );
         }

@@ -143,7 +143,7 @@ impl CameraCalibration {
             .map(|((n, p), r)| CalibrationView {
                 name: n.clone(),
                 pose: *p,
-                rms: *r,
+                rms: Some(*r),
             })
             .collect();
         c

@@ -15,8 +15,11 @@
 //!
 //! Each statement is `name = value;` on one line; values are numbers or
 //! `[ … ]` matrices (`;` separates rows). Other statements (expressions,
-//! strings) are skipped: only the names above are read. Per-view poses
-//! (`omc_i`, `Tc_i`) are not imported.
+//! strings) are skipped: only the names above are read, and the per-view
+//! board poses `omc_k` (Rodrigues) / `Tc_k` (X_cam = R·X_board + T, genscan's
+//! `T_cam_board`) for k = 1…`n_ima`, as views named `Image_k`; a view the
+//! toolbox left inactive (NaN pose) is skipped. The toolbox keeps no
+//! per-view error, so these views have none.
 
 use std::collections::HashMap;
 use std::fmt::Write as _;
@@ -25,7 +28,7 @@ use std::path::Path;
 use nalgebra::{Matrix3, Rotation3, Vector3};
 
 use super::ImportOptions;
-use crate::{CalibError, Calibration, Camera, Distortion, Pose, Projector};
+use crate::{CalibError, Calibration, CalibrationView, Camera, Distortion, Pose, Projector};
 
 /// The numeric assignments of a Matlab script, by name.
 struct Script<'a> {
@@ -119,6 +122,35 @@ impl Script<'_> {
         Ok(c)
     }
 
+    /// The per-view board poses `omc_k`, `Tc_k`, k = 1…`n_ima`.
+    fn views(&self) -> Result<Vec<CalibrationView>, CalibError> {
+        let n = match self.get("n_ima", 1)? {
+            Some(n) => self.size(n[0], "n_ima")?,
+            None => return Ok(Vec::new()),
+        };
+        let mut views = Vec::new();
+        for k in 1..=n {
+            let (Some(om), Some(t)) = (
+                self.get(&format!("omc_{k}"), 3)?,
+                self.get(&format!("Tc_{k}"), 3)?,
+            ) else {
+                continue;
+            };
+            if om.iter().chain(t).any(|v| !v.is_finite()) {
+                continue;
+            }
+            views.push(CalibrationView {
+                name: format!("Image_{k}"),
+                pose: Pose::new(
+                    *Rotation3::new(Vector3::from_column_slice(om)).matrix(),
+                    Vector3::from_column_slice(t),
+                ),
+                rms: None,
+            });
+        }
+        Ok(views)
+    }
+
     fn image_size(&self, options: &ImportOptions) -> Result<(u32, u32), CalibError> {
         match (self.get("nx", 1)?, self.get("ny", 1)?) {
             (Some(w), Some(h)) => Ok((self.size(w[0], "nx")?, self.size(h[0], "ny")?)),
@@ -139,7 +171,9 @@ pub(super) fn parse(
     let s = parse_script(text, path);
     let size = s.image_size(options)?;
     if !s.vars.contains_key("fc_left") {
-        return Ok(Calibration::new(s.camera("", size)?));
+        let mut calib = Calibration::new(s.camera("", size)?);
+        calib.views = s.views()?;
+        return Ok(calib);
     }
     let mut calib = Calibration::new(s.camera("_left", size)?);
     let psize = match (s.get("nx_right", 1)?, s.get("ny_right", 1)?) {
@@ -230,5 +264,28 @@ pub(super) fn to_string(calib: &Calibration) -> String {
         }
     }
     let _ = writeln!(s, "%-- Image size:\nnx = {};\nny = {};", c.width, c.height);
+    if calib.projector.is_none() && !calib.views.is_empty() {
+        write_views(&mut s, &calib.views);
+    }
     s
+}
+
+/// The views as the toolbox's `n_ima`, `omc_k`, `Tc_k` (k from 1, in order;
+/// their names are not kept).
+fn write_views(s: &mut String, views: &[CalibrationView]) {
+    let _ = writeln!(
+        s,
+        "\n%-- The rotation (omc_kk) and the translation (Tc_kk) vectors for every calibration image\nn_ima = {};",
+        views.len()
+    );
+    for (k, v) in views.iter().enumerate() {
+        let om = Rotation3::from_matrix_unchecked(v.pose.rotation).scaled_axis();
+        let _ = writeln!(
+            s,
+            "omc_{n} = {};\nTc_{n}  = {};",
+            col(om.as_slice()),
+            col(v.pose.translation.as_slice()),
+            n = k + 1
+        );
+    }
 }

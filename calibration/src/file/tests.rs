@@ -130,7 +130,7 @@ fn json_round_trip_is_exact() {
     c.views.push(CalibrationView {
         name: "view_0.png".into(),
         pose: Pose::from_axis_angle(Vector3::new(0.1, 0.2, 0.3), Vector3::new(1.0, 2.0, 500.0)),
-        rms: 0.123,
+        rms: Some(0.123),
     });
     let text = calibration_to_string(&c, FileKind::Genscan).unwrap();
     assert!(text.contains("\"format\": \"genscan-calibration\""));

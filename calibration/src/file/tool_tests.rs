@@ -183,6 +183,51 @@ fn real_bouguet_file_imports() {
     assert_eq!(c.camera.fx, "1029.088963049301100".parse::<f64>().unwrap());
     assert_eq!(c.camera.cy, "204.931308136716550".parse::<f64>().unwrap());
     assert_eq!(c.camera.distortion.p2, 0.004877209469556);
+    // The ten board poses, the first as the file states it.
+    assert_eq!(c.views.len(), 10);
+    assert_eq!(c.views[0].name, "Image_1");
+    let om = nalgebra::Rotation3::from_matrix_unchecked(c.views[0].pose.rotation).scaled_axis();
+    close(
+        "omc_1",
+        om.as_slice(),
+        &[2.036578e+000, 3.580816e-003, -5.042894e-003],
+        1e-12,
+    );
+    close(
+        "Tc_1",
+        c.views[0].pose.translation.as_slice(),
+        &[-1.492369e+002, 1.808440e+002, 1.603248e+003],
+        1e-9,
+    );
+    assert!(c.views.iter().all(|v| v.rms.is_none()));
+    // Out as the toolbox's script and back: the same poses.
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("Calib_Results.m");
+    write_calibration(&out, &c).unwrap();
+    let back = read_calibration(&out).unwrap();
+    assert_eq!(back.views.len(), 10);
+    for (a, b) in c.views.iter().zip(&back.views) {
+        assert_eq!(a.name, b.name);
+        assert!((a.pose.rotation - b.pose.rotation).abs().max() < 1e-12);
+        assert!((a.pose.translation - b.pose.translation).abs().max() < 1e-9);
+    }
+}
+
+#[test]
+fn bouguet_inactive_views_are_skipped() {
+    let c = parse_calibration(
+        "fc = [ 100 ; 100 ];\ncc = [ 2 ; 2 ];\nnx = 4;\nny = 4;\nn_ima = 3;\n\
+         omc_1 = [ 0.1 ; 0 ; 0 ];\nTc_1 = [ 1 ; 2 ; 300 ];\n\
+         omc_2 = [ NaN ; NaN ; NaN ];\nTc_2 = [ NaN ; NaN ; NaN ];\n\
+         omc_3 = [ 0 ; 0.2 ; 0 ];\nTc_3 = [ 3 ; 2 ; 310 ];\n",
+        FileKind::Bouguet,
+        Path::new("x.m"),
+        &ImportOptions::default(),
+    )
+    .unwrap();
+    let names: Vec<&str> = c.views.iter().map(|v| v.name.as_str()).collect();
+    assert_eq!(names, ["Image_1", "Image_3"]);
+    assert_eq!(c.views[1].pose.translation.z, 310.0);
 }
 
 #[test]
