@@ -304,15 +304,20 @@ impl GrayCodeDecoder {
         }
         // A bit's pattern frame and what it is compared with: its inverse,
         // or the mean of white and black.
-        let load_bit = |axis: Axis, bit: u32, check: &mut FrameCheck| {
-            let (p, q) = match &mid {
-                None => load_pair(pattern(axis, bit, false), pattern(axis, bit, true))?,
-                Some(m) => (load(pattern(axis, bit, false))?, m.clone()),
-            };
-            check.check(src.label(pattern(axis, bit, false)), &p)?;
+        let fetch = |axis: Axis, bit: u32| match &mid {
+            None => load_pair(pattern(axis, bit, false), pattern(axis, bit, true)),
+            Some(m) => Ok((load(pattern(axis, bit, false))?, m.clone())),
+        };
+        let check_bit = |axis: Axis, bit: u32, p: &Frame, q: &Frame, check: &mut FrameCheck| {
+            check.check(src.label(pattern(axis, bit, false)), p)?;
             if mid.is_none() {
-                check.check(src.label(pattern(axis, bit, true)), &q)?;
+                check.check(src.label(pattern(axis, bit, true)), q)?;
             }
+            Ok::<_, AcquireError>(())
+        };
+        let load_bit = |axis: Axis, bit: u32, check: &mut FrameCheck| {
+            let (p, q) = fetch(axis, bit)?;
+            check_bit(axis, bit, &p, &q, check)?;
             Ok::<_, AcquireError>((p, q))
         };
 
@@ -478,10 +483,24 @@ impl GrayCodeDecoder {
             all.sort();
             all
         };
-        for (ai, bit) in todo {
-            let (p, q) = load_bit(axes[ai], bit, &mut check)?;
+        // The next pair is read while the current one is folded in, so the
+        // image decoding of one overlaps the per-pixel work of the other
+        // (two pairs in memory at most, whatever the frame count).
+        let mut todo = todo.into_iter();
+        let mut next = todo
+            .next()
+            .map(|(ai, bit)| ((ai, bit), fetch(axes[ai], bit)));
+        while let Some(((ai, bit), pair)) = next.take() {
+            let (p, q) = pair?;
+            check_bit(axes[ai], bit, &p, &q, &mut check)?;
             ensure(&p, &mut acc, &mut minmax, &mut n_pixels);
-            stats.push(fold(ai, bit, &p, &q, &mut acc, &mut minmax, &mut kept));
+            let after = todo.next();
+            let (fetched, st) = rayon::join(
+                || after.map(|(ai, bit)| ((ai, bit), fetch(axes[ai], bit))),
+                || fold(ai, bit, &p, &q, &mut acc, &mut minmax, &mut kept),
+            );
+            stats.push(st);
+            next = fetched;
         }
         drop(direct_global);
 
