@@ -277,6 +277,7 @@ pub fn triangulate(
     ply: Option<&Path>,
     min_depth: Option<f64>,
     max_depth: Option<f64>,
+    compression: genscan_reconstruct::io::ExrCompression,
     opts: &ShadowTriangulateArgs,
 ) -> CliResult {
     let sc = open_shadow(capture)?;
@@ -327,7 +328,7 @@ pub fn triangulate(
         )
         .into());
     }
-    finish_outputs(output, ply, opts, &scan)?;
+    finish_outputs(output, ply, compression, opts, &scan)?;
     pending.commit()?;
     crate::outln!("wrote {}", output.display());
     for p in ply.iter().chain(opts.preview.as_deref().iter()) {
@@ -387,10 +388,11 @@ pub(crate) fn configure_scanner(
 fn finish_outputs(
     output: &Path,
     ply: Option<&Path>,
+    compression: genscan_reconstruct::io::ExrCompression,
     opts: &ShadowTriangulateArgs,
     scan: &ShadowScan,
 ) -> CliResult {
-    genscan_reconstruct::io::write_range_exr(output, &scan.range)?;
+    genscan_reconstruct::io::write_range_exr_with(output, &scan.range, compression)?;
     if let Some(p) = ply {
         genscan_reconstruct::io::write_ply(
             p,
