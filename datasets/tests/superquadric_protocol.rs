@@ -87,13 +87,13 @@ fn run(missing: f64, seeds: std::ops::Range<u64>) -> Outcome {
     }
 }
 
-/// The bar is 95 % (EMS's own result); measured 37/40 (92.5 %),
-/// median 0.97 %.
+/// The bar, 95 % (EMS's own result); measured 38/40, median
+/// 0.96 %.
 #[test]
-fn half_missing_is_recovered_in_90_percent_of_trials() {
+fn half_missing_is_recovered_in_95_percent_of_trials() {
     let o = run(0.5, seeds(1000..1040));
     assert!(
-        o.pass * 100 >= 90 * o.errors.len(),
+        o.pass * 100 >= 95 * o.errors.len(),
         "{} {:?}",
         o.median,
         o.errors
@@ -101,15 +101,15 @@ fn half_missing_is_recovered_in_90_percent_of_trials() {
     assert!(o.deformed * 10 <= o.errors.len());
 }
 
-/// The bar is 80 % (EMS: 50 %); measured 25/40 (62.5 %), median
-/// 3.5 %: not reached. The misses are as likely as the truth: the data
+/// The bar is 80 % (EMS: 50 %); measured 26/40 (65 %), median
+/// 3.5 %: not reached. Most misses are as likely as the truth: the data
 /// leave the unseen side free, and the recovery grows it (volume 1.5–14
-/// times the truth's) as often as it shrinks it.
+/// times the truth's) about twice as often as it shrinks it.
 #[test]
-fn seventy_percent_missing_is_recovered_in_60_percent_of_trials() {
+fn seventy_percent_missing_is_recovered_in_65_percent_of_trials() {
     let o = run(0.7, seeds(2000..2040));
     assert!(
-        o.pass * 100 >= 60 * o.errors.len(),
+        o.pass * 100 >= 65 * o.errors.len(),
         "{} {:?}",
         o.median,
         o.errors
@@ -117,9 +117,8 @@ fn seventy_percent_missing_is_recovered_in_60_percent_of_trials() {
     assert!(o.deformed * 10 <= o.errors.len());
 }
 
-/// Whole surfaces take the paper's algorithm (the recovery is one more
-/// root candidate): measured 0.31, 0.41 and 0.57 % of the largest
-/// semi-axis.
+/// Whole surfaces take the paper's algorithm from the recovery: measured
+/// 0.29, 0.41 and 0.56 % of the largest semi-axis.
 #[test]
 fn complete_clouds_keep_their_accuracy() {
     let o = run(0.0, seeds(3000..3003));

@@ -144,10 +144,13 @@ pub struct FitOptions {
     /// 0 switches it off.
     pub inside_outside_starts: usize,
     /// Roots with the superquadric surface: the probabilistic recovery
-    /// ([`crate::superquadric_recovery`]) joins the root candidates, and
-    /// when the data cover less than [`FitOptions::partial_coverage`] of
-    /// its surface (one side of the object: the symmetric Φ would shrink
-    /// the model onto it) its result is the fit. None switches it off.
+    /// ([`crate::superquadric_recovery`]) joins the root candidates; when
+    /// it explains the data and they cover at least
+    /// [`FitOptions::partial_coverage`] of its surface it is the only one
+    /// (the other starts, inside–outside fits included, are not made), and
+    /// when they cover less (one side of the object: the symmetric Φ
+    /// would shrink the model onto it) its result is the fit. None
+    /// switches it off.
     pub recovery: Option<crate::superquadric_recovery::RecoveryOptions>,
     /// Without sensors: the fraction of the recovered surface the data
     /// must cover (a datum within two data spacings and 2σ) for the cloud
@@ -651,10 +654,15 @@ impl Fitter {
         // 24 × 24 grid outweighs shape and favours small models — the bowl
         // then starts across its diameter and needs a rotation curve.
         let select_samples = o.samples;
+        // A single candidate needs no choosing: the full solve follows.
+        let single = candidates.len() == 1;
         let coarse: Vec<(f64, GenerativeModel, SolveStats, Option<SlotHints>)> = candidates
             .into_par_iter()
             .zip(hints)
             .map(|(m, hint)| {
+                if single {
+                    return (0.0, m, SolveStats::default(), hint);
+                }
                 let (nu, nv) = self.dims(&m, select_samples);
                 let mut p = ctx.problem(m, nu, nv);
                 p.solve(o.optimizer, self.coarse_limits(6));

@@ -7,13 +7,21 @@
 //! the model from growing past the data, but on one side of an object
 //! charges the unseen side and rewards a model that shrinks onto the
 //! visible cap. Here only the data speak: each datum is either an inlier,
-//! Gaussian about the surface along its radial distance |x|·(1 − F^(−ε1/2))
-//! (Jaklič, Leonardis & Solina 2000, §2.3.3), or an outlier, uniform over
-//! the data's bounding box. EM alternates the posterior inlier weights
-//! with a weighted Levenberg–Marquardt step on the shape and pose and a
-//! closed-form σ². Nothing charges unseen surface, so nothing rewards
-//! shrinking; what keeps a cap's model from growing without end is the
-//! superquadric's own shape (the cap's curvature) and the valid domain.
+//! Gaussian about the surface, or an outlier, uniform over the data's
+//! bounding box. EM alternates the posterior inlier weights with a
+//! weighted Levenberg–Marquardt step on the shape and pose (Jacobian from
+//! dual numbers) and a closed-form σ². Nothing charges unseen surface, so
+//! nothing rewards shrinking; what keeps a cap's model from growing
+//! without end is the superquadric's own shape (the cap's curvature) and
+//! the valid domain.
+//!
+//! The inlier's distance is not EMS's radial distance |x|·(1 − F^(−ε1/2))
+//! (Jaklič, Leonardis & Solina 2000, §2.3.3) but that times the cosine
+//! between the ray and the surface normal
+//! ([`crate::superquadric_init::tangent_distance`]): the radial distance
+//! inflates the noise of data where rays meet the surface obliquely, and
+//! the fit then prefers wrong shapes that make those rays steep (the truth
+//! was less likely than the misses in most failed partial views).
 //!
 //! EM has local minima where the model's z axis is not the object's, or
 //! where a squarish cross-section is fitted as a rotated diamond. A
@@ -94,6 +102,11 @@ pub struct RecoveryOptions {
     pub lm_iterations: usize,
     /// Rounds of similarity switching.
     pub switch_rounds: usize,
+    /// EM iterations that screen each switching candidate.
+    pub screen_iterations: usize,
+    /// Switch from every start, not only the most likely one (slower; for
+    /// a second attempt when the first leaves data unexplained).
+    pub switch_every_start: bool,
     pub bounds: DomainBounds,
 }
 
@@ -105,6 +118,8 @@ impl Default for RecoveryOptions {
             em_iterations: 15,
             lm_iterations: 2,
             switch_rounds: 3,
+            screen_iterations: 4,
+            switch_every_start: false,
             bounds: DomainBounds::default(),
         }
     }
@@ -190,14 +205,23 @@ pub fn recover(points: &[[f64; 3]], opts: &RecoveryOptions) -> Result<Recovered,
         hi,
         sigma2_floor: (1e-4 * extent).powi(2),
     };
-    let starts = initial_states(centre, axes, half, &data);
-    // The most likely start goes on to switching.
-    let best = starts
+    let starts: Vec<State> = initial_states(centre, axes, half, &data)
         .into_par_iter()
         .map(|s| em(s, &data, opts))
-        .reduce_with(|a, b| if b.ll > a.ll { b } else { a })
-        .expect("at least one start");
-    Ok(result(&switch(best, &data, opts), &data))
+        .collect();
+    // The most likely start goes on to switching (or every start).
+    let best = if opts.switch_every_start {
+        starts
+            .into_iter()
+            .map(|s| switch(s, &data, opts))
+            .reduce(|a, b| if b.ll > a.ll { b } else { a })
+    } else {
+        starts
+            .into_iter()
+            .reduce(|a, b| if b.ll > a.ll { b } else { a })
+            .map(|s| switch(s, &data, opts))
+    };
+    Ok(result(&best.expect("at least one start"), &data))
 }
 
 /// The principal frame of the points: centroid, axes (columns, major
@@ -464,14 +488,19 @@ fn candidates(s: &State, data: &Data) -> Vec<State> {
         .collect()
 }
 
-/// Similarity switching: while a candidate refined by EM is more likely,
-/// continue from it.
+/// Similarity switching: every candidate is screened by a short EM; while
+/// the most likely one, refined by EM, is more likely, continue from it.
 fn switch(mut s: State, data: &Data, opts: &RecoveryOptions) -> State {
+    let screen = RecoveryOptions {
+        em_iterations: opts.screen_iterations,
+        ..opts.clone()
+    };
     for _ in 0..opts.switch_rounds {
         let best = candidates(&s, data)
             .into_par_iter()
-            .map(|c| em(c, data, opts))
-            .reduce_with(|a, b| if b.ll > a.ll { b } else { a });
+            .map(|c| em(c, data, &screen))
+            .reduce_with(|a, b| if b.ll > a.ll { b } else { a })
+            .map(|b| em(b, data, opts));
         match best {
             Some(b) if b.ll > s.ll + 1e-6 => s = b,
             _ => break,

@@ -1,11 +1,12 @@
-//! Superquadric roots from one side of an object: the probabilistic
-//! data→model recovery ([`crate::superquadric_recovery`]) first; when the
-//! data cover only part of its surface, it is the fit.
+//! Superquadric roots: the probabilistic data→model recovery
+//! ([`crate::superquadric_recovery`]) first; when the data cover only part
+//! of its surface, it is the fit; when they cover it, it is the root's
+//! start.
 //!
 //! Relation to the paper's symmetric Φ (eq. 8): on a whole object every
 //! model sample has data near it and the model→data half only keeps the
-//! model from growing past them, so the recovered model competes as one
-//! more root candidate and the paper's algorithm runs unchanged. On a
+//! model from growing past them, so the recovered model starts the root
+//! and the paper's algorithm runs unchanged from there. On a
 //! partial view the model→data half charges the unseen side and rewards a
 //! model shrunk onto the cap; there the data→model likelihood alone is
 //! the error, and recognition (which compares Φ) is not run: the
@@ -95,17 +96,30 @@ impl Fitter {
         if let Some(b) = crate::superquadric_recovery::DomainBounds::of(h) {
             ro.bounds = b;
         }
-        let rec = crate::superquadric_recovery::recover(&ctx.cloud.points, &ro)?;
-        let model = rec.model(h)?;
-        // With a sensor the visibility-aware Φ knows the view; without,
-        // a model whose surface the data leave bare is fitted to one side.
         let floor = ctx
             .floor
             .unwrap_or_else(|| ctx.cloud.floor_estimate(super::FLOOR_PROBES));
-        let reach = 2.0 * floor.surface_nn2.sqrt() + 2.0 * rec.sigma;
+        let attempt = |ro: &crate::superquadric_recovery::RecoveryOptions| {
+            let rec = crate::superquadric_recovery::recover(&ctx.cloud.points, ro)?;
+            let model = rec.model(h)?;
+            let reach = 2.0 * floor.surface_nn2.sqrt() + 2.0 * rec.sigma;
+            let explained = explained_fraction(&model, ctx.cloud, reach)?;
+            Ok::<_, FitError>((model, reach, explained))
+        };
         // Only a recovery that explains the data may stand for the whole
-        // fit: a local minimum also leaves its surface bare.
-        if explained_fraction(&model, ctx.cloud, reach)? < EXPLAINED {
+        // fit: a local minimum also leaves its surface bare. A recovery
+        // that does not is tried again, switching from every start.
+        let (mut model, mut reach, mut explained) = attempt(&ro)?;
+        if explained < EXPLAINED && !ro.switch_every_start {
+            ro.switch_every_start = true;
+            let again = attempt(&ro)?;
+            if again.2 > explained {
+                (model, reach, explained) = again;
+            }
+        }
+        // With a sensor the visibility-aware Φ knows the view; without,
+        // a model whose surface the data leave bare is fitted to one side.
+        if explained < EXPLAINED {
             return Ok(Some(Recovery {
                 model,
                 partial: false,
