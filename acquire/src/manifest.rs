@@ -178,7 +178,7 @@ pub struct ReferenceRegion {
 /// ```toml
 /// [shadow]
 /// frames = [60, 150]            # 0-based, inclusive, into `files` (or the folder's images)
-/// contrast_threshold = 0.2      # Imax − Imin, 0–1 scale
+/// contrast_threshold = 0.2      # optional: Imax − Imin, 0–1 scale (default: chosen from the sweep)
 /// max_enter_leave_distance = 20.0   # optional, calibration units (default 2)
 /// clip = [5, 5, 5, 553.8, 298.2, 353.2]   # optional [xmin, ymin, zmin, xmax, ymax, zmax]
 /// clip_frame = "desk"           # optional: the clip box is in this fiducial rectangle's frame
@@ -193,9 +193,11 @@ pub struct ReferenceRegion {
 /// y1 = 144
 /// ```
 ///
-/// Regions: two object-free boxes (or rows: boxes one pixel tall work but
-/// give fewer crossings) on the desk for the desk + lamp configuration, or
-/// one box on each of two planes (desk + wall) for the two-plane one.
+/// Regions (optional): two object-free boxes (or rows: boxes one pixel
+/// tall work but give fewer crossings) on the desk for the desk + lamp
+/// configuration, or one box on each of two planes (desk + wall) for the
+/// two-plane one. Without any, triangulation chooses them on the
+/// calibration's reference planes from the decoded shadow times.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ShadowManifest {
@@ -206,10 +208,14 @@ pub struct ShadowManifest {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub frames: Option<[usize; 2]>,
     /// Reference regions for the shadow line: two on the desk (desk + lamp
-    /// configuration) or one on each of two planes.
+    /// configuration) or one on each of two planes; empty: chosen
+    /// automatically.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub regions: Vec<ReferenceRegion>,
-    /// Minimum Imax − Imin on a 0–1 scale.
-    pub contrast_threshold: f64,
+    /// Minimum Imax − Imin on a 0–1 scale; `None`: chosen from the sweep's
+    /// contrast histogram.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contrast_threshold: Option<f64>,
     /// Optional clip box in the camera frame [xmin, ymin, zmin, xmax, ymax, zmax] (calibration units).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clip: Option<[f64; 6]>,

@@ -7,8 +7,7 @@ use std::path::{Path, PathBuf};
 
 use genscan_acquire::capture::write_manifest;
 use genscan_acquire::manifest::{
-    CaptureManifest, GrayCodeManifest, PixelBox, ReferenceRegion, ShadowManifest, MANIFEST_FORMAT,
-    MANIFEST_VERSION,
+    CaptureManifest, GrayCodeManifest, PixelBox, ShadowManifest, MANIFEST_FORMAT, MANIFEST_VERSION,
 };
 use genscan_acquire::{CaptureKind, FrameRole, GrayCodeLayout};
 use genscan_calibration::{Calibration, CalibrationView, Pose};
@@ -290,53 +289,33 @@ pub fn render_shadow_capture(scene: &Scene, dir: &Path) -> Result<RenderSummary,
     let sweep = StickSweep::from_spec(stick);
     let sensor = Sensor::from_spec(&scene.camera, scene.seed);
     make_dir(dir)?;
-    // Truth first: it decides the reference regions.
     let truth = compute_truth(&world, Some(&sweep));
+    // Object-free boxes placed with the truth masks, for scoring only (in
+    // truth.json): the manifest gives no regions, so triangulation chooses
+    // them from the images as it must for a real capture.
     let desk_id = world.objects[desk].id;
-    let not_found = |what: &str| DatasetError::Placement {
-        what: format!("an object-free {what} region crossed by the shadow"),
-        tries: truth.height as usize,
-        message: "move the objects, widen the sweep or enlarge the image".into(),
-    };
-    let regions = match world.wall {
-        Some(wall) => {
-            let wall_box =
-                clean_box(&truth, world.objects[wall].id, true).ok_or_else(|| not_found("wall"))?;
-            let desk_box = clean_box(&truth, desk_id, false).ok_or_else(|| not_found("desk"))?;
-            vec![
-                ReferenceRegion {
-                    name: "wall".into(),
-                    plane: "wall".into(),
-                    area: wall_box,
-                },
-                ReferenceRegion {
-                    name: "desk".into(),
-                    plane: "desk".into(),
-                    area: desk_box,
-                },
-            ]
-        }
+    let boxes: Vec<(&str, &str, Option<PixelBox>)> = match world.wall {
+        Some(wall) => vec![
+            (
+                "wall",
+                "wall",
+                clean_box(&truth, world.objects[wall].id, true),
+            ),
+            ("desk", "desk", clean_box(&truth, desk_id, false)),
+        ],
         None => {
-            let top = clean_box(&truth, desk_id, true).ok_or_else(|| not_found("top desk"))?;
+            let top = clean_box(&truth, desk_id, true);
             let bottom =
-                clean_box(&truth, desk_id, false).ok_or_else(|| not_found("bottom desk"))?;
-            if bottom.y0 <= top.y1 {
-                return Err(not_found("second, separate desk"));
-            }
-            vec![
-                ReferenceRegion {
-                    name: "desk-top".into(),
-                    plane: "desk".into(),
-                    area: top,
-                },
-                ReferenceRegion {
-                    name: "desk-bottom".into(),
-                    plane: "desk".into(),
-                    area: bottom,
-                },
-            ]
+                clean_box(&truth, desk_id, false).filter(|b| top.is_none_or(|t| b.y0 > t.y1));
+            vec![("desk-top", "desk", top), ("desk-bottom", "desk", bottom)]
         }
     };
+    let reference_boxes: Vec<serde_json::Value> = boxes
+        .iter()
+        .filter_map(|(name, plane, b)| {
+            b.map(|b| json!({"name": name, "plane": plane, "x0": b.x0, "y0": b.y0, "x1": b.x1, "y1": b.y1}))
+        })
+        .collect();
     let n = stick.frames as usize;
     let files = names("", n, 1, 6, sensor.frame_extension());
     let (w, h, bits) = (sensor.width, sensor.height, sensor.bit_depth);
@@ -363,8 +342,8 @@ pub fn render_shadow_capture(scene: &Scene, dir: &Path) -> Result<RenderSummary,
         shadow: Some(ShadowManifest {
             files: files.iter().map(PathBuf::from).collect(),
             frames: None,
-            regions,
-            contrast_threshold: 0.08,
+            regions: Vec::new(),
+            contrast_threshold: Some(0.08),
             clip: None,
             clip_frame: None,
             max_enter_leave_distance: None,
@@ -392,6 +371,7 @@ pub fn render_shadow_capture(scene: &Scene, dir: &Path) -> Result<RenderSummary,
             "exposure": sweep.exposure,
         },
         "shadow_times": "lamp centre; enter/leave = the stick's near/far tangent plane through the lamp centre passes the point",
+        "reference_boxes": reference_boxes,
     });
     write_json(
         &dir.join(TRUTH_JSON),

@@ -9,7 +9,7 @@ use genscan_acquire::{Capture, CaptureKind, ShadowManifest};
 use genscan_calibration::fiducial::{read_fiducials, FiducialFit};
 use genscan_calibration::{Calibration, Pose, ReferencePlane};
 use genscan_reconstruct::shadow::{
-    undistorted_pixel, ClipBox, LampUse, ShadowRegion, ShadowScan, ShadowScanner,
+    undistorted_pixel, ClipBox, FoundRegions, LampUse, ShadowRegion, ShadowScan, ShadowScanner,
 };
 use genscan_reconstruct::RangeImage;
 
@@ -100,15 +100,14 @@ pub(crate) fn open_shadow(dir: &Path) -> Result<ShadowCapture, BoxError> {
         .into());
     }
     let files: Vec<PathBuf> = all.get(a..=b).map(|s| s.to_vec()).unwrap_or_default();
-    if !(0.0..1.0).contains(&manifest.contrast_threshold) {
+    if let Some(t) = manifest
+        .contrast_threshold
+        .filter(|t| !(0.0..1.0).contains(t))
+    {
         return Err(format!(
-            "{path}: field `shadow.contrast_threshold`: expected a fraction in 0–1, found {}",
-            manifest.contrast_threshold
+            "{path}: field `shadow.contrast_threshold`: expected a fraction in 0–1, found {t}"
         )
         .into());
-    }
-    if manifest.regions.is_empty() {
-        return Err(format!("{path}: field `shadow.regions`: expected at least one region").into());
     }
     Ok(ShadowCapture {
         capture,
@@ -160,10 +159,12 @@ pub fn decode(a: ShadowDecodeArgs) -> CliResult {
     }
     let calib_input: Vec<&Path> = a.calib.as_deref().into_iter().collect();
     let pending = shadow_outputs(&outputs, &sc, &calib_input)?;
+    let given = a
+        .contrast_threshold
+        .or(sc.manifest.contrast_threshold.map(|t| t as f32));
     let decoder = ShadowDecoder {
-        contrast_threshold: a
-            .contrast_threshold
-            .unwrap_or(sc.manifest.contrast_threshold as f32),
+        contrast_threshold: given.unwrap_or(ShadowDecoder::default().contrast_threshold),
+        auto_contrast: given.is_none(),
         ..Default::default()
     };
     let calib = a
@@ -186,6 +187,12 @@ pub fn decode(a: ShadowDecodeArgs) -> CliResult {
     let mut out = decoder.decode_files(&sc.files, &specs, &map)?;
     out.times.first_frame = sc.first_frame;
     write_times_exr(&a.output, &out.times)?;
+    print_threshold(out.contrast_threshold, decoder.auto_contrast);
+    if specs.is_empty() {
+        crate::outln!(
+            "no reference regions in the manifest: times only (triangulate chooses regions on the calibration's planes)"
+        );
+    }
     let (e, l, any) = out.times.counts();
     crate::outln!(
         "{} frames; {} pixels timed ({} entering, {} leaving) of {}",
@@ -198,7 +205,7 @@ pub fn decode(a: ShadowDecodeArgs) -> CliResult {
     print_regions(&out.regions);
     if !a.no_png {
         write_time_png(&tp, &out.times)?;
-        write_contrast_png(&cp, &out.times, decoder.contrast_threshold)?;
+        write_contrast_png(&cp, &out.times, out.contrast_threshold)?;
     }
     if let Some(p) = &a.edges {
         let json = serde_json::to_vec_pretty(&out.regions)?;
@@ -213,6 +220,37 @@ pub fn decode(a: ShadowDecodeArgs) -> CliResult {
         crate::outln!("wrote {}", p.display());
     }
     Ok(())
+}
+
+fn print_threshold(t: f32, automatic: bool) {
+    if automatic {
+        crate::outln!(
+            "contrast threshold {t:.3} (chosen from the sweep's contrast histogram; set `shadow.contrast_threshold` to override)"
+        );
+    } else {
+        crate::outln!("contrast threshold {t:.3}");
+    }
+}
+
+/// Prints the regions the scanner chose, or why it could not.
+fn print_found(found: &FoundRegions) {
+    for r in &found.regions {
+        let a = r.area;
+        crate::outln!(
+            "reference region `{}` chosen on plane `{}`: x {}–{}, y {}–{} ({} pixels fit the plane, edge seen in {:.0} % of the frames)",
+            r.name,
+            r.plane,
+            a.x0,
+            a.x1,
+            a.y0,
+            a.y1,
+            r.plane_pixels,
+            100.0 * r.coverage
+        );
+    }
+    for (p, why) in &found.failures {
+        crate::outln!("no reference region on plane `{p}`: {why}");
+    }
 }
 
 fn print_regions(regions: &[RegionEdges]) {
@@ -287,6 +325,15 @@ pub fn triangulate(
     if let Some(p) = &opts.preview {
         outputs.push(("--preview", p, &["png"]));
     }
+    // With regions to choose, the preview gets a second picture beside it.
+    let regions_png = opts
+        .preview
+        .as_ref()
+        .filter(|_| sc.manifest.regions.is_empty())
+        .map(|p| PathBuf::from(format!("{}-regions.png", p.with_extension("").display())));
+    if let Some(q) = &regions_png {
+        outputs.push(("the PNG beside --preview", q, &[]));
+    }
     let mut inputs = vec![calib_path];
     inputs.extend(opts.fiducials.as_deref());
     let pending = shadow_outputs(&outputs, &sc, &inputs)?;
@@ -318,7 +365,14 @@ pub fn triangulate(
         .scan_files(&sc.files, &regions, &calib)
         .map_err(|e| format!("{}: {e}", sc.capture.dir.display()))?;
     apply_depth_range(&mut scan.range, min_depth, max_depth);
-    report(&scan, &calib, &regions);
+    print_threshold(
+        scan.decoding.contrast_threshold,
+        scanner.decoder.auto_contrast,
+    );
+    if let Some(f) = &scan.found {
+        print_found(f);
+    }
+    report(&scan, &calib, &scan.regions);
     let n = scan.range.valid_count();
     if n == 0 {
         return Err(format!(
@@ -328,8 +382,14 @@ pub fn triangulate(
         .into());
     }
     finish_outputs(output, ply, opts, &scan)?;
+    if let Some(q) = &regions_png {
+        write_regions_png(q, &scanner, &calib, &scan)?;
+    }
     pending.commit()?;
     crate::outln!("wrote {}", output.display());
+    if let Some(q) = &regions_png {
+        crate::outln!("wrote {} (pixels fitting each plane's shadow times, the object in red, the chosen regions outlined)", q.display());
+    }
     for p in ply.iter().chain(opts.preview.as_deref().iter()) {
         crate::outln!("wrote {}", p.display());
     }
@@ -364,8 +424,13 @@ pub(crate) fn configure_scanner(
         }
     };
     let mut scanner = ShadowScanner::default();
-    scanner.decoder.contrast_threshold = m.contrast_threshold as f32;
-    scanner.triangulator.contrast_threshold = m.contrast_threshold as f32;
+    match m.contrast_threshold {
+        Some(t) => {
+            scanner.decoder.contrast_threshold = t as f32;
+            scanner.triangulator.contrast_threshold = t as f32;
+        }
+        None => scanner.decoder.auto_contrast = true,
+    }
     scanner.triangulator.clip = clip;
     if let Some(d) = opts.max_enter_leave.or(m.max_enter_leave_distance) {
         scanner.triangulator.max_enter_leave_distance = d;
@@ -399,7 +464,7 @@ fn finish_outputs(
         )?;
     }
     if let Some(p) = &opts.preview {
-        write_preview_png(p, &scan.range)?;
+        write_preview_png(p, &scan.range, &scan.regions)?;
     }
     Ok(())
 }
@@ -560,8 +625,75 @@ fn write_contrast_png(path: &Path, t: &ShadowTimes, thr: f32) -> Result<(), BoxE
 }
 
 /// A shaded view of a range image (the report's range rendering: Lambert
-/// shading of per-pixel normals, tinted by depth).
-pub fn write_preview_png(path: &Path, r: &RangeImage) -> Result<(), BoxError> {
-    let img = crate::report::render::render_range(r, None);
+/// shading of per-pixel normals, tinted by depth), with the reference
+/// regions outlined in yellow.
+pub fn write_preview_png(
+    path: &Path,
+    r: &RangeImage,
+    regions: &[ShadowRegion],
+) -> Result<(), BoxError> {
+    let mut img = crate::report::render::render_range(r, None);
+    for reg in regions {
+        outline(&mut img, reg.area, [255, 220, 0]);
+    }
     save_rgb(path, r.width, r.height, img.into_raw())
+}
+
+/// How the region finder judged the pixels: on each plane the pixels whose
+/// shadow times fit the plane's in green or blue, the ones off it (the
+/// object) in red, the rest grey by brightness; regions outlined.
+fn write_regions_png(
+    path: &Path,
+    scanner: &ShadowScanner,
+    calib: &Calibration,
+    scan: &ShadowScan,
+) -> Result<(), BoxError> {
+    let t = &scan.decoding.times;
+    let map = scanner.regions.pixel_map(
+        &calib.camera,
+        &calib.planes,
+        t,
+        scan.decoding.contrast_threshold,
+    )?;
+    let tints = [
+        [60u8, 200, 80],
+        [60, 120, 230],
+        [200, 200, 60],
+        [200, 80, 200],
+    ];
+    let data: Vec<u8> = map
+        .iter()
+        .zip(&t.imax)
+        .flat_map(|(&m, &v)| {
+            let g = (v.clamp(0.0, 1.0) * 160.0) as u8;
+            match m {
+                0 => [g, g, g],
+                m if m % 2 == 1 => tints[((m - 1) / 2) as usize % tints.len()],
+                _ => [220, 40, 40],
+            }
+        })
+        .collect();
+    let mut img =
+        image::RgbImage::from_raw(t.width, t.height, data).ok_or("image buffer size mismatch")?;
+    for r in &scan.regions {
+        outline(&mut img, r.area, [255, 220, 0]);
+    }
+    save_rgb(path, t.width, t.height, img.into_raw())
+}
+
+/// Draws a box's outline (clipped to the image).
+fn outline(img: &mut image::RgbImage, a: genscan_acquire::manifest::PixelBox, c: [u8; 3]) {
+    let (w, h) = img.dimensions();
+    if w == 0 || h == 0 {
+        return;
+    }
+    let (x1, y1) = (a.x1.min(w - 1), a.y1.min(h - 1));
+    for x in a.x0.min(x1)..=x1 {
+        img.put_pixel(x, a.y0.min(y1), image::Rgb(c));
+        img.put_pixel(x, y1, image::Rgb(c));
+    }
+    for y in a.y0.min(y1)..=y1 {
+        img.put_pixel(a.x0.min(x1), y, image::Rgb(c));
+        img.put_pixel(x1, y, image::Rgb(c));
+    }
 }

@@ -23,6 +23,8 @@ fn render(preset: &str, noise_free: bool, dir: &Path) {
     genscan_datasets::render_kind(Kind::Shadow, &scene, dir).unwrap();
 }
 
+/// A rendered capture's frames, manifest regions (none: the renderer
+/// leaves them to the scanner), calibration and contrast threshold.
 pub(crate) fn open(dir: &Path) -> (Vec<PathBuf>, Vec<ShadowRegion>, Calibration, f64) {
     let c = Capture::open(dir).unwrap();
     let m = c.manifest.shadow.clone().unwrap();
@@ -37,7 +39,34 @@ pub(crate) fn open(dir: &Path) -> (Vec<PathBuf>, Vec<ShadowRegion>, Calibration,
         })
         .collect();
     let calib = genscan_calibration::read_calibration(&dir.join("rig.calib.json")).unwrap();
-    (files, regions, calib, m.contrast_threshold)
+    let thr = m
+        .contrast_threshold
+        .expect("the renderer states its threshold");
+    (files, regions, calib, thr)
+}
+
+/// The object-free boxes the renderer placed with its truth masks
+/// (truth.json `reference_boxes`): the reference against which the
+/// automatic regions are judged.
+pub(crate) fn truth_boxes(dir: &Path) -> Vec<ShadowRegion> {
+    let tj: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("truth.json")).unwrap()).unwrap();
+    let u = |b: &serde_json::Value, k: &str| b[k].as_u64().unwrap() as u32;
+    tj["reference_boxes"]
+        .as_array()
+        .expect("reference_boxes in truth.json")
+        .iter()
+        .map(|b| ShadowRegion {
+            name: b["name"].as_str().unwrap().into(),
+            plane: b["plane"].as_str().unwrap().into(),
+            area: genscan_acquire::manifest::PixelBox {
+                x0: u(b, "x0"),
+                y0: u(b, "y0"),
+                x1: u(b, "x1"),
+                y1: u(b, "y1"),
+            },
+        })
+        .collect()
 }
 
 pub(crate) struct Accuracy {
@@ -122,15 +151,54 @@ fn scan_preset(
 }
 
 /// Scans a rendered capture folder with the default scanner at the
-/// manifest's contrast threshold; with its truth, calibration and regions.
+/// manifest's contrast threshold (regions chosen automatically, the
+/// manifest having none); with its truth, calibration and the regions used.
 pub(crate) fn scan_folder(dir: &Path) -> (ShadowScan, Truth, Calibration, Vec<ShadowRegion>) {
     let (files, regions, calib, thr) = open(dir);
+    let scan = scanner(thr).scan_files(&files, &regions, &calib).unwrap();
+    let truth = Truth::read(dir).unwrap();
+    let used = scan.regions.clone();
+    (scan, truth, calib, used)
+}
+
+fn scanner(thr: f64) -> ShadowScanner {
     let mut s = ShadowScanner::default();
     s.decoder.contrast_threshold = thr as f32;
     s.triangulator.contrast_threshold = thr as f32;
-    let scan = s.scan_files(&files, &regions, &calib).unwrap();
+    s
+}
+
+/// The same render scanned with the truth-placed boxes: the automatic
+/// regions' RMS error must match theirs within 0.02 % of the distance.
+fn assert_regions_match_truth_boxes(scan: &ShadowScan, dir: &Path) {
+    let (files, _, calib, thr) = open(dir);
+    let boxes = truth_boxes(dir);
+    let by_truth = scanner(thr).scan_files(&files, &boxes, &calib).unwrap();
     let truth = Truth::read(dir).unwrap();
-    (scan, truth, calib, regions)
+    let ids = object_ids(dir);
+    let (a, b) = (
+        accuracy(scan, &truth, &ids),
+        accuracy(&by_truth, &truth, &ids),
+    );
+    let diff = 100.0 * (a.rms_inliers - b.rms_inliers) / b.distance;
+    eprintln!(
+        "regions {:?} (automatic) vs {:?} (truth): RMS {:.4} vs {:.4} mm, difference {diff:+.4} % of {:.0} mm; coverage {:.2} vs {:.2} %",
+        scan.regions.iter().map(|r| (&r.name, r.area)).collect::<Vec<_>>(),
+        boxes.iter().map(|r| (&r.name, r.area)).collect::<Vec<_>>(),
+        a.rms_inliers,
+        b.rms_inliers,
+        b.distance,
+        100.0 * a.coverage,
+        100.0 * b.coverage
+    );
+    assert!(
+        scan.found.is_some(),
+        "the regions were not chosen automatically"
+    );
+    assert!(
+        diff <= 0.02,
+        "automatic regions worse by {diff:.4} % of the distance"
+    );
 }
 
 /// Checks a render against its truth: RMS distance ≤ `rms_bound` % of the
@@ -212,6 +280,17 @@ fn check_scan(
     let rel = 100.0 * a.rms / a.distance;
     let rel_in = 100.0 * a.rms_inliers / a.distance;
     eprintln!(
+        "{preset}: regions {:?}; truth-placed boxes {:?}",
+        scan.regions
+            .iter()
+            .map(|r| (&r.name, r.area))
+            .collect::<Vec<_>>(),
+        truth_boxes(&dir)
+            .iter()
+            .map(|r| (&r.name, r.area))
+            .collect::<Vec<_>>()
+    );
+    eprintln!(
         "{preset} (noise-free: {noise_free}): {} points, RMS {:.4} mm at {:.0} mm = {rel:.4} % (within 5 mm: {:.4} mm = {rel_in:.4} %), {:.4} % off by > 5 mm, coverage {:.2} %",
         a.points,
         a.rms,
@@ -244,7 +323,8 @@ fn desk_lamp_sweep_is_accurate_noise_free() {
 
 #[test]
 fn desk_lamp_sweep_is_accurate_with_noise() {
-    check("desk-lamp-shadow", false, 0.05);
+    let (_, scan, dir, _tmp) = check_scan("desk-lamp-shadow", false, 0.05);
+    assert_regions_match_truth_boxes(&scan, &dir);
 }
 
 #[test]
@@ -306,6 +386,7 @@ fn two_plane_sweep_is_accurate_and_recovers_the_lamp() {
 #[test]
 fn two_plane_sweep_is_accurate_with_noise() {
     let (_, scan, dir, _tmp) = check_scan("two-plane-shadow", false, 0.05);
+    assert_regions_match_truth_boxes(&scan, &dir);
     // The robust shadow/lit levels keep noise from biasing the times, so
     // the lamp comes out within 1 % at default noise too. The lamp is
     // sensitive to small changes of the levels: the margin is thin.
@@ -318,10 +399,10 @@ fn one_region_with_the_lamp_still_covers_the_sweep() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("cap");
     render("desk-lamp-shadow", true, &dir);
-    let (files, regions, calib, thr) = open(&dir);
+    let (files, _, calib, thr) = open(&dir);
     let mut s = ShadowScanner::default();
     s.decoder.contrast_threshold = thr as f32;
-    let one = vec![regions[0].clone()];
+    let one = vec![truth_boxes(&dir)[0].clone()];
     let scan = s.scan_files(&files, &one, &calib).unwrap();
     let truth = Truth::read(&dir).unwrap();
     let a = accuracy(&scan, &truth, &object_ids(&dir));
@@ -348,7 +429,7 @@ fn cli_decodes_and_triangulates_a_shadow_capture() {
     let cap = dir.to_str().unwrap();
     let out = tmp.path().join("times.exr");
     let s = ok(&["decode", "shadow", cap, "-o", out.to_str().unwrap()]);
-    assert!(s.contains("region `desk-top`"), "{s}");
+    assert!(s.contains("no reference regions in the manifest"), "{s}");
     let t = genscan_acquire::shadow::read_times_exr(&out).unwrap();
     assert!(t.counts().2 > 10_000);
     assert!(tmp.path().join("times-time.png").is_file());
@@ -370,9 +451,12 @@ fn cli_decodes_and_triangulates_a_shadow_capture() {
         prev.to_str().unwrap(),
     ]);
     assert!(s.contains("points from"), "{s}");
+    // The regions were chosen on the desk, printed and drawn.
+    assert!(s.contains("chosen on plane `desk`"), "{s}");
     let r = genscan_reconstruct::io::read_range_exr(&range).unwrap();
     assert!(r.valid_count() > 10_000);
     assert!(ply.is_file() && prev.is_file());
+    assert!(tmp.path().join("preview-regions.png").is_file());
 }
 
 /// Writes a shadow capture of `n` frames of a band moving right on a
@@ -528,28 +612,26 @@ fn never_shadowed_pixels_get_no_point_and_no_error() {
     assert!(range.get(20, 20).is_some());
 }
 
-/// The real sample: fiducial reference planes, two boards and a bust.
-#[cfg_attr(not(shared_data), ignore = "needs ../shared/data")]
-#[test]
-fn real_two_plane_sample_reconstructs_the_bust() {
+/// The real two-plane sample as a capture folder under `tmp`: frames 61–151
+/// of the sample, `[shadow]` fields `body`, the README's fiducial corners
+/// and Bouguet's calibration of the camera. Returns the folder and the
+/// calibration file.
+fn real_capture(tmp: &Path, body: &str) -> (PathBuf, PathBuf) {
     let data = shared_data("shadow-two-plane-lowres");
-    let tmp = tempfile::tempdir().unwrap();
-    let cap = tmp.path().join("cap");
+    let cap = tmp.join("cap");
     std::fs::create_dir_all(&cap).unwrap();
     let files: Vec<String> = (1..=200)
         .map(|i| format!("\"{}\"", data.join(format!("frames/{i:06}.jpg")).display()))
         .collect();
-    let manifest = |clip: &str| {
+    std::fs::write(
+        cap.join("capture.toml"),
         format!(
             "format = \"genscan-capture\"\nversion = 1\nkind = \"shadow\"\n[shadow]\nfiles = [{}]\n\
-             frames = [60, 150]\ncontrast_threshold = 0.196\nmax_enter_leave_distance = 20.0\n{clip}\
-             fiducials = \"fiducials.toml\"\n\
-             [[shadow.regions]]\nname = \"wall-box\"\nplane = \"wall\"\nx0 = 112\ny0 = 3\nx1 = 400\ny1 = 144\n\
-             [[shadow.regions]]\nname = \"desk-box\"\nplane = \"desk\"\nx0 = 98\ny0 = 333\nx1 = 415\ny1 = 378\n",
+             frames = [60, 150]\nfiducials = \"fiducials.toml\"\n{body}",
             files.join(", ")
-        )
-    };
-    std::fs::write(cap.join("capture.toml"), manifest("")).unwrap();
+        ),
+    )
+    .unwrap();
     // Corners from the sample's README (bottom-left, bottom-right,
     // top-right, top-left), rectangle 558.8 × 303.2125 mm.
     std::fs::write(
@@ -567,6 +649,80 @@ fn real_two_plane_sample_reconstructs_the_bust() {
 "distortion":{"k1":-0.1483,"k2":0.2151,"p1":0.00451,"p2":0.00488,"k3":0.0}}}"#,
     )
     .unwrap();
+    (cap, calib)
+}
+
+/// Both boards flat (RMS ≤ 1 mm to a best-fit plane) over the README's
+/// object-free boxes.
+fn assert_boards_flat(r: &genscan_reconstruct::RangeImage) {
+    for (name, x0, y0, x1, y1) in [("wall", 112, 3, 400, 144), ("desk", 98, 333, 415, 378)] {
+        let pts: Vec<nalgebra::Point3<f64>> = (y0..=y1)
+            .flat_map(|y| (x0..=x1).map(move |x| (x, y)))
+            .filter_map(|(x, y)| r.get(x, y))
+            .collect();
+        assert!(pts.len() > 5000, "{name}: {} points", pts.len());
+        let rms = plane_rms(&pts);
+        eprintln!(
+            "{name} board: {} points, RMS {rms:.3} mm to its plane",
+            pts.len()
+        );
+        assert!(rms <= 1.0, "{name} board RMS {rms:.3} mm");
+    }
+}
+
+/// The real sample with only its frames, fiducials and calibration: the
+/// regions and the contrast threshold are chosen from the images.
+#[cfg_attr(not(shared_data), ignore = "needs ../shared/data")]
+#[test]
+fn real_two_plane_sample_needs_no_regions() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (cap, calib) = real_capture(tmp.path(), "max_enter_leave_distance = 20.0\n");
+    let range = tmp.path().join("boards.exr");
+    let prev = tmp.path().join("boards.png");
+    let s = ok(&[
+        "triangulate",
+        cap.to_str().unwrap(),
+        "--calib",
+        calib.to_str().unwrap(),
+        "-o",
+        range.to_str().unwrap(),
+        "--preview",
+        prev.to_str().unwrap(),
+    ]);
+    eprintln!("{s}");
+    assert!(
+        s.contains("chosen from the sweep's contrast histogram"),
+        "{s}"
+    );
+    for plane in ["wall", "desk"] {
+        assert!(
+            s.contains(&format!("chosen on plane `{plane}`")),
+            "no region on {plane}: {s}"
+        );
+    }
+    let r = genscan_reconstruct::io::read_range_exr(&range).unwrap();
+    assert_boards_flat(&r);
+    // The bust's pixels (about 10 000) are triangulated too.
+    let bust = (150..330)
+        .flat_map(|x| (150..300).map(move |y| (x, y)))
+        .filter(|&(x, y)| r.get(x, y).is_some())
+        .count();
+    assert!(bust > 6000, "{bust} points around the bust");
+}
+
+/// The real sample: fiducial reference planes, two boards and a bust.
+#[cfg_attr(not(shared_data), ignore = "needs ../shared/data")]
+#[test]
+fn real_two_plane_sample_reconstructs_the_bust() {
+    let tmp = tempfile::tempdir().unwrap();
+    let manifest = |clip: &str| {
+        format!(
+            "contrast_threshold = 0.196\nmax_enter_leave_distance = 20.0\n{clip}\
+             [[shadow.regions]]\nname = \"wall-box\"\nplane = \"wall\"\nx0 = 112\ny0 = 3\nx1 = 400\ny1 = 144\n\
+             [[shadow.regions]]\nname = \"desk-box\"\nplane = \"desk\"\nx0 = 98\ny0 = 333\nx1 = 415\ny1 = 378\n"
+        )
+    };
+    let (cap, calib) = real_capture(tmp.path(), &manifest(""));
     let range = tmp.path().join("boards.exr");
     let s = ok(&[
         "triangulate",
@@ -585,28 +741,12 @@ fn real_two_plane_sample_reconstructs_the_bust() {
         .and_then(|v| v.parse().ok())
         .expect("angle line");
     assert!((80.0..100.0).contains(&angle), "boards at {angle}°");
-    // Both boards planar: RMS ≤ 1 mm to a best-fit plane, over the
-    // reference boxes (object-free parts of each board).
-    let r = genscan_reconstruct::io::read_range_exr(&range).unwrap();
-    for (name, x0, y0, x1, y1) in [("wall", 112, 3, 400, 144), ("desk", 98, 333, 415, 378)] {
-        let pts: Vec<nalgebra::Point3<f64>> = (y0..=y1)
-            .flat_map(|y| (x0..=x1).map(move |x| (x, y)))
-            .filter_map(|(x, y)| r.get(x, y))
-            .collect();
-        assert!(pts.len() > 5000, "{name}: {} points", pts.len());
-        let rms = plane_rms(&pts);
-        eprintln!(
-            "{name} board: {} points, RMS {rms:.3} mm to its plane",
-            pts.len()
-        );
-        assert!(rms <= 1.0, "{name} board RMS {rms:.3} mm");
-    }
+    assert_boards_flat(&genscan_reconstruct::io::read_range_exr(&range).unwrap());
     // The bust alone, clipped to the box above the horizontal board.
-    std::fs::write(
-        cap.join("capture.toml"),
-        manifest("clip = [5.0, 5.0, 5.0, 553.8, 298.2, 353.2]\nclip_frame = \"desk\"\n"),
-    )
-    .unwrap();
+    real_capture(
+        tmp.path(),
+        &manifest("clip = [5.0, 5.0, 5.0, 553.8, 298.2, 353.2]\nclip_frame = \"desk\"\n"),
+    );
     let bust = tmp.path().join("bust.exr");
     let ply = tmp.path().join("bust.ply");
     let prev = tmp.path().join("bust.png");

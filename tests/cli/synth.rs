@@ -57,7 +57,13 @@ fn synth_shadow_and_scene_files() {
     let cap = genscan_acquire::Capture::open(&out).unwrap();
     let sh = cap.manifest.shadow.unwrap();
     assert_eq!(sh.files.len(), 120);
-    let planes: Vec<&str> = sh.regions.iter().map(|r| r.plane.as_str()).collect();
+    // No regions in the manifest (the scanner chooses them); the
+    // truth-placed boxes are in truth.json, for scoring.
+    assert!(sh.regions.is_empty());
+    let planes: Vec<String> = crate::shadow::truth_boxes(&out)
+        .into_iter()
+        .map(|r| r.plane)
+        .collect();
     assert_eq!(planes, ["wall", "desk"]);
     // The saved scene renders again from a file.
     let out2 = dir.path().join("again");

@@ -4,6 +4,7 @@ use std::path::PathBuf;
 
 use rayon::prelude::*;
 
+use super::contrast::auto_contrast_threshold;
 use super::edges::{
     best_crossing, EdgeFinder, EdgeLine, Polarity, RegionEdges, RegionSpec, ScanOrder,
 };
@@ -60,6 +61,10 @@ pub struct ShadowDecoder {
     /// one side keeps that extreme. `None` uses
     /// the extremes (Bouguet & Perona 1998, §2.2).
     pub robust_levels: Option<f32>,
+    /// Replace `contrast_threshold` by one chosen from the sweep's own
+    /// levels ([`auto_contrast_threshold`]), for captures that give none;
+    /// the threshold used is [`ShadowDecoding::contrast_threshold`].
+    pub auto_contrast: bool,
 }
 
 impl Default for ShadowDecoder {
@@ -74,6 +79,7 @@ impl Default for ShadowDecoder {
             second_dip: Some(0.15),
             second_dip_floor: 0.08,
             robust_levels: Some(0.25),
+            auto_contrast: false,
         }
     }
 }
@@ -86,6 +92,9 @@ pub struct ShadowDecoding {
     /// Pixels left without times because they saw two shadow passages
     /// (see [`ShadowDecoder::second_dip`]).
     pub ambiguous: usize,
+    /// The contrast threshold the pixels were decoded with (chosen from
+    /// the levels with [`ShadowDecoder::auto_contrast`]).
+    pub contrast_threshold: f32,
 }
 
 /// Frames held in the last pass: the two around a crossing and one on
@@ -272,6 +281,100 @@ impl ShadowDecoder {
         self.run(n, load, &|k| format!("frame {k}"), regions, map)
     }
 
+    /// The edge lines of `regions` in every frame of a sweep already
+    /// decoded into `times` (its levels and entering times; pixels below
+    /// the decoder's contrast threshold take no part): one more streaming
+    /// pass, for reference regions chosen once the times are known. Errors
+    /// name the file.
+    pub fn region_edges_files(
+        &self,
+        files: &[PathBuf],
+        times: &ShadowTimes,
+        regions: &[RegionSpec],
+        map: &(dyn Fn([f64; 2]) -> Option<[f64; 2]> + Sync),
+    ) -> Result<Vec<RegionEdges>, AcquireError> {
+        self.region_pass(
+            files.len(),
+            |k| load_frame(&files[k]),
+            &|k| files[k].display().to_string(),
+            times,
+            regions,
+            map,
+        )
+    }
+
+    /// [`ShadowDecoder::region_edges_files`] for frames given by `load(k)`.
+    pub fn region_edges<L>(
+        &self,
+        n: usize,
+        load: L,
+        times: &ShadowTimes,
+        regions: &[RegionSpec],
+        map: &(dyn Fn([f64; 2]) -> Option<[f64; 2]> + Sync),
+    ) -> Result<Vec<RegionEdges>, AcquireError>
+    where
+        L: Fn(usize) -> Result<Frame, AcquireError> + Sync,
+    {
+        self.region_pass(n, load, &|k| format!("frame {k}"), times, regions, map)
+    }
+
+    fn region_pass<L>(
+        &self,
+        n: usize,
+        load: L,
+        label: &(dyn Fn(usize) -> String + Sync),
+        times: &ShadowTimes,
+        regions: &[RegionSpec],
+        map: &(dyn Fn([f64; 2]) -> Option<[f64; 2]> + Sync),
+    ) -> Result<Vec<RegionEdges>, AcquireError>
+    where
+        L: Fn(usize) -> Result<Frame, AcquireError> + Sync,
+    {
+        self.validate()?;
+        if n != times.frames {
+            return Err(AcquireError::Layout(format!(
+                "{n} frames given for a sweep decoded from {}",
+                times.frames
+            )));
+        }
+        check_regions(regions, times.width, times.height)?;
+        let thr = self.contrast_threshold;
+        let chunk = self.prefetch.max(1);
+        let mut cands: Vec<Vec<Candidates>> = vec![Vec::with_capacity(n); regions.len()];
+        for start in (0..n).step_by(chunk) {
+            let frames: Vec<Frame> = (start..(start + chunk).min(n))
+                .into_par_iter()
+                .map(&load)
+                .collect::<Result<_, _>>()?;
+            for (j, f) in frames.iter().enumerate() {
+                let k = start + j;
+                if (f.width, f.height) != (times.width, times.height) {
+                    return Err(AcquireError::FrameSize {
+                        frame: label(k),
+                        found: (f.width, f.height),
+                        expected: (times.width, times.height),
+                    });
+                }
+                let frame_cands: Vec<Candidates> = regions
+                    .par_iter()
+                    .enumerate()
+                    .map(|(ri, r)| {
+                        let seed = (k as u64) << 8 | ri as u64;
+                        self.region_candidates(f, (&times.imin, &times.imax, thr), r, map, seed)
+                    })
+                    .collect();
+                for (c, fc) in cands.iter_mut().zip(frame_cands) {
+                    c.push(fc);
+                }
+            }
+        }
+        regions
+            .iter()
+            .zip(cands)
+            .map(|(r, c)| choose_direction(times, r, c, thr, n))
+            .collect()
+    }
+
     fn run<L>(
         &self,
         n: usize,
@@ -372,19 +475,12 @@ impl ShadowDecoder {
                     }
                 });
         }
-        for r in regions {
-            let a = &r.area;
-            if a.x0 > a.x1 || a.y0 > a.y1 || a.x1 >= width || a.y1 >= height {
-                return Err(AcquireError::Region {
-                    region: r.name.clone(),
-                    message: format!(
-                        "box x {}–{}, y {}–{} is empty or outside the {width}×{height} image",
-                        a.x0, a.x1, a.y0, a.y1
-                    ),
-                });
-            }
-        }
-        let thr = self.contrast_threshold;
+        check_regions(regions, width, height)?;
+        let thr = if self.auto_contrast {
+            auto_contrast_threshold(&imin, &imax)
+        } else {
+            self.contrast_threshold
+        };
         let w = width as usize;
 
         // Last pass: temporal crossings per pixel and spatial edges per region.
@@ -458,7 +554,7 @@ impl ShadowDecoder {
                     .enumerate()
                     .map(|(ri, r)| {
                         let seed = (k as u64) << 8 | ri as u64;
-                        self.region_candidates(f, &imin, &imax, r, map, seed)
+                        self.region_candidates(f, (&imin, &imax, thr), r, map, seed)
                     })
                     .collect();
                 for (c, fc) in cands.iter_mut().zip(frame_cands) {
@@ -520,6 +616,7 @@ impl ShadowDecoder {
             times,
             regions,
             ambiguous,
+            contrast_threshold: thr,
         })
     }
 
@@ -550,15 +647,13 @@ impl ShadowDecoder {
     fn region_candidates(
         &self,
         f: &Frame,
-        imin: &[f32],
-        imax: &[f32],
+        (imin, imax, thr): (&[f32], &[f32], f32),
         r: &RegionSpec,
         map: &(dyn Fn([f64; 2]) -> Option<[f64; 2]> + Sync),
         seed: u64,
     ) -> Candidates {
         let a = r.area;
         let w = f.width as usize;
-        let thr = self.contrast_threshold;
         // Normalised value: 0 at Ishadow, ±0.5 at Imax/Imin, so pixels of
         // different albedo interpolate on one scale.
         let q = |x: u32, y: u32| -> f32 {
@@ -702,6 +797,23 @@ impl PixelState {
         }
         self
     }
+}
+
+/// Every region's box must lie inside the image.
+fn check_regions(regions: &[RegionSpec], width: u32, height: u32) -> Result<(), AcquireError> {
+    for r in regions {
+        let a = &r.area;
+        if a.x0 > a.x1 || a.y0 > a.y1 || a.x1 >= width || a.y1 >= height {
+            return Err(AcquireError::Region {
+                region: r.name.clone(),
+                message: format!(
+                    "box x {}–{}, y {}–{} is empty or outside the {width}×{height} image",
+                    a.x0, a.x1, a.y0, a.y1
+                ),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The sweep direction in a region from the gradient of the entering times

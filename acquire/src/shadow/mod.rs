@@ -54,11 +54,13 @@
 //! assert_eq!(out.regions[0].scan, ScanOrder::Rows);
 //! ```
 
+mod contrast;
 mod decoder;
 mod edges;
 mod spatial;
 mod times;
 
+pub use contrast::{auto_contrast_threshold, MIN_AUTO_CONTRAST};
 pub use decoder::{ShadowDecoder, ShadowDecoding};
 pub use edges::{EdgeFinder, EdgeLine, RegionEdges, RegionSpec, ScanOrder};
 pub use times::{read_times_exr, write_times_exr, ShadowTimes, TIMES_EXR_FORMAT};

@@ -10,7 +10,8 @@
 //! region still sees the line). A pixel's point is the intersection of its
 //! camera ray with the plane at its sub-frame shadow time, interpolated
 //! between frames; the entering and the leaving edge give two estimates that
-//! must agree.
+//! must agree. Without reference regions the scanner chooses them on the
+//! calibration's planes from the decoded times ([`RegionFinder`]).
 //!
 //! ```no_run
 //! use genscan_reconstruct::shadow::{ShadowScanner, ShadowRegion};
@@ -25,12 +26,14 @@
 //! ```
 
 mod planes;
+mod regions;
 mod triangulate;
 
 pub use planes::{
     estimate_lamp, lerp_plane, plane_at, ray_of_undistorted, undistorted_pixel, LampEstimate,
     LampUse, RegionPlane, ShadowPlaneBuilder, ShadowPlanes,
 };
+pub use regions::{FoundRegion, FoundRegions, RegionFinder};
 pub use triangulate::{
     ClipBox, ShadowRegion, ShadowScan, ShadowScanner, ShadowStats, ShadowTriangulator,
 };

@@ -3,13 +3,17 @@
 use std::path::PathBuf;
 
 use genscan_acquire::manifest::PixelBox;
-use genscan_acquire::shadow::{RegionSpec, ShadowDecoder, ShadowDecoding, ShadowTimes};
+use genscan_acquire::shadow::{
+    RegionEdges, RegionSpec, ShadowDecoder, ShadowDecoding, ShadowTimes,
+};
+use genscan_acquire::AcquireError;
 use genscan_calibration::{Calibration, Camera, Pose};
 use nalgebra::{Point2, Point3};
 use rayon::prelude::*;
 use serde::Serialize;
 
 use super::planes::{plane_at, undistorted_pixel, RegionPlane, ShadowPlaneBuilder, ShadowPlanes};
+use super::regions::{FoundRegions, RegionFinder};
 use crate::{RangeImage, ReconstructError};
 
 /// An axis-aligned box in some frame: points outside are dropped.
@@ -431,12 +435,16 @@ pub struct ShadowRegion {
     pub area: PixelBox,
 }
 
-/// The whole shadow pipeline: decode, planes, triangulate.
+/// The whole shadow pipeline: decode, planes, triangulate. With
+/// `decoder.auto_contrast` the triangulator takes the decoder's chosen
+/// contrast threshold too.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct ShadowScanner {
     pub decoder: ShadowDecoder,
     pub planes: ShadowPlaneBuilder,
     pub triangulator: ShadowTriangulator,
+    /// Chooses the reference regions when none are given.
+    pub regions: RegionFinder,
 }
 
 /// A finished shadow scan.
@@ -446,24 +454,39 @@ pub struct ShadowScan {
     pub decoding: ShadowDecoding,
     pub planes: ShadowPlanes,
     pub stats: ShadowStats,
+    /// The reference regions used (given, or chosen).
+    pub regions: Vec<ShadowRegion>,
+    /// The regions chosen automatically, when none were given.
+    pub found: Option<FoundRegions>,
 }
 
 impl ShadowScanner {
-    /// Scans image files given in sweep order.
+    /// Scans image files given in sweep order. Empty `regions`: chosen on
+    /// the calibration's planes from the decoded times
+    /// ([`ShadowScanner::regions`]), which costs one more pass over the
+    /// frames.
     pub fn scan_files(
         &self,
         files: &[PathBuf],
         regions: &[ShadowRegion],
         calib: &Calibration,
     ) -> Result<ShadowScan, ReconstructError> {
-        let (specs, planes) = self.prepare(regions, calib)?;
         let cam = calib.camera;
         let map = move |p: [f64; 2]| undistorted_pixel(&cam, p);
+        if regions.is_empty() {
+            return self.scan_auto(
+                calib,
+                |d| d.decode_files(files, &[], &map),
+                |d, t, specs| d.region_edges_files(files, t, specs, &map),
+            );
+        }
+        let (specs, planes) = self.prepare(regions, calib)?;
         let decoding = self.decoder.decode_files(files, &specs, &map)?;
-        self.finish(decoding, regions, &planes, calib)
+        self.finish(decoding, regions, &planes, calib, None)
     }
 
-    /// Scans frames given by a loader (`load(k)`, `k = 0..n`).
+    /// Scans frames given by a loader (`load(k)`, `k = 0..n`); empty
+    /// `regions` as in [`ShadowScanner::scan_files`].
     pub fn scan<L>(
         &self,
         n: usize,
@@ -472,13 +495,76 @@ impl ShadowScanner {
         calib: &Calibration,
     ) -> Result<ShadowScan, ReconstructError>
     where
-        L: Fn(usize) -> Result<genscan_acquire::Frame, genscan_acquire::AcquireError> + Sync,
+        L: Fn(usize) -> Result<genscan_acquire::Frame, AcquireError> + Sync,
     {
-        let (specs, planes) = self.prepare(regions, calib)?;
         let cam = calib.camera;
         let map = move |p: [f64; 2]| undistorted_pixel(&cam, p);
+        if regions.is_empty() {
+            return self.scan_auto(
+                calib,
+                |d| d.decode(n, &load, &[], &map),
+                |d, t, specs| d.region_edges(n, &load, t, specs, &map),
+            );
+        }
+        let (specs, planes) = self.prepare(regions, calib)?;
         let decoding = self.decoder.decode(n, load, &specs, &map)?;
-        self.finish(decoding, regions, &planes, calib)
+        self.finish(decoding, regions, &planes, calib, None)
+    }
+
+    /// Decode without regions, choose them from the times, then find their
+    /// edges in one more pass.
+    fn scan_auto<D, R>(
+        &self,
+        calib: &Calibration,
+        decode: D,
+        region_pass: R,
+    ) -> Result<ShadowScan, ReconstructError>
+    where
+        D: FnOnce(&ShadowDecoder) -> Result<ShadowDecoding, AcquireError>,
+        R: FnOnce(
+            &ShadowDecoder,
+            &ShadowTimes,
+            &[RegionSpec],
+        ) -> Result<Vec<RegionEdges>, AcquireError>,
+    {
+        calib.validate()?;
+        let mut decoding = decode(&self.decoder)?;
+        let thr = decoding.contrast_threshold;
+        let found = self.regions.find(
+            &calib.camera,
+            &calib.planes,
+            &decoding.times,
+            thr,
+            calib.lamp.is_some(),
+        )?;
+        let regions = found.shadow_regions();
+        let planes_found = {
+            let mut v: Vec<&str> = regions.iter().map(|r| r.plane.as_str()).collect();
+            v.sort_unstable();
+            v.dedup();
+            v.len()
+        };
+        if regions.is_empty() || (calib.lamp.is_none() && planes_found < 2) {
+            let why: Vec<String> = found
+                .failures
+                .iter()
+                .map(|(p, m)| format!("plane `{p}`: {m}"))
+                .collect();
+            let need = if calib.lamp.is_some() {
+                "a region on one plane (with the calibrated lamp)"
+            } else {
+                "regions on two planes (no lamp is calibrated)"
+            };
+            return Err(ReconstructError::Invalid(format!(
+                "no reference regions could be chosen automatically; a shadow scan needs {need}: {}",
+                why.join("; ")
+            )));
+        }
+        let (specs, planes) = self.prepare(&regions, calib)?;
+        let mut d = self.decoder;
+        d.contrast_threshold = thr;
+        decoding.regions = region_pass(&d, &decoding.times, &specs)?;
+        self.finish(decoding, &regions, &planes, calib, Some(found))
     }
 
     fn prepare(
@@ -530,6 +616,7 @@ impl ShadowScanner {
         regions: &[ShadowRegion],
         planes: &[genscan_calibration::Plane],
         calib: &Calibration,
+        found: Option<FoundRegions>,
     ) -> Result<ShadowScan, ReconstructError> {
         let rp: Vec<RegionPlane<'_>> = decoding
             .regions
@@ -546,14 +633,18 @@ impl ShadowScanner {
         let sp = self
             .planes
             .build(&calib.camera, &rp, lamp, decoding.times.frames)?;
-        let (range, stats) =
-            self.triangulator
-                .triangulate(&calib.camera, &decoding.times, &sp, &calib.unit)?;
+        let mut tri = self.triangulator;
+        if self.decoder.auto_contrast {
+            tri.contrast_threshold = decoding.contrast_threshold;
+        }
+        let (range, stats) = tri.triangulate(&calib.camera, &decoding.times, &sp, &calib.unit)?;
         Ok(ShadowScan {
             range,
             decoding,
             planes: sp,
             stats,
+            regions: regions.to_vec(),
+            found,
         })
     }
 }
