@@ -97,7 +97,9 @@ mod tests {
         hi.extend([0.01; 10]);
         let lo = vec![0.0; hi.len()];
         let t = auto_contrast_threshold(&lo, &hi);
-        assert!(t <= 0.3, "{t}");
+        // Otsu alone would split near 0.55; the cap keeps all but the
+        // dimmest tenth (half the upper class's median, 0.67).
+        assert!(t > 0.01 && t <= 0.35, "{t}");
     }
 
     #[test]

@@ -41,8 +41,9 @@ pub struct RegionFinder {
     pub iterations: usize,
     /// Pixels scoring each hypothesis (a fixed-seed sample of the window's).
     pub sample: usize,
-    /// Consensus tolerance (frames) of the RANSAC search: a pixel whose
-    /// time is a frame off the plane's is not on the plane.
+    /// Consensus tolerance (frames) of the RANSAC search; below half the
+    /// window, or a flat time (every pixel of the window within the
+    /// tolerance of its centre) would win.
     pub coarse_tolerance: f32,
     /// Floor of the refined tolerance (frames): the affine time is exact
     /// only for parallel edge lines, and perspective makes them converge,
@@ -72,7 +73,7 @@ impl Default for RegionFinder {
             window: 1.0,
             iterations: 200,
             sample: 1500,
-            coarse_tolerance: 1.0,
+            coarse_tolerance: 0.45,
             min_tolerance: 0.3,
             margin: 3,
             border: 2,
@@ -136,6 +137,7 @@ impl RegionFinder {
         let ok = self.window.is_finite()
             && self.window > 0.0
             && self.coarse_tolerance > 0.0
+            && self.coarse_tolerance < 0.5 * self.window
             && self.min_tolerance > 0.0
             && self.iterations > 0
             && self.sample >= 3
@@ -359,7 +361,9 @@ impl RegionFinder {
                 .collect();
             r.sort_by(f64::total_cmp);
             let sigma = 1.4826 * r[r.len() / 2];
-            tol = (3.0 * sigma).clamp(self.min_tolerance as f64, coarse);
+            // Real timing noise may exceed the search tolerance; the
+            // window bounds it, beyond which a flat time would fit.
+            tol = (3.0 * sigma).clamp(self.min_tolerance as f64, self.window as f64);
         }
         Some((model, tol))
     }
