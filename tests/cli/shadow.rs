@@ -786,3 +786,32 @@ pub(crate) fn plane_rms(pts: &[nalgebra::Point3<f64>]) -> f64 {
         .expect("points spanning a plane")
         .1
 }
+
+#[test]
+fn regions_that_cannot_be_found_are_named() {
+    // No regions in the manifest, and the calibration's only plane lies
+    // behind the camera: no pixel sees it.
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().join("cap");
+    tiny_capture(&d, 20, "");
+    let calib = d.join("rig.calib.json");
+    let text = std::fs::read_to_string(&calib)
+        .unwrap()
+        .replace("\"offset\":-500.0", "\"offset\":500.0");
+    std::fs::write(&calib, text).unwrap();
+    let r = tmp.path().join("r.exr");
+    let e = fails(&[
+        "triangulate",
+        d.to_str().unwrap(),
+        "--calib",
+        calib.to_str().unwrap(),
+        "-o",
+        r.to_str().unwrap(),
+    ]);
+    assert!(
+        e.contains("no reference regions could be chosen automatically")
+            && e.contains("plane `desk`"),
+        "{e}"
+    );
+    assert!(!r.exists());
+}
