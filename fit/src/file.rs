@@ -73,8 +73,9 @@ pub fn node_in_words(names: &[String], parameters: usize, tree: &[RecognitionNod
         .map(|n| n.parameters);
     let added = match at_choice {
         Some(p) if p < parameters => format!(
-            " ({p} when chosen; the refinement stage added {} control values)",
-            parameters - p
+            " ({p} when chosen; the refinement stage added {} control value{})",
+            parameters - p,
+            if parameters - p == 1 { "" } else { "s" }
         ),
         _ => String::new(),
     };
