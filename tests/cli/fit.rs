@@ -405,17 +405,7 @@ fn fit_on_a_range_image_removes_the_desk_and_fits_what_stands_on_it() {
     use crate::util::s;
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let cap = d.join("cap");
-    ok(&[
-        "synth",
-        "graycode",
-        "--preset",
-        "sphere-on-desk",
-        "--size",
-        "160x120",
-        "--out",
-        s(&cap),
-    ]);
+    let cap = crate::util::sphere_on_desk(d, "160x120");
     let range = d.join("range.exr");
     let calib = cap.join("rig.calib.json");
     ok(&[

@@ -13,18 +13,7 @@ fn s(p: &Path) -> &str {
 
 /// A small synthetic Gray-code capture in `dir/cap` (64 × 48 pixels).
 fn small_capture(dir: &Path) -> PathBuf {
-    let cap = dir.join("cap");
-    ok(&[
-        "synth",
-        "graycode",
-        "--preset",
-        "sphere-on-desk",
-        "--size",
-        "64x48",
-        "--out",
-        s(&cap),
-    ]);
-    cap
+    crate::util::sphere_on_desk(dir, "64x48")
 }
 
 /// Asserts a refusal that came before any decoding (nothing on stdout) and

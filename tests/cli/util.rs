@@ -18,6 +18,23 @@ pub fn run(args: &[&str]) -> Output {
 }
 
 /// Asserts a successful run and returns stdout.
+/// Renders the datasets crate's sphere-on-desk Gray-code capture at `size`
+/// into `dir/cap` and returns that folder.
+pub fn sphere_on_desk(dir: &Path, size: &str) -> PathBuf {
+    let cap = dir.join("cap");
+    ok(&[
+        "synth",
+        "graycode",
+        "--preset",
+        "sphere-on-desk",
+        "--size",
+        size,
+        "--out",
+        s(&cap),
+    ]);
+    cap
+}
+
 /// Renders the datasets crate's six-view turntable scene (a box and a
 /// sphere on a desk) at `size` into `dir`: its view folders, in order, and
 /// its `turntable.json`.
