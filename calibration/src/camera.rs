@@ -505,10 +505,8 @@ mod tests {
         assert!(e < 1e-9, "worst round trip {e:e} px");
     }
 
-    #[test]
-    fn jacobian_matches_finite_differences() {
-        let d = strong().distortion;
-        let p = Vector2::new(0.3, -0.2);
+    /// Asserts `d`'s Jacobian at `p` matches central differences within `tol`.
+    fn assert_jacobian_matches(d: &Distortion, p: Vector2<f64>, tol: f64) {
         let j = d.jacobian(p);
         let h = 1e-7;
         for k in 0..2 {
@@ -516,9 +514,14 @@ mod tests {
             e[k] = h;
             let num = (d.apply(p + e) - d.apply(p - e)) / (2.0 * h);
             for r in 0..2 {
-                assert!((num[r] - j[(r, k)]).abs() < 1e-7);
+                assert!((num[r] - j[(r, k)]).abs() < tol, "{:?} at {p:?}", d.model);
             }
         }
+    }
+
+    #[test]
+    fn jacobian_matches_finite_differences() {
+        assert_jacobian_matches(&strong().distortion, Vector2::new(0.3, -0.2), 1e-7);
     }
 
     #[test]
@@ -588,16 +591,7 @@ mod tests {
                 Vector2::new(-0.9, 0.6),
                 Vector2::new(1e-9, 0.0),
             ] {
-                let j = d.jacobian(p);
-                let h = 1e-7;
-                for k in 0..2 {
-                    let mut e = Vector2::zeros();
-                    e[k] = h;
-                    let num = (d.apply(p + e) - d.apply(p - e)) / (2.0 * h);
-                    for r in 0..2 {
-                        assert!((num[r] - j[(r, k)]).abs() < 1e-6, "{:?} at {p:?}", d.model);
-                    }
-                }
+                assert_jacobian_matches(&d, p, 1e-6);
             }
         }
     }
